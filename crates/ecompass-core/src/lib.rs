@@ -1,0 +1,40 @@
+//! # ecompass-core
+//!
+//! The `#![no_std]`, heap-free core of ecompass, a tilt-compensated electronic compass for cheap
+//! MEMS sensors. The pipeline, one module per stage:
+//!
+//! | module | stage |
+//! |---|---|
+//! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
+//! | [`tilt`] | tilt-compensated heading from accelerometer + magnetometer |
+//! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
+//!
+//! Public geometric types are [`glam`]'s (`Vec3`, `Quat`, f32); the linear algebra inside uses
+//! [`nalgebra`]. Both are re-exported so that users need not pin their versions.
+//!
+//! ```
+//! use ecompass_core::conventions::{specific_force_at_rest, EarthField, EulerAngles, Frame};
+//! use ecompass_core::tilt::tilt_compensated_heading;
+//!
+//! // A device pitched up 20° and rolled 10°, heading 120°, at a mid-latitude site:
+//! let attitude = EulerAngles { roll: 0.17, pitch: 0.35, yaw: 120f32.to_radians() };
+//! let q = attitude.to_quat(Frame::Ned);
+//! let acc = specific_force_at_rest(q, Frame::Ned);
+//! let mag = q.inverse() * EarthField::default().vector(Frame::Ned);
+//! let heading = tilt_compensated_heading(acc, mag).unwrap();
+//! assert!((heading.to_degrees() - 120.0).abs() < 1e-3);
+//! ```
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod conventions;
+#[cfg(feature = "sim")]
+pub mod sim;
+pub mod tilt;
+
+pub use glam;
+pub use nalgebra;
