@@ -155,6 +155,10 @@ fn integrating_the_gyroscope_reproduces_the_orientation() {
                 worst = worst.max(angle_between(q, s.truth.orientation));
             }
             let end = angle_between(q, samples.last().unwrap().truth.orientation).to_degrees();
+            println!(
+                "{name:>9} {frame:?}: after 60 s {end:.2e}°, worst {:.2e}°",
+                worst.to_degrees()
+            );
             assert!(end <= 0.01, "{name} {frame:?}: {end}° after 60 s");
             assert!(
                 worst.to_degrees() <= 0.01,
@@ -226,6 +230,10 @@ fn noise_statistics_match_the_configured_sigma() {
             ("gyr", gyr, sigma_gyr),
         ] {
             let (std, mean) = std_and_mean(&values);
+            println!(
+                "{name}[{axis}]: std/σ = {:.4}, mean = {mean:+.2e}",
+                std / sigma
+            );
             // 20 000 samples: the std estimate is good to ~0.5 %, the mean to σ/141.
             assert!(
                 (std / sigma - 1.0).abs() < 0.03,
