@@ -188,7 +188,8 @@ fn rem_euclid(x: f32, m: f32) -> f32 {
     if r < 0.0 {
         r + m
     } else {
-        r
+        // `+ 0.0` turns −0.0 into +0.0.
+        r + 0.0
     }
 }
 
@@ -418,6 +419,7 @@ mod tests {
         );
         assert!((wrap_360_deg(-90.0) - 270.0).abs() < 1e-4);
         assert_eq!(wrap_2pi(-1e-9), 0.0);
+        assert!(wrap_2pi(-0.0).is_sign_positive());
         assert!(wrap_2pi(-1e-9) < TAU);
         assert!((wrap_pi(3.0 * PI) + PI).abs() < 1e-5);
     }

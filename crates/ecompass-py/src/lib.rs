@@ -1,8 +1,10 @@
-//! Python bindings of ecompass: a thin layer over `ecompass-core`.
-//!
-//! **Status:** skeleton. The numpy batch API is tracked in its own issue; this module only
-//! exposes the version and the conventions so that the build is exercised end to end.
+//! Python bindings of ecompass: a thin layer over `ecompass-core`. numpy in, numpy out, the loops
+//! in Rust with the GIL released. Validation of every array happens in [`arrays`].
 use pyo3::prelude::*;
+
+mod arrays;
+mod orientation;
+mod sim;
 
 /// The native extension module, imported by the `ecompass` Python package.
 #[pymodule]
@@ -10,7 +12,10 @@ fn _ecompass(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add(
         "STANDARD_GRAVITY",
-        ecompass_core::conventions::STANDARD_GRAVITY,
+        ecompass_core::conventions::STANDARD_GRAVITY as f64,
     )?;
+    m.add_function(wrap_pyfunction!(orientation::heading, m)?)?;
+    m.add_function(wrap_pyfunction!(orientation::tilt_heading, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     Ok(())
 }

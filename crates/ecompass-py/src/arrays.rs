@@ -1,0 +1,140 @@
+//! The numpy boundary: every array that enters or leaves the module passes through here, so
+//! validation and its error messages are written once.
+use ecompass_core::conventions::Frame;
+use glam::{Quat, Vec3};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+
+/// Converts any array-like to a float64 numpy array (no copy when it already is one).
+fn as_float64<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    if let Ok(array) = obj.cast::<PyArrayDyn<f64>>() {
+        return Ok(array.clone());
+    }
+    if obj.is_none() {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected an array of numbers, got None"
+        )));
+    }
+    let numpy = obj.py().import("numpy")?;
+    let converted = numpy
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|err| {
+            PyTypeError::new_err(format!("{name}: expected an array of numbers: {err}"))
+        })?;
+    converted
+        .cast_into::<PyArrayDyn<f64>>()
+        .map_err(|_| PyTypeError::new_err(format!("{name}: could not be converted to float64")))
+}
+
+/// Rows of an `(N, width)` array, or one row from a `(width,)` array (`single` = true).
+fn rows<const W: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<[f64; W]>, bool)> {
+    let array = as_float64(obj, name)?;
+    let readonly = array.readonly();
+    let view = readonly.as_array();
+    let shape = view.shape().to_vec();
+    let (n, single) = match shape.as_slice() {
+        [w] if *w == W => (1, true),
+        [n, w] if *w == W => (*n, false),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "{name} must have shape (N, {W}) or ({W},), got {shape:?}"
+            )))
+        }
+    };
+    let flat: Vec<f64> = view.iter().copied().collect();
+    let out = (0..n)
+        .map(|i| core::array::from_fn(|j| flat[i * W + j]))
+        .collect();
+    Ok((out, single))
+}
+
+/// Rows of 3-vectors as f32 `Vec3`, rejecting values that are not finite in f32 with the row.
+pub fn vec3_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Vec3>, bool)> {
+    let (rows, single) = rows::<3>(obj, name)?;
+    Ok((
+        rows.iter()
+            .map(|r| Vec3::new(r[0] as f32, r[1] as f32, r[2] as f32))
+            .collect(),
+        single,
+    ))
+}
+
+/// Like [`vec3_rows`] but every value must be finite in f32.
+pub fn finite_vec3_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Vec3>, bool)> {
+    let (rows, single) = vec3_rows(obj, name)?;
+    if let Some(i) = rows.iter().position(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{name}: row {i} is not finite (NaN, inf, or beyond the f32 range): {:?}",
+            rows[i].to_array()
+        )));
+    }
+    Ok((rows, single))
+}
+
+/// Unit quaternions from `[w, x, y, z]` rows.
+pub fn quat_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Quat>, bool)> {
+    let (rows, single) = rows::<4>(obj, name)?;
+    let mut out = Vec::with_capacity(rows.len());
+    for (i, [w, x, y, z]) in rows.into_iter().enumerate() {
+        let q = Quat::from_xyzw(x as f32, y as f32, z as f32, w as f32);
+        let norm = q.length();
+        if !(norm.is_finite() && norm > 1e-6) {
+            return Err(PyValueError::new_err(format!(
+                "{name}: row {i} is not a usable quaternion [w, x, y, z] = {:?}",
+                [w, x, y, z]
+            )));
+        }
+        out.push(q / norm);
+    }
+    Ok((out, single))
+}
+
+/// Checks that two inputs have the same number of rows.
+pub fn same_length(a: usize, b: usize, names: &str) -> PyResult<()> {
+    if a != b {
+        return Err(PyValueError::new_err(format!(
+            "{names} must have the same number of rows, got {a} and {b}"
+        )));
+    }
+    Ok(())
+}
+
+/// Parses `"NED"` / `"ENU"` (case-insensitive).
+pub fn frame(name: &str) -> PyResult<Frame> {
+    match name.to_ascii_uppercase().as_str() {
+        "NED" => Ok(Frame::Ned),
+        "ENU" => Ok(Frame::Enu),
+        _ => Err(PyValueError::new_err(format!(
+            "frame must be \"NED\" or \"ENU\", got {name:?}"
+        ))),
+    }
+}
+
+/// `(N,)` float64 output, or a Python float when the input was a single sample.
+pub fn scalars_out(py: Python<'_>, values: Vec<f64>, single: bool) -> PyResult<Py<PyAny>> {
+    if single {
+        return Ok(values[0].into_pyobject(py)?.into_any().unbind());
+    }
+    let array: Bound<'_, PyArray1<f64>> = Array1::from(values).into_pyarray(py);
+    Ok(array.into_any().unbind())
+}
+
+/// `(N, W)` float64 output, or `(W,)` when the input was a single sample.
+pub fn rows_out<const W: usize>(
+    py: Python<'_>,
+    rows: Vec<[f64; W]>,
+    single: bool,
+) -> PyResult<Py<PyAny>> {
+    if single {
+        let array: Bound<'_, PyArray1<f64>> = Array1::from(rows[0].to_vec()).into_pyarray(py);
+        return Ok(array.into_any().unbind());
+    }
+    let n = rows.len();
+    let flat: Vec<f64> = rows.into_iter().flatten().collect();
+    let array: Bound<'_, PyArray2<f64>> = Array2::from_shape_vec((n, W), flat)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?
+        .into_pyarray(py);
+    Ok(array.into_any().unbind())
+}

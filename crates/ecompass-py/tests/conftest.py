@@ -1,0 +1,26 @@
+import os
+import pathlib
+
+import pytest
+
+# The tests must exercise the installed package, not the source tree.
+SOURCE = pathlib.Path(__file__).resolve().parents[1] / "python"
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _installed_package():
+    import ecompass
+
+    location = pathlib.Path(ecompass.__file__).resolve()
+    assert SOURCE not in location.parents, f"tests imported the source tree at {location}"
+    yield
+
+
+@pytest.fixture
+def tmp_cwd(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def repo_root() -> pathlib.Path:
+    return pathlib.Path(os.environ.get("ECOMPASS_REPO", pathlib.Path(__file__).resolve().parents[3]))
