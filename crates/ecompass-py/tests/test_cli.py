@@ -1,0 +1,48 @@
+"""The command line, run as a user runs it: a subprocess on files."""
+
+import subprocess
+import sys
+
+import numpy as np
+
+import ecompass
+from ecompass.io import read_log
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "ecompass", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_simulate_writes_a_log_that_read_log_reads_back(tmp_path):
+    out = run("simulate", "--motion", "walk", "--duration", "2", "--rate", "50", "--seed", "5")
+    assert out.returncode == 0, out.stderr
+    path = tmp_path / "log.csv"
+    path.write_text(out.stdout)
+    log = read_log(path)
+    assert log["acc"].shape == (100, 3) and log["mag"].shape == (100, 3) and log["gyr"].shape == (100, 3)
+    assert log.sample_rate() == np.float64(50.0) or abs(log.sample_rate() - 50.0) < 1e-6
+    direct = ecompass.simulate("walk", duration=2.0, sample_rate=50.0, seed=5, mag_noise=0.3, acc_noise=0.02, gyr_noise=0.003)
+    # CSV keeps 7 significant digits.
+    np.testing.assert_allclose(log["mag"], direct["mag"], rtol=1e-6, atol=1e-5)
+
+
+def test_console_script_is_installed():
+    exe = __import__("shutil").which("ecompass", path=str(__import__("pathlib").Path(sys.executable).parent))
+    assert exe is not None
+    out = subprocess.run([exe, "--version"], capture_output=True, text=True)
+    assert out.returncode == 0 and ecompass.__version__ in out.stdout
+
+
+def test_errors_are_reported_not_raised(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("acc_x,acc_y\n1,2\n")
+    from ecompass import io
+
+    try:
+        io.read_log(bad)
+    except ValueError as err:
+        assert "no acc_*" in str(err) or "incomplete" in str(err)
+    else:
+        raise AssertionError("a log without complete columns was accepted")
+    out = run("simulate", "--duration", "-1")
+    assert out.returncode == 2 and "duration" in out.stderr and "Traceback" not in out.stderr
