@@ -116,3 +116,11 @@ def test_bad_frame_and_quaternion():
         ecompass.simulate(duration=-1.0)
     with pytest.raises(ValueError, match="motion"):
         ecompass.simulate("cartwheel")
+
+
+def test_the_python_layer_type_checks_strictly():
+    out = subprocess.run(
+        [sys.executable, "-m", "mypy", "--strict", "--no-incremental", "-p", "ecompass"],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
