@@ -143,15 +143,19 @@ pub struct EulerAngles {
 
 impl EulerAngles {
     /// Euler angles of an orientation `q` (body → earth in `frame`).
+    ///
+    /// The formulas use the rotation-matrix entries scaled by |q|², so a quaternion that is not
+    /// exactly unit (e.g. after f32 rounding) gives the angles of its normalised self.
     pub fn from_quat(q: Quat, frame: Frame) -> Self {
         let q = frame.convert_orientation(q, Frame::Ned);
         let (w, x, y, z) = (q.w, q.x, q.y, q.z);
-        let roll = libm::atan2f(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
-        let sin_pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0);
+        let norm_sq = w * w + x * x + y * y + z * z;
+        let roll = libm::atan2f(2.0 * (w * x + y * z), w * w - x * x - y * y + z * z);
+        let sin_pitch = (2.0 * (w * y - z * x) / norm_sq).clamp(-1.0, 1.0);
         let pitch = libm::asinf(sin_pitch);
         let yaw = wrap_2pi(libm::atan2f(
             2.0 * (w * z + x * y),
-            1.0 - 2.0 * (y * y + z * z),
+            w * w + x * x - y * y - z * z,
         ));
         Self { roll, pitch, yaw }
     }
@@ -369,6 +373,21 @@ mod tests {
             assert!((back.roll - 0.3).abs() < 1e-5);
             assert!((back.pitch - 0.2).abs() < 1e-5);
             assert!((back.yaw - 1.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn euler_angles_ignore_the_quaternion_scale() {
+        let q = EulerAngles {
+            roll: 0.4,
+            pitch: -0.9,
+            yaw: 4.0,
+        }
+        .to_quat(Frame::Ned);
+        for scale in [0.5f32, 1.0001, 3.0] {
+            let e = EulerAngles::from_quat(q * scale, Frame::Ned);
+            assert!((e.roll - 0.4).abs() < 1e-5 && (e.pitch + 0.9).abs() < 1e-5);
+            assert!((e.yaw - 4.0).abs() < 1e-5);
         }
     }
 

@@ -73,7 +73,8 @@ pub fn finite_vec3_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Vec
     Ok((rows, single))
 }
 
-/// Unit quaternions from `[w, x, y, z]` rows.
+/// Quaternions from `[w, x, y, z]` rows, as given (the core's angle formulas are scale-invariant);
+/// rows that are zero or not finite are rejected.
 pub fn quat_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Quat>, bool)> {
     let (rows, single) = rows::<4>(obj, name)?;
     let mut out = Vec::with_capacity(rows.len());
@@ -86,7 +87,7 @@ pub fn quat_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Quat>, boo
                 [w, x, y, z]
             )));
         }
-        out.push(q / norm);
+        out.push(q);
     }
     Ok((out, single))
 }
