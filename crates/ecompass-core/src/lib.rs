@@ -6,7 +6,8 @@
 //! | module | stage |
 //! |---|---|
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
-//! | [`tilt`] | tilt-compensated heading from accelerometer + magnetometer |
+//! | [`tilt`] | roll, pitch and tilt-compensated heading from accelerometer + magnetometer |
+//! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
 //! Public geometric types are [`glam`]'s (`Vec3`, `Quat`, f32); the linear algebra inside uses
@@ -32,6 +33,7 @@
 extern crate std;
 
 pub mod conventions;
+pub mod gating;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod tilt;
