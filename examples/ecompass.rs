@@ -91,7 +91,7 @@ fn main() {
     );
     let mut errors = Vec::with_capacity(samples.len());
     for (i, s) in samples.iter().enumerate() {
-        let Some(raw) = tilt_compensated_heading(s.acc, s.mag) else {
+        let Ok(raw) = tilt_compensated_heading(s.acc, s.mag) else {
             continue;
         };
         // The compass measures magnetic heading; the declination turns it into true heading.
