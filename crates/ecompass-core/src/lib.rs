@@ -7,6 +7,7 @@
 //! |---|---|
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
 //! | [`tilt`] | roll, pitch and tilt-compensated heading from accelerometer + magnetometer |
+//! | [`ecompass`] | the eCompass estimator: Kalman-filtered (IMM) heading and tilt, σ, flags |
 //! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
@@ -33,6 +34,7 @@
 extern crate std;
 
 pub mod conventions;
+pub mod ecompass;
 pub mod gating;
 #[cfg(feature = "sim")]
 pub mod sim;
