@@ -112,7 +112,7 @@ impl ECompassSettings {
             accelerometer_noise: 0.05,
             expected_angular_rate: FRAC_PI_2,
             turn_onset_time: 0.25,
-            rest_rate_noise: 0.3f32.to_radians(),
+            rest_rate_noise: 0.2f32.to_radians(),
             rest_tilt_rate: 0.3f32.to_radians(),
             declination: 0.0,
             magnetic_reference: None,
@@ -156,17 +156,24 @@ pub struct ECompassOutput {
 /// innovations, s. Short enough to catch a turn within a few samples, long enough that white
 /// noise (and a walking step's sway) averages out.
 const MANOEUVRE_TIME_CONSTANT: f32 = 0.1;
-/// Detector level (in σ of a normalised innovation) below which the filter holds and above
-/// twice which it fully opens up for a turn; linear in between.
-const MANOEUVRE_THRESHOLD: f32 = 1.0;
+/// Detector level (in σ of a normalised innovation) above which the filter opens up for a
+/// manoeuvre (≈ 3σ of the detector under white noise).
+const MANOEUVRE_THRESHOLD: f32 = 1.3;
 /// Smallest |cos pitch| used in the measurement variance (≈ 89.9°): beyond it the heading of
 /// the x axis is undefined and updates are effectively ignored.
 const MIN_COS_PITCH: f32 = 1.7e-3;
 
 /// How far the detector statistic `|m|` says the filter should open up: 0 (hold) … 1 (turn).
 fn manoeuvre_level(m: f32) -> f32 {
-    if m > MANOEUVRE_THRESHOLD { 1.0 } else { 0.0 }
+    if m > MANOEUVRE_THRESHOLD {
+        1.0
+    } else {
+        0.0
+    }
 }
+
+/// Measurements kept for the re-fit at the start of a manoeuvre (0.12 s at 50 Hz).
+const HISTORY: usize = 6;
 
 /// The heading filter: constant turn rate, process noise raised during manoeuvres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -176,24 +183,40 @@ struct HeadingFilter {
     p: Matrix2<f32>,
     /// Fading-memory mean of the normalised heading innovations.
     detector: f32,
+    /// Whether the detector is above its threshold.
+    manoeuvring: bool,
     /// Angular-acceleration noise densities while holding and while turning, rad²/s³.
     q: [f32; 2],
+    /// The last measurements `(heading rad, variance rad²)`; variance 0 marks a gap.
+    history: [(f32, f32); HISTORY],
+    /// Index of the newest entry of `history`.
+    newest: usize,
 }
 
 impl HeadingFilter {
     fn new(heading: f32, variance: f32, q: [f32; 2], rate_variance: f32) -> Self {
+        let mut history = [(0.0, 0.0); HISTORY];
+        history[0] = (heading, variance);
         Self {
             x: Vector2::new(heading, 0.0),
             p: Matrix2::new(variance, 0.0, 0.0, rate_variance),
             detector: 0.0,
+            manoeuvring: false,
             q,
+            history,
+            newest: 0,
         }
     }
 
     /// One step: predict by `dt`, update with `measurement = Some((heading, variance))`.
     fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>) {
-        let level = manoeuvre_level(self.detector.abs());
-        let q = self.q[0] + level * (self.q[1] - self.q[0]);
+        self.newest = (self.newest + 1) % HISTORY;
+        self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
+        let q = if self.manoeuvring {
+            self.q[1]
+        } else {
+            self.q[0]
+        };
         let f = Matrix2::new(1.0, dt, 0.0, 1.0);
         let q_mat = Matrix2::new(
             q * dt * dt * dt / 3.0,
@@ -217,8 +240,67 @@ impl HeadingFilter {
             // No information: the detector forgets.
             self.detector -= alpha * self.detector;
         }
+        let manoeuvring = self.detector.abs() > MANOEUVRE_THRESHOLD;
+        if manoeuvring && !self.manoeuvring {
+            // The filter has lagged behind the manoeuvre while the detector built up: start
+            // again from a straight-line fit to the last few measurements.
+            self.refit(dt);
+        }
+        self.manoeuvring = manoeuvring;
         self.x[0] = wrap_2pi(self.x[0]);
         self.p = (self.p + self.p.transpose()) * 0.5;
+    }
+
+    /// Weighted least-squares fit of heading and rate to the recent measurements.
+    fn refit(&mut self, dt: f32) {
+        let (z0, _) = self.history[self.newest];
+        let (mut s0, mut s1, mut s2, mut y0, mut y1) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
+        let mut n = 0;
+        for k in 0..HISTORY {
+            let (z, r) = self.history[(self.newest + HISTORY - k) % HISTORY];
+            if r <= 0.0 {
+                continue;
+            }
+            let w = 1.0 / r;
+            let t = -(k as f32) * dt;
+            let y = angle_diff(z, z0);
+            s0 += w;
+            s1 += w * t;
+            s2 += w * t * t;
+            y0 += w * y;
+            y1 += w * t * y;
+            n += 1;
+        }
+        let det = s0 * s2 - s1 * s1;
+        if n < 3 || det.is_nan() || det <= 0.0 || self.history[self.newest].1 <= 0.0 {
+            return;
+        }
+        // The fit, relative to the newest measurement z0.
+        let fit = Vector2::new((s2 * y0 - s1 * y1) / det, (s0 * y1 - s1 * y0) / det);
+        let fit_information = Matrix2::new(s0, s1, s1, s2);
+        // The prior, widened by what the turning model allows over the window: it is biased by
+        // the lag, but it still carries the long-term average the short fit lacks.
+        let span = HISTORY as f32 * dt;
+        let q = self.q[1];
+        let widened = self.p
+            + Matrix2::new(
+                q * span * span * span / 3.0,
+                q * span * span / 2.0,
+                q * span * span / 2.0,
+                q * span,
+            );
+        let prior = Vector2::new(angle_diff(self.x[0], z0), self.x[1]);
+        let Some(prior_information) = widened.try_inverse() else {
+            return;
+        };
+        let Some(p) = (fit_information + prior_information).try_inverse() else {
+            return;
+        };
+        let x = p * (fit_information * fit + prior_information * prior);
+        if x.iter().chain(p.iter()).all(|v| v.is_finite()) {
+            self.x = Vector2::new(z0 + x[0], x[1]);
+            self.p = p;
+        }
     }
 
     /// Heading (rad), its variance (rad²) and the turn rate (rad/s).
@@ -470,5 +552,72 @@ impl ECompass {
             magnetic_disturbance,
             accelerating,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::f32::consts::PI;
+
+    /// A deterministic pseudo-noise in ±2° (no rand in the core's unit tests).
+    fn noise(k: u32) -> f32 {
+        let x = k.wrapping_mul(2_654_435_761).rotate_left(13) as f32 / u32::MAX as f32;
+        (x - 0.5) * 4f32.to_radians()
+    }
+
+    /// The circular innovation makes the heading filter exactly invariant under a rotation of
+    /// all measurements: 359° → 1° is handled precisely like 179° → 181°.
+    #[test]
+    fn heading_filter_is_invariant_under_a_shift_of_180_degrees() {
+        let q = [1e-5, 10.0];
+        let truth = |k: u32| -> f32 {
+            // Hold at −1°, cross north at 1°/s, hold at +1°, back; and a fast 90° turn.
+            let t = k as f32 * 0.02;
+            let deg = match t {
+                t if t < 2.0 => -1.0,
+                t if t < 4.0 => -1.0 + (t - 2.0),
+                t if t < 6.0 => 1.0,
+                t if t < 8.0 => 1.0 - (t - 6.0),
+                t if t < 10.0 => -1.0,
+                t if t < 11.0 => -1.0 + 90.0 * (t - 10.0),
+                _ => 89.0,
+            };
+            deg.to_radians()
+        };
+        let r = (1.5f32.to_radians()).powi(2);
+        let mut a = HeadingFilter::new(wrap_2pi(truth(0) + noise(0)), r, q, 1.0);
+        let mut b = HeadingFilter::new(wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0);
+        let mut worst = 0.0f32;
+        for k in 1..700 {
+            let z = truth(k) + noise(k);
+            a.step(0.02, Some((wrap_2pi(z), r)));
+            b.step(0.02, Some((wrap_2pi(z + PI), r)));
+            let (ha, va, ra) = a.estimate();
+            let (hb, vb, rb) = b.estimate();
+            assert!((0.0..core::f32::consts::TAU).contains(&ha));
+            worst = worst.max(angle_diff(hb, ha + PI).abs());
+            assert!((va - vb).abs() <= 1e-4 * va && (ra - rb).abs() < 1e-3);
+            // And it follows: no excursion anywhere near the crossings.
+            if k > 100 && !(500..560).contains(&k) {
+                assert!(angle_diff(ha, truth(k)).abs() < 2f32.to_radians(), "k {k}");
+            }
+        }
+        // f32 rounding of angles near 0 vs near π only.
+        assert!(worst < 1e-4, "{worst}");
+    }
+
+    #[test]
+    fn settings_out_of_range_are_repaired_not_fatal() {
+        let s = ECompassSettings {
+            sample_rate: f32::NAN,
+            magnetometer_noise: -0.4,
+            turn_onset_time: 0.0,
+            ..ECompassSettings::default()
+        };
+        let e = ECompass::new(s);
+        assert_eq!(e.settings().sample_rate, 50.0);
+        assert_eq!(e.settings().magnetometer_noise, 0.4);
+        assert_eq!(e.settings().turn_onset_time, 0.25);
     }
 }

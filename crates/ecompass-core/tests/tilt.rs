@@ -84,13 +84,13 @@ fn heading_roll_and_pitch_match_the_rotation_matrix_reference_over_the_sphere() 
 #[test]
 fn orientation_matches_the_reference_including_pitch_90() {
     let mut worst = 0.0f64;
-    for pitch_deg in [-90.0, -89.99, -60.0, 0.0, 45.0, 89.99, 90.0] {
+    for pitch_deg in [-90.0f64, -89.99, -60.0, 0.0, 45.0, 89.99, 90.0] {
         for k in 0..24 {
             let (roll, yaw) = (
                 (k as f64 * 15.0 - 180.0).to_radians(),
                 (k as f64 * 37.0).to_radians(),
             );
-            let r = rotation(roll, (pitch_deg as f64).to_radians(), yaw);
+            let r = rotation(roll, pitch_deg.to_radians(), yaw);
             let (acc, mag) = readings(r);
             let q = tilt_compensated_orientation(acc, mag, Frame::Ned).unwrap();
             let m = DMat3::from_quat(q.as_dquat());
