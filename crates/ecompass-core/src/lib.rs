@@ -8,6 +8,7 @@
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
 //! | [`tilt`] | roll, pitch and tilt-compensated heading from accelerometer + magnetometer |
 //! | [`ecompass`] | the eCompass estimator: Kalman-filtered (IMM) heading and tilt, σ, flags |
+//! | `geomagnetic` (feature `wmm`) | World Magnetic Model: declination, inclination, intensity, true heading |
 //! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
@@ -36,6 +37,8 @@ extern crate std;
 pub mod conventions;
 pub mod ecompass;
 pub mod gating;
+#[cfg(feature = "wmm")]
+pub mod geomagnetic;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod tilt;
