@@ -5,39 +5,58 @@
 //!
 //! # The model
 //!
-//! Without a gyroscope nothing measures rotation directly, so every filter of this kind trades
-//! noise against lag. A single fixed Kalman filter cannot both smooth a compass at rest (narrow
-//! bandwidth) and follow a 90°/s turn (wide bandwidth). The eCompass therefore runs, for the
-//! heading and for the tilt, an **interacting multiple model** (IMM) filter of two Kalman
-//! filters, a *holding* one and a *turning* one, and lets the measurements decide, sample by
-//! sample, how likely each is (Blom & Bar-Shalom 1988):
+//! The paper's block diagram (sensors → calibration → Kalman filter → tilt compensation →
+//! heading) does not say what the filter estimates. Here it is two small Kalman filters:
 //!
-//! * **Heading filter** — state `[ψ, ψ̇]` (heading, rad; turn rate, rad/s), constant-rate model
-//!   driven by white angular acceleration. Holding: the turn rate wanders by
-//!   [`ECompassSettings::rest_rate_noise`] per √s. Turning: the rate can reach
-//!   [`ECompassSettings::expected_angular_rate`] within [`ECompassSettings::turn_onset_time`].
-//!   The measurement is the tilt-compensated heading of the raw sample
-//!   ([`crate::tilt::tilt_compensated_heading`]); the innovation is taken on the circle
-//!   ([`crate::conventions::angle_diff`]), so crossing north is nothing special. Its variance
-//!   follows from the sensor noise and the geometry, per sample:
-//!   `R = σ_mag²/H² + σ_down²·(tan² I + tan² θ)` with `H` the horizontal field, `I` the dip,
-//!   `θ` the pitch and `σ_down` the uncertainty of "down" reported by the acceleration gate
-//!   (the accelerometer noise at rest, more while the device accelerates).
-//! * **Tilt filter** — state: the unit "down" vector in the body frame, an isotropic random walk.
-//!   Holding: it wanders by [`ECompassSettings::rest_tilt_rate`]; moving: by
-//!   `expected_angular_rate`. The measurement is `−acc/|acc|` with variance `σ_down²`.
+//! * **Heading filter** — state `[ψ, ψ̇]` (magnetic heading, rad; turn rate, rad/s), a
+//!   constant-turn-rate model driven by white angular acceleration. The measurement is the
+//!   tilt-compensated heading of the raw sample ([`crate::tilt::tilt_compensated_heading`]); the
+//!   innovation is taken on the circle ([`crate::conventions::angle_diff`]) and the state is kept
+//!   in `[0, 2π)`, so crossing north is nothing special (a unit test shows the filter is exactly
+//!   invariant under a 180° shift of all measurements). The measurement variance follows from the
+//!   sensor noise and the geometry, per sample: `R = σ_mag²/H² + σ_down²·(tan² I + tan² θ)` with
+//!   `H` the measured horizontal field, `I` the dip, `θ` the pitch and `σ_down` the uncertainty of
+//!   "down" that the acceleration gate reports (the accelerometer noise at rest, more while the
+//!   device accelerates).
+//! * **Tilt filter** — state: the unit "down" vector in the body frame (isotropic random walk);
+//!   measurement `−acc/|acc|` with variance `σ_down²`. Roll and pitch come from it.
 //!
-//! The two filters are coupled only through the geometry of `R`. Roll and pitch come from the
-//! filtered down vector, heading from the heading filter, and the quaternion from both.
+//! Without a gyroscope nothing measures rotation, so such a filter trades noise against lag: one
+//! fixed process noise cannot both smooth a compass at rest and follow a 90°/s turn. Both
+//! filters therefore **adapt their process noise** (a manoeuvre detector in the manner of
+//! Bar-Shalom's adaptive trackers): a fading-memory mean of the normalised innovations
+//! (0.1 s) is ≈ 0 while the model fits; above 1.3 (≈ 4σ of its value under white noise) the
+//! filter switches from the *holding* noise ([`ECompassSettings::rest_rate_noise`],
+//! [`ECompassSettings::rest_tilt_rate`]) to the *turning* noise (a rate of
+//! [`ECompassSettings::expected_angular_rate`] reached within
+//! [`ECompassSettings::turn_onset_time`]). At the moment a heading manoeuvre is detected the
+//! filter has already lagged for a few samples, so its state is re-fitted to the last 0.12 s of
+//! measurements (a weighted straight-line fit, fused with the widened prior). The quaternion is
+//! composed from roll, pitch and heading.
 //!
 //! # Disturbances
 //!
 //! A [`MagneticGate`] compares |B| and the dip with a reference (learned during the first second,
-//! or given, e.g. from the World Magnetic Model); while they disagree the heading filter only
-//! predicts — it holds the heading, its σ grows — and [`ECompassOutput::magnetic_disturbance`] is
-//! set. An [`AccelerationGate`] compares |a| with g; linear acceleration raises `σ_down`, which
+//! or given, e.g. from the World Magnetic Model). At the first disturbed sample the heading
+//! filter rolls back 8 samples (0.16 s at 50 Hz), discarding what the magnet already bent before
+//! the gate saw it, and from then on only predicts — it holds the heading (the turn rate decays
+//! with a 0.5 s time constant), its σ grows — and [`ECompassOutput::magnetic_disturbance`] is
+//! set until the field has agreed with the reference again for the gate's recovery time. An
+//! [`AccelerationGate`] compares |a| with g; linear acceleration raises `σ_down`, which
 //! down-weights the accelerometer in the tilt filter and the heading measurements through `R`;
 //! [`ECompassOutput::accelerating`] is set.
+//!
+//! Limits (physics, not tuning): a magnet that adds a *horizontal* field perpendicular to the
+//! Earth's changes |B| and the dip only to second order, and without a gyroscope a slow one is
+//! indistinguishable from a turn; the σ of a held heading assumes the device keeps still; near
+//! pitch ±90° the heading of the x axis is undefined and `R` grows as `tan² θ`, so the heading
+//! is held there.
+//!
+//! # Batch use
+//!
+//! [`ECompass::update`] is the whole API; a batch (e.g. the Python bindings'
+//! `update_batch(acc, mag) -> (N, 4)`) is a loop over it with
+//! [`ECompassOutput::quaternion_wxyz`].
 //!
 //! ```
 //! use ecompass_core::conventions::{EarthField, EulerAngles, Frame};
@@ -85,7 +104,7 @@ pub struct ECompassSettings {
     /// Time in which a turn reaches `expected_angular_rate`, s. Default 0.25 s.
     pub turn_onset_time: f32,
     /// How much the turn rate wanders while the device is held still, rad/s per √s
-    /// (the angular-acceleration noise density of the holding model). Default 0.3°/s/√s.
+    /// (the angular-acceleration noise density of the holding model). Default 0.2°/s/√s.
     pub rest_rate_noise: f32,
     /// How fast the tilt wanders while the device is held still, rad/√s (random-walk density of
     /// the holding tilt model). Default 0.3°/√s.
@@ -152,6 +171,19 @@ pub struct ECompassOutput {
     pub accelerating: bool,
 }
 
+impl ECompassOutput {
+    /// The orientation as scalar-first `[w, x, y, z]` (the order of VQF, BROAD and the Python
+    /// bindings), with `w ≥ 0`.
+    pub fn quaternion_wxyz(&self) -> [f32; 4] {
+        let q = if self.orientation.w < 0.0 {
+            -self.orientation
+        } else {
+            self.orientation
+        };
+        [q.w, q.x, q.y, q.z]
+    }
+}
+
 /// Time constant of the manoeuvre detector: the fading-memory mean of the normalised
 /// innovations, s. Short enough to catch a turn within a few samples, long enough that white
 /// noise (and a walking step's sway) averages out.
@@ -163,17 +195,19 @@ const MANOEUVRE_THRESHOLD: f32 = 1.3;
 /// the x axis is undefined and updates are effectively ignored.
 const MIN_COS_PITCH: f32 = 1.7e-3;
 
-/// How far the detector statistic `|m|` says the filter should open up: 0 (hold) … 1 (turn).
-fn manoeuvre_level(m: f32) -> f32 {
-    if m > MANOEUVRE_THRESHOLD {
-        1.0
-    } else {
-        0.0
-    }
-}
+/// Once the tilt filter has seen motion it stays open this long, s: a hand-held device that
+/// wobbles keeps wobbling, and a tilt filter that closes between two sways lags the next one.
+const TILT_MOVING_HANG_TIME: f32 = 1.0;
 
-/// Measurements kept for the re-fit at the start of a manoeuvre (0.12 s at 50 Hz).
-const HISTORY: usize = 6;
+/// Samples of measurements and states kept: the re-fit at the start of a manoeuvre uses the last
+/// `REFIT` measurements (0.12 s at 50 Hz); the onset of a magnetic disturbance rolls the heading
+/// back by `HISTORY` samples (0.16 s at 50 Hz), discarding what the gate caught too late.
+const HISTORY: usize = 8;
+/// Measurements used by the re-fit.
+const REFIT: usize = 6;
+/// While the heading is held (no usable magnetometer), the turn-rate estimate decays to zero
+/// with this time constant, s: without a gyroscope nothing says the turn goes on.
+const HOLD_RATE_TIME: f32 = 0.5;
 
 /// The heading filter: constant turn rate, process noise raised during manoeuvres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -189,6 +223,8 @@ struct HeadingFilter {
     q: [f32; 2],
     /// The last measurements `(heading rad, variance rad²)`; variance 0 marks a gap.
     history: [(f32, f32); HISTORY],
+    /// The state before each of those measurements.
+    past: [(Vector2<f32>, Matrix2<f32>); HISTORY],
     /// Index of the newest entry of `history`.
     newest: usize,
 }
@@ -197,9 +233,12 @@ impl HeadingFilter {
     fn new(heading: f32, variance: f32, q: [f32; 2], rate_variance: f32) -> Self {
         let mut history = [(0.0, 0.0); HISTORY];
         history[0] = (heading, variance);
+        let x = Vector2::new(heading, 0.0);
+        let p = Matrix2::new(variance, 0.0, 0.0, rate_variance);
         Self {
-            x: Vector2::new(heading, 0.0),
-            p: Matrix2::new(variance, 0.0, 0.0, rate_variance),
+            x,
+            p,
+            past: [(x, p); HISTORY],
             detector: 0.0,
             manoeuvring: false,
             q,
@@ -212,12 +251,19 @@ impl HeadingFilter {
     fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>) {
         self.newest = (self.newest + 1) % HISTORY;
         self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
+        self.past[self.newest] = (self.x, self.p);
         let q = if self.manoeuvring {
             self.q[1]
         } else {
             self.q[0]
         };
-        let f = Matrix2::new(1.0, dt, 0.0, 1.0);
+        // Holding without a measurement: the rate decays (a Gauss-Markov rate).
+        let rate_decay = if measurement.is_some() {
+            1.0
+        } else {
+            libm::expf(-dt / HOLD_RATE_TIME)
+        };
+        let f = Matrix2::new(1.0, dt, 0.0, rate_decay);
         let q_mat = Matrix2::new(
             q * dt * dt * dt / 3.0,
             q * dt * dt / 2.0,
@@ -251,12 +297,26 @@ impl HeadingFilter {
         self.p = (self.p + self.p.transpose()) * 0.5;
     }
 
+    /// Undoes the last `HISTORY` samples (they were taken while a disturbance built up that the
+    /// gate had not yet caught) and replaces them by holding.
+    fn roll_back(&mut self, dt: f32) {
+        let oldest = (self.newest + 1) % HISTORY;
+        let (x, p) = self.past[oldest];
+        self.x = x;
+        self.p = p;
+        self.detector = 0.0;
+        self.manoeuvring = false;
+        for _ in 0..HISTORY {
+            self.step(dt, None);
+        }
+    }
+
     /// Weighted least-squares fit of heading and rate to the recent measurements.
     fn refit(&mut self, dt: f32) {
         let (z0, _) = self.history[self.newest];
         let (mut s0, mut s1, mut s2, mut y0, mut y1) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
         let mut n = 0;
-        for k in 0..HISTORY {
+        for k in 0..REFIT {
             let (z, r) = self.history[(self.newest + HISTORY - k) % HISTORY];
             if r <= 0.0 {
                 continue;
@@ -280,7 +340,7 @@ impl HeadingFilter {
         let fit_information = Matrix2::new(s0, s1, s1, s2);
         // The prior, widened by what the turning model allows over the window: it is biased by
         // the lag, but it still carries the long-term average the short fit lacks.
-        let span = HISTORY as f32 * dt;
+        let span = REFIT as f32 * dt;
         let q = self.q[1];
         let widened = self.p
             + Matrix2::new(
@@ -318,6 +378,8 @@ struct TiltFilter {
     variance: f32,
     /// Fading-memory mean of the normalised (tangent) innovation vectors.
     detector: Vec3,
+    /// Time left in the moving mode, s.
+    moving_for: f32,
     /// Random-walk densities while holding and while moving, rad²/s.
     q: [f32; 2],
 }
@@ -328,14 +390,24 @@ impl TiltFilter {
             down,
             variance,
             detector: Vec3::ZERO,
+            moving_for: 0.0,
             q,
         }
     }
 
     fn step(&mut self, dt: f32, measured_down: Vec3, r: f32) {
         // A 2-D innovation: |m| of white noise is larger than in 1-D by √2 on average.
-        let level = manoeuvre_level(self.detector.length() * core::f32::consts::FRAC_1_SQRT_2);
-        let p = self.variance + (self.q[0] + level * (self.q[1] - self.q[0])) * dt;
+        if self.detector.length() * core::f32::consts::FRAC_1_SQRT_2 > MANOEUVRE_THRESHOLD {
+            self.moving_for = TILT_MOVING_HANG_TIME;
+        } else {
+            self.moving_for = (self.moving_for - dt).max(0.0);
+        }
+        let q = if self.moving_for > 0.0 {
+            self.q[1]
+        } else {
+            self.q[0]
+        };
+        let p = self.variance + q * dt;
         let s = p + r;
         let nu = measured_down - self.down;
         // Only the part tangent to the sphere is information about the direction.
@@ -481,6 +553,16 @@ impl ECompass {
         let cos2_pitch = (1.0 - dx * dx).max(MIN_COS_PITCH * MIN_COS_PITCH);
         let tan2_pitch = dx * dx / cos2_pitch;
         let down_var = down_sigma * down_sigma;
+        // The tilt filter trusts the direction of each sample unless |a| departs from g by more
+        // than the gate's tolerance: a vertical acceleration changes |a| but not the direction,
+        // a horizontal one the direction but hardly |a|, so neither | |a| − g | nor its recent
+        // level measures the tilt error of a walking device, whose sway is signal to follow.
+        // Only bumps beyond the tolerance are down-weighted.
+        let excess =
+            (acc_status.deviation.abs() - s.acceleration_gate.acceleration_tolerance).max(0.0);
+        let tilt_sigma =
+            libm::sqrtf(s.accelerometer_noise * s.accelerometer_noise + excess * excess) / gravity;
+        let tilt_var = tilt_sigma * tilt_sigma;
         let sigma_mag = s.magnetometer_noise;
         let r_heading = sigma_mag * sigma_mag / (horizontal * horizontal)
             + down_var * (tan_dip * tan_dip + tan2_pitch);
@@ -494,7 +576,12 @@ impl ECompass {
                     s.rest_rate_noise * s.rest_rate_noise,
                     omega * omega / s.turn_onset_time,
                 ];
-                let q_tilt = [s.rest_tilt_rate * s.rest_tilt_rate, omega * omega * dt];
+                // Moving tilt: a random walk of 2·Ω·dt per sample (hand sway peaks at about
+                // twice the typical turn rate), i.e. the filter follows the accelerometer.
+                let q_tilt = [
+                    s.rest_tilt_rate * s.rest_tilt_rate,
+                    4.0 * omega * omega * dt,
+                ];
                 Filters {
                     heading: HeadingFilter::new(
                         wrap_2pi(measured_heading),
@@ -504,12 +591,15 @@ impl ECompass {
                         q_heading,
                         omega * omega,
                     ),
-                    tilt: TiltFilter::new(measured_down, down_var, q_tilt),
+                    tilt: TiltFilter::new(measured_down, tilt_var, q_tilt),
                 }
             }
             Some(mut f) => {
+                if mag_status.disturbed && !self.magnetic_gate.is_disturbed() {
+                    f.heading.roll_back(dt);
+                }
                 f.heading.step(dt, heading_measurement);
-                f.tilt.step(dt, measured_down, down_var);
+                f.tilt.step(dt, measured_down, tilt_var);
                 f
             }
         };

@@ -42,6 +42,9 @@ struct Run {
     sigma: Vec<f64>,
     mag_flag: Vec<bool>,
     acc_flag: Vec<bool>,
+    /// Tilt error (°): angle between estimated and true "down", filtered and raw accelerometer.
+    tilt_err: Vec<f64>,
+    tilt_raw: Vec<f64>,
     samples: Vec<Sample>,
 }
 
@@ -80,6 +83,8 @@ fn run_with(cfg: &SimConfig, settings: ECompassSettings) -> Run {
         sigma: vec![],
         mag_flag: vec![],
         acc_flag: vec![],
+        tilt_err: vec![],
+        tilt_raw: vec![],
         samples: vec![],
     };
     for s in samples {
@@ -93,6 +98,14 @@ fn run_with(cfg: &SimConfig, settings: ECompassSettings) -> Run {
         r.sigma.push(out.heading_sigma.to_degrees() as f64);
         r.mag_flag.push(out.magnetic_disturbance);
         r.acc_flag.push(out.accelerating);
+        // True and estimated down in the body frame.
+        let down_true = s.orientation().inverse() * cfg.frame.down();
+        let down_est = out.orientation.inverse() * cfg.frame.down();
+        let down_raw = -s.acc.normalize();
+        r.tilt_err
+            .push(down_est.angle_between(down_true).to_degrees() as f64);
+        r.tilt_raw
+            .push(down_raw.angle_between(down_true).to_degrees() as f64);
         r.samples.push(s);
     }
     r
@@ -121,7 +134,10 @@ fn static_level_and_tilted_heading_noise_is_at_most_a_fifth_of_the_raw() {
                 Run::rms(&r.err, &idx),
                 100.0 * honest
             );
+            let (tilt, tilt_raw) = (Run::rms(&r.tilt_err, &idx), Run::rms(&r.tilt_raw, &idx));
+            println!("    tilt error RMS {tilt:.3}° (raw accelerometer {tilt_raw:.3}°)");
             assert!(filt <= 0.2 * raw, "{frame:?} {name}: {filt} vs {raw}");
+            assert!(tilt <= 0.5 * tilt_raw, "tilt {tilt} vs {tilt_raw}");
             assert!(honest >= 0.9, "{frame:?} {name}: σ honest in {honest}");
             assert!(!r.mag_flag.iter().any(|&f| f), "false magnetic alarm");
             assert!(!r.acc_flag.iter().any(|&f| f), "false acceleration alarm");
@@ -212,7 +228,15 @@ fn hand_held_walk_halves_the_raw_heading_error() {
             100.0 * honest,
             100.0 * r.acc_flag.iter().filter(|&&f| f).count() as f64 / r.t.len() as f64
         );
+        println!(
+            "    tilt error RMS {:.2}° (raw accelerometer {:.2}°)",
+            Run::rms(&r.tilt_err, &idx),
+            Run::rms(&r.tilt_raw, &idx)
+        );
         assert!(filt <= 0.5 * raw, "{frame:?}: {filt} vs {raw}");
+        // Without a gyroscope the sway is only seen by the accelerometer: the tilt filter must
+        // follow it, not smooth it away.
+        assert!(Run::rms(&r.tilt_err, &idx) <= 1.25 * Run::rms(&r.tilt_raw, &idx));
         assert!(honest >= 0.9, "σ honest in {honest}");
         let false_mag = r.mag_flag.iter().filter(|&&f| f).count();
         assert_eq!(false_mag, 0, "magnetic alarms during an undisturbed walk");
@@ -352,4 +376,117 @@ fn rejected_samples_leave_the_whole_state_unchanged() {
         ec.update(good.acc, good.mag),
         twin.update(good.acc, good.mag)
     );
+}
+
+/// Robustness of the acceptance figures over 20 seeds, and the hard magnet case. Not part of the
+/// default run (it prints figures for the handoff note and asserts only the acceptance limits
+/// that hold for every seed):
+/// `cargo test --release -p ecompass-core --test ecompass -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn robustness_over_seeds() {
+    let mut static_ratio = 0.0f64;
+    let mut turn_rmse = 0.0f64;
+    let mut after_rms = 0.0f64;
+    let mut after_max = 0.0f64;
+    let mut walk_ratio = 0.0f64;
+    let mut north_max = 0.0f64;
+    let mut honest = [(0.0f64, 0usize); 3];
+    let mut honest_min_run = [1.0f64; 3];
+    for seed in 100..120u64 {
+        let frame = if seed % 2 == 0 {
+            Frame::Ned
+        } else {
+            Frame::Enu
+        };
+        let pose = Pose::deg(
+            0.0,
+            if seed % 4 < 2 { 0.0 } else { 30.0 },
+            seed as f64 * 17.0,
+        );
+        let r = run(&config(frame, Motion::Static(pose), 40.0, seed));
+        let idx = r.idx(5.0, 40.0);
+        static_ratio = static_ratio.max(Run::std(&r.err, &idx) / Run::std(&r.raw, &idx));
+        let h = r.within_2_sigma(&idx);
+        honest[0] = (honest[0].0 + h * idx.len() as f64, honest[0].1 + idx.len());
+        honest_min_run[0] = honest_min_run[0].min(h);
+
+        let rate = if seed % 3 == 0 { -90.0 } else { 90.0 };
+        let r = run(&turn_config(frame, seed, seed as f64 * 23.0, rate));
+        turn_rmse = turn_rmse.max(Run::rms(&r.err, &r.idx(5.0, 6.02)));
+        after_rms = after_rms.max(Run::rms(&r.err, &r.idx(6.5, 10.0)));
+        after_max = after_max.max(Run::max_abs(&r.err, &r.idx(6.5, 10.0)));
+        let idx = r.idx(2.0, 10.0);
+        let h = r.within_2_sigma(&idx);
+        honest[1] = (honest[1].0 + h * idx.len() as f64, honest[1].1 + idx.len());
+        honest_min_run[1] = honest_min_run[1].min(h);
+
+        let r = run(&config(
+            frame,
+            Motion::hand_held_walk(seed as f64 * 29.0),
+            40.0,
+            seed,
+        ));
+        let idx = r.idx(3.0, 40.0);
+        walk_ratio = walk_ratio.max(Run::rms(&r.err, &idx) / Run::rms(&r.raw, &idx));
+        let h = r.within_2_sigma(&idx);
+        honest[2] = (honest[2].0 + h * idx.len() as f64, honest[2].1 + idx.len());
+        honest_min_run[2] = honest_min_run[2].min(h);
+
+        let r = run(&crossing(frame, 359.0, seed));
+        let mut w = r.idx(4.0, 6.0);
+        w.extend(r.idx(10.0, 12.0));
+        north_max = north_max.max(Run::max_abs(&r.err, &w));
+    }
+    let frac = |(s, n): (f64, usize)| 100.0 * s / n as f64;
+    println!(
+        "20 seeds, worst: static σ ratio {static_ratio:.3}; turn RMSE {turn_rmse:.2}°, after-turn \
+         RMS {after_rms:.3}° / max {after_max:.2}°; walk RMSE ratio {walk_ratio:.2}; north \
+         crossing max {north_max:.2}°"
+    );
+    println!(
+        "honest σ (|err| ≤ 2σ), all samples: static {:.1} %, turn {:.1} %, walk {:.1} %; worst \
+         single run: {:.1} %, {:.1} %, {:.1} %",
+        frac(honest[0]),
+        frac(honest[1]),
+        frac(honest[2]),
+        100.0 * honest_min_run[0],
+        100.0 * honest_min_run[1],
+        100.0 * honest_min_run[2]
+    );
+
+    // The hard magnet: 20 µT horizontal and perpendicular to the field, fading in over 1 s. It
+    // changes |B| and the dip only to second order, so no norm/dip gate can see its onset.
+    for ramp in [0.1, 0.5, 1.0] {
+        let mut cfg = config(
+            Frame::Ned,
+            Motion::Static(Pose::deg(0.0, 0.0, 0.0)),
+            20.0,
+            3,
+        );
+        cfg.disturbances = vec![Disturbance::Magnet {
+            envelope: Envelope {
+                start: 10.0,
+                duration: 3.0,
+                ramp,
+            },
+            field: DVec3::new(0.0, 20.0, 0.0),
+            frame: AnomalyFrame::Earth,
+        }];
+        let r = run(&cfg);
+        let idx = r.idx(3.0, 20.0);
+        let first =
+            r.t.iter()
+                .zip(&r.mag_flag)
+                .find(|(_, &f)| f)
+                .map(|(t, _)| t - 10.0);
+        println!(
+            "perpendicular horizontal magnet, ramp {ramp} s: max error {:.1}° (raw {:.1}°), flag \
+             after {:?} s",
+            Run::max_abs(&r.err, &idx),
+            Run::max_abs(&r.raw, &idx),
+            first
+        );
+    }
+    assert!(static_ratio <= 0.2 && turn_rmse <= 2.0 && walk_ratio <= 0.5);
 }
