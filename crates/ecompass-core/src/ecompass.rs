@@ -466,7 +466,7 @@ impl ECompass {
         s.accelerometer_noise = positive(s.accelerometer_noise, 0.05);
         s.expected_angular_rate = positive(s.expected_angular_rate, FRAC_PI_2);
         s.turn_onset_time = positive(s.turn_onset_time, 0.25);
-        s.rest_rate_noise = positive(s.rest_rate_noise, 0.3f32.to_radians());
+        s.rest_rate_noise = positive(s.rest_rate_noise, 0.2f32.to_radians());
         s.rest_tilt_rate = positive(s.rest_tilt_rate, 0.3f32.to_radians());
         if !s.declination.is_finite() {
             s.declination = 0.0;

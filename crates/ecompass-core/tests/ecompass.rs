@@ -490,3 +490,58 @@ fn robustness_over_seeds() {
     }
     assert!(static_ratio <= 0.2 && turn_rmse <= 2.0 && walk_ratio <= 0.5);
 }
+
+/// With the reference given (e.g. from the WMM) there is no learning phase: a magnet present
+/// from the very start is caught, and the estimator holds no heading from it.
+#[test]
+fn a_given_reference_catches_a_magnet_present_at_start_up() {
+    use ecompass_core::gating::MagneticReference;
+    let mut cfg = config(
+        Frame::Ned,
+        Motion::Static(Pose::deg(0.0, 0.0, 100.0)),
+        6.0,
+        12,
+    );
+    cfg.disturbances = vec![Disturbance::Magnet {
+        envelope: Envelope {
+            start: 0.0,
+            duration: 3.0,
+            ramp: 0.0,
+        },
+        field: DVec3::new(0.0, 14.142, -14.142),
+        frame: AnomalyFrame::Earth,
+    }];
+    let given = ECompassSettings {
+        magnetic_reference: Some(MagneticReference::from_earth_field(&cfg.field)),
+        ..ECompassSettings::new(RATE as f32, Frame::Ned)
+    };
+    let r = run_with(&cfg, given);
+    assert!(
+        r.mag_flag[0] && r.mag_flag[r.idx(2.9, 3.0)[0]],
+        "flagged from the first sample"
+    );
+    let after = r.idx(4.5, 6.0);
+    assert!(
+        !after.iter().any(|&i| r.mag_flag[i]),
+        "cleared after the magnet left"
+    );
+    // Once the magnet is gone the true heading is found, and the σ said it was unknown before.
+    assert!(
+        Run::max_abs(&r.err, &after) < 2.0,
+        "{}",
+        Run::max_abs(&r.err, &after)
+    );
+    let learning = run(&cfg);
+    println!(
+        "magnet from start-up: given reference flags {:.0} % of the first 3 s, learned reference \
+         {:.0} %",
+        100.0 * r.idx(0.0, 3.0).iter().filter(|&&i| r.mag_flag[i]).count() as f64 / 150.0,
+        100.0
+            * learning
+                .idx(0.0, 3.0)
+                .iter()
+                .filter(|&&i| learning.mag_flag[i])
+                .count() as f64
+            / 150.0
+    );
+}
