@@ -158,6 +158,7 @@ fn circ_err_deg(a: f64, b: f64) -> f64 {
 #[test]
 fn the_papers_printed_equations_give_wrong_headings() {
     let mut worst = [0.0f64; 5]; // printed all, eqs 3-4 only, eq 6 only, eq 7 only, corrected
+    let mut sum_sq = [0.0f64; 5];
     let mut n_wrong_quadrant = 0;
     let mut n = 0;
     for roll_k in -6..=6 {
@@ -178,11 +179,16 @@ fn the_papers_printed_equations_give_wrong_headings() {
                 let only_6 = corrected::heading(printed::xh(m, cr, cp), printed::yh(m, cr, cp));
                 let only_7 = printed::heading(printed::xh(m, cr, cp), corrected::yh(m, cr));
                 let fixed = corrected::heading(printed::xh(m, cr, cp), corrected::yh(m, cr));
-                for (w, h) in worst
-                    .iter_mut()
-                    .zip([all_printed, only_34, only_6, only_7, fixed])
-                {
-                    *w = w.max(circ_err_deg(h, yaw));
+                for ((w, s2), h) in worst.iter_mut().zip(sum_sq.iter_mut()).zip([
+                    all_printed,
+                    only_34,
+                    only_6,
+                    only_7,
+                    fixed,
+                ]) {
+                    let e = circ_err_deg(h, yaw);
+                    *w = w.max(e);
+                    *s2 += e * e;
                 }
                 if circ_err_deg(only_7, yaw) > 170.0 {
                     n_wrong_quadrant += 1;
@@ -196,6 +202,16 @@ fn the_papers_printed_equations_give_wrong_headings() {
          {:.1}°, only (3)–(4) {:.1}°, only (6) {:.1}°, only (7) {:.1}° ({n_wrong_quadrant} \
          attitudes off by 180°), corrected {:.6}°",
         worst[0], worst[1], worst[2], worst[3], worst[4]
+    );
+    let rms: Vec<f64> = sum_sq.iter().map(|s2| (s2 / n as f64).sqrt()).collect();
+    println!(
+        "RMS heading error: printed {:.1}°, only (3)–(4) {:.1}°, only (6) {:.1}°, only (7) {:.1}°, \
+         corrected {:.6}°",
+        rms[0], rms[1], rms[2], rms[3], rms[4]
+    );
+    assert!(
+        rms[1] > 5.0 && rms[2] > 5.0,
+        "typical, not just worst-case, errors"
     );
     assert!(worst[0] > 30.0, "printed formulas: {}°", worst[0]);
     assert!(
