@@ -6,7 +6,10 @@
 //! | module | stage |
 //! |---|---|
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
-//! | [`tilt`] | tilt-compensated heading from accelerometer + magnetometer |
+//! | [`tilt`] | roll, pitch and tilt-compensated heading from accelerometer + magnetometer |
+//! | [`ecompass`] | the eCompass estimator: Kalman-filtered (IMM) heading and tilt, σ, flags |
+//! | `geomagnetic` (feature `wmm`) | World Magnetic Model: declination, inclination, intensity, true heading |
+//! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
 //! Public geometric types are [`glam`]'s (`Vec3`, `Quat`, f32); the linear algebra inside uses
@@ -32,6 +35,10 @@
 extern crate std;
 
 pub mod conventions;
+pub mod ecompass;
+pub mod gating;
+#[cfg(feature = "wmm")]
+pub mod geomagnetic;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod tilt;

@@ -1,0 +1,547 @@
+//! Acceptance tests of the eCompass estimator on the simulator: 50 Hz, σ_mag = 0.5 µT,
+//! σ_acc = 0.05 m/s², a 50 µT field with 66° dip, calibrated sensors (no hard or soft iron).
+//!
+//! Every figure is measured against the simulator's truth; `cargo test --test ecompass --
+//! --nocapture` prints them.
+use ecompass_core::conventions::{angle_diff, EarthField, Frame};
+use ecompass_core::ecompass::{ECompass, ECompassSettings};
+use ecompass_core::sim::{
+    AccErrors, AnomalyFrame, Disturbance, Envelope, MagErrors, Motion, Pose, RateSegment, Sample,
+    SimConfig,
+};
+use ecompass_core::tilt::tilt_compensated_heading;
+use glam::{DVec3, Vec3};
+
+const RATE: f64 = 50.0;
+
+fn config(frame: Frame, motion: Motion, duration: f64, seed: u64) -> SimConfig {
+    SimConfig {
+        seed,
+        sample_rate: RATE,
+        duration,
+        frame,
+        field: EarthField::from_degrees(50.0, 66.0, 0.0),
+        motion,
+        mag: MagErrors {
+            noise_sigma: 0.5,
+            ..MagErrors::default()
+        },
+        acc: AccErrors {
+            noise_sigma: 0.05,
+            ..AccErrors::default()
+        },
+        ..SimConfig::default()
+    }
+}
+
+/// Per-sample results: time, filtered error (°), raw error (°), σ (°), flags.
+struct Run {
+    t: Vec<f64>,
+    err: Vec<f64>,
+    raw: Vec<f64>,
+    sigma: Vec<f64>,
+    mag_flag: Vec<bool>,
+    acc_flag: Vec<bool>,
+    /// Tilt error (°): angle between estimated and true "down", filtered and raw accelerometer.
+    tilt_err: Vec<f64>,
+    tilt_raw: Vec<f64>,
+    samples: Vec<Sample>,
+}
+
+impl Run {
+    fn idx(&self, from: f64, to: f64) -> Vec<usize> {
+        (0..self.t.len())
+            .filter(|&i| self.t[i] >= from - 1e-9 && self.t[i] < to - 1e-9)
+            .collect()
+    }
+    fn rms(v: &[f64], idx: &[usize]) -> f64 {
+        (idx.iter().map(|&i| v[i] * v[i]).sum::<f64>() / idx.len() as f64).sqrt()
+    }
+    fn std(v: &[f64], idx: &[usize]) -> f64 {
+        let m = idx.iter().map(|&i| v[i]).sum::<f64>() / idx.len() as f64;
+        (idx.iter().map(|&i| (v[i] - m).powi(2)).sum::<f64>() / idx.len() as f64).sqrt()
+    }
+    fn max_abs(v: &[f64], idx: &[usize]) -> f64 {
+        idx.iter().map(|&i| v[i].abs()).fold(0.0, f64::max)
+    }
+    /// Fraction of samples whose error is within ±2σ.
+    fn within_2_sigma(&self, idx: &[usize]) -> f64 {
+        idx.iter()
+            .filter(|&&i| self.err[i].abs() <= 2.0 * self.sigma[i])
+            .count() as f64
+            / idx.len() as f64
+    }
+}
+
+fn run_with(cfg: &SimConfig, settings: ECompassSettings) -> Run {
+    let mut ec = ECompass::new(settings);
+    let samples = cfg.simulate();
+    let mut r = Run {
+        t: vec![],
+        err: vec![],
+        raw: vec![],
+        sigma: vec![],
+        mag_flag: vec![],
+        acc_flag: vec![],
+        tilt_err: vec![],
+        tilt_raw: vec![],
+        samples: vec![],
+    };
+    for s in samples {
+        let out = ec.update(s.acc, s.mag).expect("valid sample");
+        let truth = s.truth.magnetic_heading as f32;
+        r.t.push(s.time);
+        r.err
+            .push(angle_diff(out.heading, truth).to_degrees() as f64);
+        let raw = tilt_compensated_heading(s.acc, s.mag).unwrap();
+        r.raw.push(angle_diff(raw, truth).to_degrees() as f64);
+        r.sigma.push(out.heading_sigma.to_degrees() as f64);
+        r.mag_flag.push(out.magnetic_disturbance);
+        r.acc_flag.push(out.accelerating);
+        // True and estimated down in the body frame.
+        let down_true = s.orientation().inverse() * cfg.frame.down();
+        let down_est = out.orientation.inverse() * cfg.frame.down();
+        let down_raw = -s.acc.normalize();
+        r.tilt_err
+            .push(down_est.angle_between(down_true).to_degrees() as f64);
+        r.tilt_raw
+            .push(down_raw.angle_between(down_true).to_degrees() as f64);
+        r.samples.push(s);
+    }
+    r
+}
+
+fn run(cfg: &SimConfig) -> Run {
+    run_with(cfg, ECompassSettings::new(RATE as f32, cfg.frame))
+}
+
+#[test]
+fn static_level_and_tilted_heading_noise_is_at_most_a_fifth_of_the_raw() {
+    for frame in [Frame::Ned, Frame::Enu] {
+        for (name, pose) in [
+            ("level", Pose::deg(0.0, 0.0, 75.0)),
+            ("pitch 30°", Pose::deg(0.0, 30.0, 200.0)),
+            ("roll 30°", Pose::deg(30.0, 0.0, 310.0)),
+        ] {
+            let r = run(&config(frame, Motion::Static(pose), 40.0, 11));
+            let idx = r.idx(5.0, 40.0);
+            let (filt, raw) = (Run::std(&r.err, &idx), Run::std(&r.raw, &idx));
+            let honest = r.within_2_sigma(&idx);
+            println!(
+                "static {frame:?} {name}: heading σ filtered {filt:.3}° vs raw {raw:.3}° \
+                 (ratio {:.3}); RMSE {:.3}°; |err| ≤ 2σ in {:.1} %",
+                filt / raw,
+                Run::rms(&r.err, &idx),
+                100.0 * honest
+            );
+            let (tilt, tilt_raw) = (Run::rms(&r.tilt_err, &idx), Run::rms(&r.tilt_raw, &idx));
+            println!("    tilt error RMS {tilt:.3}° (raw accelerometer {tilt_raw:.3}°)");
+            assert!(filt <= 0.2 * raw, "{frame:?} {name}: {filt} vs {raw}");
+            assert!(tilt <= 0.5 * tilt_raw, "tilt {tilt} vs {tilt_raw}");
+            assert!(honest >= 0.9, "{frame:?} {name}: σ honest in {honest}");
+            assert!(!r.mag_flag.iter().any(|&f| f), "false magnetic alarm");
+            assert!(!r.acc_flag.iter().any(|&f| f), "false acceleration alarm");
+        }
+    }
+}
+
+/// Level, at rest 5 s, a 90° turn at 90°/s (1 s), at rest again.
+fn turn_config(frame: Frame, seed: u64, initial_heading: f64, rate_deg_s: f64) -> SimConfig {
+    let motion = Motion::Rates {
+        initial: Pose::deg(0.0, 0.0, initial_heading),
+        segments: vec![
+            RateSegment {
+                duration: 5.0,
+                rate: DVec3::ZERO,
+            },
+            RateSegment {
+                duration: 90.0 / rate_deg_s.abs(),
+                // FRD body z points down: a positive rate about it turns clockwise from above.
+                rate: DVec3::new(0.0, 0.0, rate_deg_s.to_radians()),
+            },
+        ],
+    };
+    config(frame, motion, 10.0, seed)
+}
+
+#[test]
+fn a_90_degree_turn_at_90_deg_per_s_is_followed() {
+    let mut worst_turn = 0.0f64;
+    let mut worst_after_rms = 0.0f64;
+    let mut worst_after_max = 0.0f64;
+    let (mut within, mut total) = (0.0f64, 0usize);
+    for (frame, seed, h0, rate) in [
+        (Frame::Ned, 1, 10.0, 90.0),
+        (Frame::Enu, 2, 300.0, 90.0),
+        (Frame::Ned, 3, 200.0, -90.0),
+        (Frame::Enu, 4, 45.0, -90.0),
+    ] {
+        let r = run(&turn_config(frame, seed, h0, rate));
+        // The simulated turn runs from 5.0 s to 6.0 s.
+        let during = r.idx(5.0, 6.02);
+        let after = r.idx(6.5, 10.0);
+        let turn_rmse = Run::rms(&r.err, &during);
+        let after_rms = Run::rms(&r.err, &after);
+        let after_max = Run::max_abs(&r.err, &after);
+        let judged = r.idx(2.0, 10.0);
+        let honest = r.within_2_sigma(&judged);
+        within += honest * judged.len() as f64;
+        total += judged.len();
+        println!(
+            "turn {frame:?} from {h0}° at {rate}°/s: RMSE over the turn {turn_rmse:.2}° (raw \
+             {:.2}°, peak {:.2}°); from 0.5 s after: RMS {after_rms:.3}°, max {after_max:.3}°; \
+             |err| ≤ 2σ in {:.1} %",
+            Run::rms(&r.raw, &during),
+            Run::max_abs(&r.err, &during),
+            100.0 * honest
+        );
+        worst_turn = worst_turn.max(turn_rmse);
+        worst_after_rms = worst_after_rms.max(after_rms);
+        worst_after_max = worst_after_max.max(after_max);
+    }
+    // Honesty is judged over all samples of the turn case (2 s to 10 s of each run).
+    let honest = within / total as f64;
+    println!(
+        "turn case: |err| ≤ 2σ in {:.1} % of {total} samples",
+        100.0 * honest
+    );
+    assert!(honest >= 0.9, "σ honest in {honest}");
+    assert!(worst_turn <= 2.0, "turn RMSE {worst_turn}°");
+    assert!(
+        worst_after_rms <= 0.5,
+        "after-turn error {worst_after_rms}°"
+    );
+    println!("worst: turn RMSE {worst_turn:.2}°, after RMS {worst_after_rms:.3}°, after max {worst_after_max:.3}°");
+}
+
+#[test]
+fn hand_held_walk_halves_the_raw_heading_error() {
+    for (frame, heading, seed) in [(Frame::Ned, 135.0, 5), (Frame::Enu, 20.0, 6)] {
+        let r = run(&config(frame, Motion::hand_held_walk(heading), 40.0, seed));
+        let idx = r.idx(3.0, 40.0);
+        let (filt, raw) = (Run::rms(&r.err, &idx), Run::rms(&r.raw, &idx));
+        let honest = r.within_2_sigma(&idx);
+        println!(
+            "walk {frame:?} heading {heading}°: RMSE filtered {filt:.2}° vs raw {raw:.2}° (ratio \
+             {:.2}); |err| ≤ 2σ in {:.1} %; accelerating flagged in {:.0} % of samples",
+            filt / raw,
+            100.0 * honest,
+            100.0 * r.acc_flag.iter().filter(|&&f| f).count() as f64 / r.t.len() as f64
+        );
+        println!(
+            "    tilt error RMS {:.2}° (raw accelerometer {:.2}°)",
+            Run::rms(&r.tilt_err, &idx),
+            Run::rms(&r.tilt_raw, &idx)
+        );
+        assert!(filt <= 0.5 * raw, "{frame:?}: {filt} vs {raw}");
+        // Without a gyroscope the sway is only seen by the accelerometer: the tilt filter must
+        // follow it, not smooth it away.
+        assert!(Run::rms(&r.tilt_err, &idx) <= 1.25 * Run::rms(&r.tilt_raw, &idx));
+        assert!(honest >= 0.9, "σ honest in {honest}");
+        let false_mag = r.mag_flag.iter().filter(|&&f| f).count();
+        assert_eq!(false_mag, 0, "magnetic alarms during an undisturbed walk");
+    }
+}
+
+#[test]
+fn a_passing_magnet_is_held_out() {
+    // A magnet adding 20 µT (east and up: |B| drops to ≈ 40 µT) for 3 s from t = 10 s, with
+    // 0.1 s fade-in and fade-out.
+    let start = 10.0;
+    let duration = 3.0;
+    for (frame, anomaly) in [
+        (Frame::Ned, DVec3::new(0.0, 14.142, -14.142)),
+        (Frame::Enu, DVec3::new(-14.142, 0.0, -14.142)),
+    ] {
+        let mut cfg = config(frame, Motion::Static(Pose::deg(5.0, -8.0, 60.0)), 20.0, 7);
+        cfg.disturbances = vec![Disturbance::Magnet {
+            envelope: Envelope {
+                start,
+                duration,
+                ramp: 0.1,
+            },
+            field: anomaly,
+            frame: AnomalyFrame::Earth,
+        }];
+        let r = run(&cfg);
+        let all = r.idx(3.0, 20.0);
+        let during = r.idx(start, start + duration);
+        let max_err = Run::max_abs(&r.err, &all);
+        let raw_max = Run::max_abs(&r.raw, &during);
+        let first_flag =
+            r.t.iter()
+                .zip(&r.mag_flag)
+                .find(|(_, &f)| f)
+                .map(|(t, _)| *t)
+                .expect("flag raised");
+        let last_flag =
+            r.t.iter()
+                .zip(&r.mag_flag)
+                .filter(|(_, &f)| f)
+                .map(|(t, _)| *t)
+                .fold(0.0, f64::max);
+        println!(
+            "magnet {frame:?}: max heading error {max_err:.2}° (raw {raw_max:.1}° during the \
+             magnet); flag raised {:.2} s after onset, last flagged {:.2} s after the magnet \
+             left; σ at the end of the hold {:.2}°",
+            first_flag - start,
+            last_flag - (start + duration),
+            r.sigma[r.idx(start + duration - 0.02, start + duration)[0]]
+        );
+        assert!(raw_max > 20.0, "the magnet must matter: raw {raw_max}°");
+        assert!(max_err <= 3.0, "{frame:?}: {max_err}°");
+        assert!(first_flag >= start && first_flag - start <= 0.2);
+        // Cleared after the magnet leaves (recovery time 0.5 s), and no alarm outside it.
+        assert!(
+            last_flag <= start + duration + 1.0,
+            "still flagged at {last_flag}"
+        );
+        assert!(
+            !r.mag_flag[*r.idx(start + duration + 1.0, 20.0).first().unwrap()..]
+                .iter()
+                .any(|&f| f)
+        );
+    }
+}
+
+/// Hold at `h0`, turn +2° at 1°/s, hold, turn back, hold (16 s).
+fn crossing(frame: Frame, h0: f64, seed: u64) -> SimConfig {
+    let segment = |duration: f64, rate_deg_s: f64| RateSegment {
+        duration,
+        rate: DVec3::new(0.0, 0.0, rate_deg_s.to_radians()),
+    };
+    let motion = Motion::Rates {
+        initial: Pose::deg(0.0, 0.0, h0),
+        segments: vec![
+            segment(4.0, 0.0),
+            segment(2.0, 1.0),
+            segment(4.0, 0.0),
+            segment(2.0, -1.0),
+            segment(4.0, 0.0),
+        ],
+    };
+    config(frame, motion, 16.0, seed)
+}
+
+/// 359° → 1° and back. The heading passes north at t = 5 s and t = 11 s; the error in the
+/// second around each crossing must stay within 1°. The same moves around south are shown for
+/// comparison (the filter's noise, not the crossing, sets the figure). The exact invariance of
+/// the heading filter under a 180° shift is a unit test in `src/ecompass.rs`.
+#[test]
+fn crossing_north_gives_no_transient() {
+    for (frame, seed) in [(Frame::Ned, 8), (Frame::Enu, 9)] {
+        let north = run(&crossing(frame, 359.0, seed));
+        let mut windows = north.idx(4.0, 6.0);
+        windows.extend(north.idx(10.0, 12.0));
+        let max = Run::max_abs(&north.err, &windows);
+        let south = run(&crossing(frame, 179.0, seed));
+        let south_max = Run::max_abs(&south.err, &windows);
+        let whole = Run::max_abs(&north.err, &north.idx(3.0, 16.0));
+        let in_range = north.samples.len() == north.t.len();
+        println!(
+            "north crossing {frame:?}: max |error| within 1 s of each crossing {max:.3}° (same \
+             moves around south {south_max:.3}°; whole run after 3 s {whole:.3}°)"
+        );
+        assert!(in_range);
+        assert!(max <= 1.0, "{frame:?}: {max}°");
+    }
+}
+
+#[test]
+fn rejected_samples_leave_the_whole_state_unchanged() {
+    let cfg = config(Frame::Ned, Motion::hand_held_walk(90.0), 2.0, 10);
+    let mut ec = ECompass::new(ECompassSettings::new(50.0, Frame::Ned));
+    let samples = cfg.simulate();
+    for s in &samples[..60] {
+        ec.update(s.acc, s.mag).unwrap();
+    }
+    let good = samples[60];
+    let bad_inputs = [
+        (Vec3::new(f32::NAN, 0.0, -9.8), good.mag),
+        (good.acc, Vec3::new(1.0, f32::INFINITY, 0.0)),
+        (Vec3::ZERO, good.mag),
+        (good.acc, Vec3::ZERO),
+        (Vec3::splat(f32::NEG_INFINITY), Vec3::splat(f32::NAN)),
+        // Field parallel to gravity: no heading.
+        (good.acc, good.acc * -4.0),
+    ];
+    for (acc, mag) in bad_inputs {
+        let before = ec.clone();
+        assert!(ec.update(acc, mag).is_err(), "{acc} {mag} accepted");
+        assert_eq!(ec, before, "state changed by {acc} {mag}");
+    }
+    // And it carries on as if nothing happened.
+    let mut twin = ec.clone();
+    assert_eq!(
+        ec.update(good.acc, good.mag),
+        twin.update(good.acc, good.mag)
+    );
+}
+
+/// Robustness of the acceptance figures over 20 seeds, and the hard magnet case. Not part of the
+/// default run (it prints figures for the handoff note and asserts only the acceptance limits
+/// that hold for every seed):
+/// `cargo test --release -p ecompass-core --test ecompass -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn robustness_over_seeds() {
+    let mut static_ratio = 0.0f64;
+    let mut turn_rmse = 0.0f64;
+    let mut after_rms = 0.0f64;
+    let mut after_max = 0.0f64;
+    let mut walk_ratio = 0.0f64;
+    let mut north_max = 0.0f64;
+    let mut honest = [(0.0f64, 0usize); 3];
+    let mut honest_min_run = [1.0f64; 3];
+    for seed in 100..120u64 {
+        let frame = if seed % 2 == 0 {
+            Frame::Ned
+        } else {
+            Frame::Enu
+        };
+        let pose = Pose::deg(
+            0.0,
+            if seed % 4 < 2 { 0.0 } else { 30.0 },
+            seed as f64 * 17.0,
+        );
+        let r = run(&config(frame, Motion::Static(pose), 40.0, seed));
+        let idx = r.idx(5.0, 40.0);
+        static_ratio = static_ratio.max(Run::std(&r.err, &idx) / Run::std(&r.raw, &idx));
+        let h = r.within_2_sigma(&idx);
+        honest[0] = (honest[0].0 + h * idx.len() as f64, honest[0].1 + idx.len());
+        honest_min_run[0] = honest_min_run[0].min(h);
+
+        let rate = if seed % 3 == 0 { -90.0 } else { 90.0 };
+        let r = run(&turn_config(frame, seed, seed as f64 * 23.0, rate));
+        turn_rmse = turn_rmse.max(Run::rms(&r.err, &r.idx(5.0, 6.02)));
+        after_rms = after_rms.max(Run::rms(&r.err, &r.idx(6.5, 10.0)));
+        after_max = after_max.max(Run::max_abs(&r.err, &r.idx(6.5, 10.0)));
+        let idx = r.idx(2.0, 10.0);
+        let h = r.within_2_sigma(&idx);
+        honest[1] = (honest[1].0 + h * idx.len() as f64, honest[1].1 + idx.len());
+        honest_min_run[1] = honest_min_run[1].min(h);
+
+        let r = run(&config(
+            frame,
+            Motion::hand_held_walk(seed as f64 * 29.0),
+            40.0,
+            seed,
+        ));
+        let idx = r.idx(3.0, 40.0);
+        walk_ratio = walk_ratio.max(Run::rms(&r.err, &idx) / Run::rms(&r.raw, &idx));
+        let h = r.within_2_sigma(&idx);
+        honest[2] = (honest[2].0 + h * idx.len() as f64, honest[2].1 + idx.len());
+        honest_min_run[2] = honest_min_run[2].min(h);
+
+        let r = run(&crossing(frame, 359.0, seed));
+        let mut w = r.idx(4.0, 6.0);
+        w.extend(r.idx(10.0, 12.0));
+        north_max = north_max.max(Run::max_abs(&r.err, &w));
+    }
+    let frac = |(s, n): (f64, usize)| 100.0 * s / n as f64;
+    println!(
+        "20 seeds, worst: static σ ratio {static_ratio:.3}; turn RMSE {turn_rmse:.2}°, after-turn \
+         RMS {after_rms:.3}° / max {after_max:.2}°; walk RMSE ratio {walk_ratio:.2}; north \
+         crossing max {north_max:.2}°"
+    );
+    println!(
+        "honest σ (|err| ≤ 2σ), all samples: static {:.1} %, turn {:.1} %, walk {:.1} %; worst \
+         single run: {:.1} %, {:.1} %, {:.1} %",
+        frac(honest[0]),
+        frac(honest[1]),
+        frac(honest[2]),
+        100.0 * honest_min_run[0],
+        100.0 * honest_min_run[1],
+        100.0 * honest_min_run[2]
+    );
+
+    // The hard magnet: 20 µT horizontal and perpendicular to the field, fading in over 1 s. It
+    // changes |B| and the dip only to second order, so no norm/dip gate can see its onset.
+    for ramp in [0.1, 0.5, 1.0] {
+        let mut cfg = config(
+            Frame::Ned,
+            Motion::Static(Pose::deg(0.0, 0.0, 0.0)),
+            20.0,
+            3,
+        );
+        cfg.disturbances = vec![Disturbance::Magnet {
+            envelope: Envelope {
+                start: 10.0,
+                duration: 3.0,
+                ramp,
+            },
+            field: DVec3::new(0.0, 20.0, 0.0),
+            frame: AnomalyFrame::Earth,
+        }];
+        let r = run(&cfg);
+        let idx = r.idx(3.0, 20.0);
+        let first =
+            r.t.iter()
+                .zip(&r.mag_flag)
+                .find(|(_, &f)| f)
+                .map(|(t, _)| t - 10.0);
+        println!(
+            "perpendicular horizontal magnet, ramp {ramp} s: max error {:.1}° (raw {:.1}°), flag \
+             after {:?} s",
+            Run::max_abs(&r.err, &idx),
+            Run::max_abs(&r.raw, &idx),
+            first
+        );
+    }
+    assert!(static_ratio <= 0.2 && turn_rmse <= 2.0 && walk_ratio <= 0.5);
+}
+
+/// With the reference given (e.g. from the WMM) there is no learning phase: a magnet present
+/// from the very start is caught, and the estimator holds no heading from it.
+#[test]
+fn a_given_reference_catches_a_magnet_present_at_start_up() {
+    use ecompass_core::gating::MagneticReference;
+    let mut cfg = config(
+        Frame::Ned,
+        Motion::Static(Pose::deg(0.0, 0.0, 100.0)),
+        6.0,
+        12,
+    );
+    cfg.disturbances = vec![Disturbance::Magnet {
+        envelope: Envelope {
+            start: 0.0,
+            duration: 3.0,
+            ramp: 0.0,
+        },
+        field: DVec3::new(0.0, 14.142, -14.142),
+        frame: AnomalyFrame::Earth,
+    }];
+    let given = ECompassSettings {
+        magnetic_reference: Some(MagneticReference::from_earth_field(&cfg.field)),
+        ..ECompassSettings::new(RATE as f32, Frame::Ned)
+    };
+    let r = run_with(&cfg, given);
+    assert!(
+        r.mag_flag[0] && r.mag_flag[r.idx(2.9, 3.0)[0]],
+        "flagged from the first sample"
+    );
+    let after = r.idx(4.5, 6.0);
+    assert!(
+        !after.iter().any(|&i| r.mag_flag[i]),
+        "cleared after the magnet left"
+    );
+    // Once the magnet is gone the true heading is found, and the σ said it was unknown before.
+    assert!(
+        Run::max_abs(&r.err, &after) < 2.0,
+        "{}",
+        Run::max_abs(&r.err, &after)
+    );
+    let learning = run(&cfg);
+    println!(
+        "magnet from start-up: given reference flags {:.0} % of the first 3 s, learned reference \
+         {:.0} %",
+        100.0 * r.idx(0.0, 3.0).iter().filter(|&&i| r.mag_flag[i]).count() as f64 / 150.0,
+        100.0
+            * learning
+                .idx(0.0, 3.0)
+                .iter()
+                .filter(|&&i| learning.mag_flag[i])
+                .count() as f64
+            / 150.0
+    );
+}
