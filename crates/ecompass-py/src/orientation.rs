@@ -1,7 +1,7 @@
 //! Heading from quaternions and from raw accelerometer + magnetometer samples.
 use crate::arrays::{finite_vec3_rows, quat_rows, same_length, scalars_out};
 use ecompass_core::conventions::heading_deg;
-use ecompass_core::tilt::tilt_compensated_heading;
+use ecompass_core::tilt::{tilt_compensated_heading, SampleError};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -36,20 +36,20 @@ pub fn tilt_heading(
     let (acc, single_acc) = finite_vec3_rows(acc, "acc")?;
     let (mag, single_mag) = finite_vec3_rows(mag, "mag")?;
     same_length(acc.len(), mag.len(), "acc and mag")?;
-    let result: Result<Vec<f64>, usize> = py.detach(|| {
+    let result: Result<Vec<f64>, (usize, SampleError)> = py.detach(|| {
         acc.iter()
             .zip(&mag)
             .enumerate()
             .map(|(i, (a, m))| {
                 tilt_compensated_heading(*a, *m)
                     .map(|h| wrap_360((h as f64).to_degrees()))
-                    .ok_or(i)
+                    .map_err(|e| (i, e))
             })
             .collect()
     });
-    let out = result.map_err(|i| {
+    let out = result.map_err(|(i, e)| {
         PyValueError::new_err(format!(
-            "row {i}: no heading: acc or mag is zero, or the field is parallel to gravity (acc={:?}, mag={:?})",
+            "row {i}: no heading: {e} (acc={:?}, mag={:?})",
             acc[i].to_array(),
             mag[i].to_array()
         ))
