@@ -1,0 +1,287 @@
+//! ST LIS2MDL 3-axis magnetometer (also the magnetometer die of the LSM303AGR).
+//!
+//! Source for every constant: ST, *LIS2MDL — Digital output magnetic sensor: ultra-low-power,
+//! high-performance 3-axis magnetometer*, datasheet DS12144 Rev 6, and application note AN5069
+//! Rev 3 (October 2020):
+//! - I2C address 0x1E (§6.1.1); identity `WHO_AM_I` (0x4F) = 0x40 (§8.4).
+//! - `CFG_REG_A` (0x60): `COMP_TEMP_EN` bit 7, `REBOOT` 6, `SOFT_RST` 5, `LP` 4, `ODR[1:0]` bits
+//!   3:2 (10/20/50/100 Hz), `MD[1:0]` bits 1:0 (continuous/single/idle) (§8.5).
+//! - `CFG_REG_B` (0x61): `OFF_CANC` bit 1 (offset cancellation), `LPF` bit 0 (§8.6).
+//! - `CFG_REG_C` (0x62): `BDU` bit 4 (§8.7).
+//! - `STATUS_REG` (0x67): `Zyxor` bit 7 (overrun), `Zyxda` bit 3 (new data) (§8.10).
+//! - `OUTX_L_REG`…`OUTZ_H_REG` (0x68–0x6D): x, y, z, 16-bit two's complement, little-endian
+//!   (§8.11–8.13); the register address auto-increments on a multi-byte read.
+//! - Sensitivity 1.5 mgauss/LSB = 0.15 µT/LSB; fixed range ±50 gauss (Table 2). There is no
+//!   overflow flag: an axis at the end of the i16 code range is reported as saturated.
+//!
+//! The chip's axes are right-handed as printed in the datasheet's pin-out figure; the driver
+//! reports them in the body frame through [`AxisRemap`] (identity by default).
+//!
+//! ```
+//! # use embedded_hal_mock::eh1::i2c::{Mock, Transaction as T};
+//! use ecompass_drivers::lis2mdl::{DataRate, Lis2mdl};
+//! # let mut bus = Mock::new(&[
+//! #     T::write_read(0x1E, vec![0x4F], vec![0x40]),
+//! #     T::write(0x1E, vec![0x60, 0x8C, 0x02, 0x10]),
+//! #     T::write_read(0x1E, vec![0x67], vec![0x08, 100, 0, 0x9C, 0xFF, 0xE8, 0x03]),
+//! # ]);
+//! let mut mag = Lis2mdl::new(bus.clone()).with_data_rate(DataRate::Hz100);
+//! mag.init()?;
+//! let b = mag.magnetic_field()?; // µT, body frame
+//! assert!((b.x - 15.0).abs() < 1e-4 && (b.y + 15.0).abs() < 1e-4 && (b.z - 150.0).abs() < 1e-3);
+//! # mag.destroy(); bus.done();
+//! # Ok::<(), ecompass_drivers::Error<embedded_hal_mock::eh1::i2c::Error>>(())
+//! ```
+use glam::Vec3;
+
+use crate::bus::{constructors, dual_api, impl_sensor, Bus, BusError, RegisterBus, RegisterBusExt};
+use crate::decode::{i16_saturated, i16x3_le, to_body, widen};
+use crate::{AxisRemap, Error, Status};
+
+/// Register addresses and bits (DS12144 §8).
+pub mod register {
+    /// The chip's only I2C address (§6.1.1).
+    pub const ADDRESS: u8 = 0x1E;
+    /// `WHO_AM_I`.
+    pub const WHO_AM_I: u8 = 0x4F;
+    /// `WHO_AM_I` contents.
+    pub const WHO_AM_I_VALUE: u8 = 0x40;
+    /// `CFG_REG_A`.
+    pub const CFG_REG_A: u8 = 0x60;
+    /// `CFG_REG_B`.
+    pub const CFG_REG_B: u8 = 0x61;
+    /// `CFG_REG_C`.
+    pub const CFG_REG_C: u8 = 0x62;
+    /// `STATUS_REG`.
+    pub const STATUS_REG: u8 = 0x67;
+    /// `OUTX_L_REG` (first of six output bytes).
+    pub const OUTX_L_REG: u8 = 0x68;
+    /// `CFG_REG_A.COMP_TEMP_EN`: temperature compensation (the datasheet requires it on).
+    pub const COMP_TEMP_EN: u8 = 1 << 7;
+    /// `CFG_REG_A.SOFT_RST`.
+    pub const SOFT_RST: u8 = 1 << 5;
+    /// `CFG_REG_A.LP`: low-power mode.
+    pub const LP: u8 = 1 << 4;
+    /// `CFG_REG_B.OFF_CANC`: offset cancellation (set/reset pulses).
+    pub const OFF_CANC: u8 = 1 << 1;
+    /// `CFG_REG_C.BDU`: block data update.
+    pub const BDU: u8 = 1 << 4;
+    /// `STATUS_REG.Zyxda`: new x, y, z data.
+    pub const ZYXDA: u8 = 1 << 3;
+    /// `STATUS_REG.Zyxor`: x, y, z data overrun.
+    pub const ZYXOR: u8 = 1 << 7;
+    /// Sensitivity, µT per LSB (1.5 mgauss/LSB).
+    pub const UT_PER_LSB: f32 = 0.15;
+}
+
+/// Output data rate, `CFG_REG_A.ODR`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt-03", derive(defmt::Format))]
+pub enum DataRate {
+    /// 10 Hz (reset default).
+    #[default]
+    Hz10 = 0,
+    /// 20 Hz.
+    Hz20 = 1,
+    /// 50 Hz.
+    Hz50 = 2,
+    /// 100 Hz.
+    Hz100 = 3,
+}
+
+/// Operating mode, `CFG_REG_A.MD`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt-03", derive(defmt::Format))]
+pub enum Mode {
+    /// Continuous conversion at the data rate.
+    #[default]
+    Continuous = 0,
+    /// One conversion, then idle.
+    Single = 1,
+    /// Idle (reset default).
+    Idle = 3,
+}
+
+/// Power mode, `CFG_REG_A.LP`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt-03", derive(defmt::Format))]
+pub enum PowerMode {
+    /// High resolution (reset default).
+    #[default]
+    HighResolution,
+    /// Low power (more noise).
+    LowPower,
+}
+
+/// The three configuration registers, from the settings (pure, shared with the LSM303AGR).
+pub(crate) fn config_bytes(rate: DataRate, mode: Mode, power: PowerMode) -> [u8; 3] {
+    use register::*;
+    let lp = if power == PowerMode::LowPower { LP } else { 0 };
+    [
+        COMP_TEMP_EN | lp | ((rate as u8) << 2) | mode as u8,
+        OFF_CANC,
+        BDU,
+    ]
+}
+
+/// Decodes `STATUS_REG` + the six output bytes (7 bytes from 0x67).
+pub(crate) fn decode_sample(b: &[u8; 7]) -> (Status, [i16; 3]) {
+    let status = Status {
+        data_ready: b[0] & register::ZYXDA != 0,
+        overrun: b[0] & register::ZYXOR != 0,
+    };
+    (status, i16x3_le(&b[1..7]))
+}
+
+/// Status + raw → field (µT, body), with the not-ready and saturation checks.
+pub(crate) fn field<E>(status: Status, raw: [i16; 3], remap: &AxisRemap) -> Result<Vec3, Error<E>> {
+    if !status.data_ready {
+        return Err(Error::NotReady);
+    }
+    if i16_saturated(raw) {
+        return Err(Error::Overflow);
+    }
+    Ok(to_body(widen(raw), register::UT_PER_LSB, remap))
+}
+
+/// LIS2MDL driver. `M` is [`Blocking`](crate::Blocking) or [`Async`](crate::Async).
+#[derive(Debug)]
+pub struct Lis2mdl<I2C, M = crate::Blocking> {
+    bus: Bus<I2C, M>,
+    remap: AxisRemap,
+    rate: DataRate,
+    mode: Mode,
+    power: PowerMode,
+}
+
+constructors!(Lis2mdl, (), |bus| Lis2mdl {
+    bus,
+    remap: AxisRemap::IDENTITY,
+    rate: DataRate::Hz50,
+    mode: Mode::Continuous,
+    power: PowerMode::HighResolution,
+});
+
+impl<I2C, M> Lis2mdl<I2C, M> {
+    /// Sets the chip → body axis mapping (identity by default).
+    pub fn with_axes(mut self, remap: AxisRemap) -> Self {
+        self.remap = remap;
+        self
+    }
+    /// The chip → body axis mapping.
+    pub fn axes(&self) -> AxisRemap {
+        self.remap
+    }
+    /// Sets the data rate that [`init`](Self::init) will configure.
+    pub fn with_data_rate(mut self, rate: DataRate) -> Self {
+        self.rate = rate;
+        self
+    }
+    /// The configured data rate.
+    pub fn data_rate(&self) -> DataRate {
+        self.rate
+    }
+    /// Gives the bus back.
+    pub fn destroy(self) -> I2C {
+        self.bus.i2c
+    }
+}
+
+impl<I2C, M> Lis2mdl<I2C, M>
+where
+    Bus<I2C, M>: RegisterBus,
+{
+    async fn write_config(&mut self) -> Result<(), BusError<Bus<I2C, M>>> {
+        let [a, b, c] = config_bytes(self.rate, self.mode, self.power);
+        self.bus
+            .write(register::ADDRESS, &[register::CFG_REG_A, a, b, c])
+            .await
+            .map_err(Error::Bus)
+    }
+    async fn init_inner(&mut self) -> Result<(), BusError<Bus<I2C, M>>> {
+        self.check_identity_inner().await?;
+        self.mode = Mode::Continuous;
+        self.write_config().await
+    }
+    async fn check_identity_inner(&mut self) -> Result<(), BusError<Bus<I2C, M>>> {
+        self.bus
+            .check_identity(register::ADDRESS, register::WHO_AM_I, register::WHO_AM_I_VALUE)
+            .await
+    }
+    async fn set_data_rate_inner(&mut self, rate: DataRate) -> Result<(), BusError<Bus<I2C, M>>> {
+        let old = self.rate;
+        self.rate = rate;
+        let r = self.write_config().await;
+        if r.is_err() {
+            self.rate = old;
+        }
+        r
+    }
+    async fn set_mode_inner(&mut self, mode: Mode) -> Result<(), BusError<Bus<I2C, M>>> {
+        let old = self.mode;
+        self.mode = mode;
+        let r = self.write_config().await;
+        if r.is_err() {
+            self.mode = old;
+        }
+        r
+    }
+    async fn set_power_mode_inner(
+        &mut self,
+        power: PowerMode,
+    ) -> Result<(), BusError<Bus<I2C, M>>> {
+        let old = self.power;
+        self.power = power;
+        let r = self.write_config().await;
+        if r.is_err() {
+            self.power = old;
+        }
+        r
+    }
+    async fn sample(&mut self) -> Result<(Status, [i16; 3]), BusError<Bus<I2C, M>>> {
+        let mut b = [0u8; 7];
+        self.bus
+            .read_registers(register::ADDRESS, register::STATUS_REG, &mut b)
+            .await?;
+        Ok(decode_sample(&b))
+    }
+    async fn status_inner(&mut self) -> Result<Status, BusError<Bus<I2C, M>>> {
+        let s = self
+            .bus
+            .read_register(register::ADDRESS, register::STATUS_REG)
+            .await?;
+        Ok(decode_sample(&[s, 0, 0, 0, 0, 0, 0]).0)
+    }
+    async fn raw_inner(&mut self) -> Result<[i16; 3], BusError<Bus<I2C, M>>> {
+        Ok(self.sample().await?.1)
+    }
+    async fn field_inner(&mut self) -> Result<Vec3, BusError<Bus<I2C, M>>> {
+        let (status, raw) = self.sample().await?;
+        field(status, raw, &self.remap)
+    }
+}
+
+dual_api! {
+    Lis2mdl;
+    /// Checks `WHO_AM_I`, then configures continuous mode at the data rate (50 Hz unless set
+    /// with [`with_data_rate`](Self::with_data_rate)) with temperature compensation, offset
+    /// cancellation and block data update.
+    fn init(&mut self) -> () = init_inner;
+    /// Reads `WHO_AM_I`: [`Error::WrongDevice`] with the value found unless it is 0x40.
+    fn check_identity(&mut self) -> () = check_identity_inner;
+    /// Sets the output data rate.
+    fn set_data_rate(&mut self, rate: DataRate) -> () = set_data_rate_inner;
+    /// Sets the operating mode.
+    fn set_mode(&mut self, mode: Mode) -> () = set_mode_inner;
+    /// Sets the power mode.
+    fn set_power_mode(&mut self, power: PowerMode) -> () = set_power_mode_inner;
+    /// Reads `STATUS_REG`: new data ready, data overrun.
+    fn status(&mut self) -> Status = status_inner;
+    /// Reads the raw output (chip axes, LSB), without any check.
+    fn raw_magnetic_field(&mut self) -> [i16; 3] = raw_inner;
+    /// Reads one sample: µT, body frame. [`Error::NotReady`] if no new data,
+    /// [`Error::Overflow`] if an axis is saturated.
+    fn magnetic_field(&mut self) -> Vec3 = field_inner;
+}
+
+impl_sensor!(Lis2mdl, Magnetometer, magnetic_field);

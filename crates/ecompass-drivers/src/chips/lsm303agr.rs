@@ -1,0 +1,392 @@
+//! ST LSM303AGR eCompass: 3-axis accelerometer + 3-axis magnetometer (the micro:bit v2 chip).
+//!
+//! Source for every constant: ST, *LSM303AGR — Ultra-compact high-performance eCompass
+//! module: ultra-low-power 3D accelerometer and 3D magnetometer*, datasheet DocID027765 Rev 7:
+//! - I2C addresses: accelerometer 0x19, magnetometer 0x1E (§6.1.1, Table 20/21).
+//! - Accelerometer: `WHO_AM_I_A` (0x0F) = 0x33; `CTRL_REG1_A` (0x20): `ODR[3:0]` bits 7:4,
+//!   `LPen` bit 3, `Zen/Yen/Xen` bits 2:0; `CTRL_REG4_A` (0x23): `BDU` bit 7, `FS[1:0]` bits 5:4,
+//!   `HR` bit 3; `STATUS_REG_A` (0x27): `ZYXOR` bit 7, `ZYXDA` bit 3; `OUT_X_L_A`…`OUT_Z_H_A`
+//!   (0x28–0x2D), little-endian, left-justified 8/10/12-bit two's complement (§8.1–8.16). A
+//!   multi-byte read needs the MSB of the sub-address set (auto-increment, §6.1.1).
+//! - Accelerometer sensitivity (Table 3), mg/digit, for ±2/±4/±8/±16 g: high-resolution (12-bit)
+//!   0.98 / 1.95 / 3.9 / 11.72; normal (10-bit) 3.9 / 7.82 / 15.63 / 46.9; low-power (8-bit)
+//!   15.63 / 31.26 / 62.52 / 187.58. ODR codes (Table 31): 1/10/25/50/100/200/400 Hz = 1…7,
+//!   1.620 kHz (low-power only) = 8, 1.344 kHz (HR/normal) or 5.376 kHz (low-power) = 9.
+//! - Magnetometer: the LIS2MDL die, same registers (0x4F = 0x40, 0x60–0x6D) and 1.5 mgauss/LSB;
+//!   see [`lis2mdl`](crate::lis2mdl).
+//!
+//! The accelerometer reports specific force: +1 g on z lying flat, top up. Both sensors' axes are
+//! taken as drawn (aligned) in the datasheet's axis figure; one [`AxisRemap`] maps both to the
+//! body frame. The LSM303AGR's `WHO_AM_I_M` equals the LIS2MDL's; [`probe`](crate::probe) tells
+//! them apart by the accelerometer at 0x19.
+use glam::Vec3;
+
+use crate::bus::{constructors, dual_api, impl_sensor, Bus, BusError, RegisterBus, RegisterBusExt};
+use crate::decode::{si, to_body};
+use crate::lis2mdl::{self, DataRate as MagDataRate, Mode as MagMode, PowerMode as MagPowerMode};
+use crate::{AxisRemap, Error, Status};
+
+/// Register addresses and bits (DocID027765 §8).
+pub mod register {
+    /// Accelerometer I2C address.
+    pub const ACCEL_ADDRESS: u8 = 0x19;
+    /// Magnetometer I2C address.
+    pub const MAG_ADDRESS: u8 = 0x1E;
+    /// `WHO_AM_I_A`.
+    pub const WHO_AM_I_A: u8 = 0x0F;
+    /// `WHO_AM_I_A` contents.
+    pub const WHO_AM_I_A_VALUE: u8 = 0x33;
+    /// `CTRL_REG1_A`.
+    pub const CTRL_REG1_A: u8 = 0x20;
+    /// `CTRL_REG4_A`.
+    pub const CTRL_REG4_A: u8 = 0x23;
+    /// `STATUS_REG_A`.
+    pub const STATUS_REG_A: u8 = 0x27;
+    /// `OUT_X_L_A`.
+    pub const OUT_X_L_A: u8 = 0x28;
+    /// Sub-address MSB: auto-increment on multi-byte accelerometer transfers.
+    pub const AUTO_INCREMENT: u8 = 0x80;
+    /// `CTRL_REG1_A.LPen`.
+    pub const LPEN: u8 = 1 << 3;
+    /// `CTRL_REG1_A` Zen | Yen | Xen.
+    pub const XYZ_EN: u8 = 0x07;
+    /// `CTRL_REG4_A.BDU`.
+    pub const BDU: u8 = 1 << 7;
+    /// `CTRL_REG4_A.HR`.
+    pub const HR: u8 = 1 << 3;
+    /// `STATUS_REG_A.ZYXDA`.
+    pub const ZYXDA: u8 = 1 << 3;
+    /// `STATUS_REG_A.ZYXOR`.
+    pub const ZYXOR: u8 = 1 << 7;
+    pub use crate::lis2mdl::register::{
+        CFG_REG_A as CFG_REG_A_M, OUTX_L_REG as OUTX_L_REG_M, STATUS_REG as STATUS_REG_M,
+        WHO_AM_I as WHO_AM_I_M, WHO_AM_I_VALUE as WHO_AM_I_M_VALUE,
+    };
+}
+
+/// Accelerometer full scale, `CTRL_REG4_A.FS`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt-03", derive(defmt::Format))]
+pub enum AccelRange {
+    /// ±2 g (reset default).
+    #[default]
+    G2 = 0,
+    /// ±4 g.
+    G4 = 1,
+    /// ±8 g.
+    G8 = 2,
+    /// ±16 g.
+    G16 = 3,
+}
+
+/// Accelerometer resolution/power mode (`CTRL_REG1_A.LPen`, `CTRL_REG4_A.HR`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt-03", derive(defmt::Format))]
+pub enum AccelMode {
+    /// 8-bit low-power mode.
+    LowPower,
+    /// 10-bit normal mode (reset default).
+    Normal,
+    /// 12-bit high-resolution mode.
+    #[default]
+    HighResolution,
+}
+
+/// Accelerometer output data rate, `CTRL_REG1_A.ODR`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt-03", derive(defmt::Format))]
+pub enum AccelDataRate {
+    /// Power-down.
+    PowerDown = 0,
+    /// 1 Hz.
+    Hz1 = 1,
+    /// 10 Hz.
+    Hz10 = 2,
+    /// 25 Hz.
+    Hz25 = 3,
+    /// 50 Hz.
+    Hz50 = 4,
+    /// 100 Hz.
+    #[default]
+    Hz100 = 5,
+    /// 200 Hz.
+    Hz200 = 6,
+    /// 400 Hz.
+    Hz400 = 7,
+    /// 1.620 kHz, low-power mode only.
+    Hz1620 = 8,
+    /// 1.344 kHz, normal and high-resolution modes only.
+    Hz1344 = 9,
+    /// 5.376 kHz, low-power mode only (same code as 1.344 kHz).
+    Hz5376 = 10,
+}
+
+impl AccelMode {
+    /// Significant bits of the left-justified output.
+    pub const fn bits(self) -> u32 {
+        match self {
+            AccelMode::LowPower => 8,
+            AccelMode::Normal => 10,
+            AccelMode::HighResolution => 12,
+        }
+    }
+}
+
+/// mg per digit (Table 3).
+pub(crate) const fn mg_per_digit(mode: AccelMode, range: AccelRange) -> f32 {
+    const TABLE: [[f32; 4]; 3] = [
+        [15.63, 31.26, 62.52, 187.58],
+        [3.9, 7.82, 15.63, 46.9],
+        [0.98, 1.95, 3.9, 11.72],
+    ];
+    TABLE[mode as usize][range as usize]
+}
+
+/// `CTRL_REG1_A` and `CTRL_REG4_A`, or `None` if the rate does not exist in the mode.
+pub(crate) fn accel_config(
+    rate: AccelDataRate,
+    mode: AccelMode,
+    range: AccelRange,
+) -> Option<[u8; 2]> {
+    use register::*;
+    let lp = mode == AccelMode::LowPower;
+    let odr = match rate {
+        AccelDataRate::Hz1620 if !lp => return None,
+        AccelDataRate::Hz1344 if lp => return None,
+        AccelDataRate::Hz5376 if !lp => return None,
+        AccelDataRate::Hz5376 => 9,
+        r => r as u8,
+    };
+    let ctrl1 = (odr << 4) | if lp { LPEN } else { 0 } | XYZ_EN;
+    let hr = if mode == AccelMode::HighResolution { HR } else { 0 };
+    Some([ctrl1, BDU | ((range as u8) << 4) | hr])
+}
+
+/// `STATUS_REG_A` + 6 output bytes → status and right-justified counts.
+pub(crate) fn decode_accel(b: &[u8; 7], mode: AccelMode) -> (Status, [i32; 3]) {
+    let shift = 16 - mode.bits();
+    let axis = |i: usize| (i16::from_le_bytes([b[1 + 2 * i], b[2 + 2 * i]]) >> shift) as i32;
+    (
+        Status {
+            data_ready: b[0] & register::ZYXDA != 0,
+            overrun: b[0] & register::ZYXOR != 0,
+        },
+        [axis(0), axis(1), axis(2)],
+    )
+}
+
+/// Counts → m/s² (body), with the not-ready and saturation checks.
+pub(crate) fn acceleration<E>(
+    status: Status,
+    counts: [i32; 3],
+    mode: AccelMode,
+    range: AccelRange,
+    remap: &AxisRemap,
+) -> Result<Vec3, Error<E>> {
+    if !status.data_ready {
+        return Err(Error::NotReady);
+    }
+    let max = (1i32 << (mode.bits() - 1)) - 1;
+    if counts.iter().any(|&c| c >= max || c <= -max - 1) {
+        return Err(Error::Overflow);
+    }
+    Ok(to_body(
+        counts,
+        mg_per_digit(mode, range) * si::MPS2_PER_MG,
+        remap,
+    ))
+}
+
+/// LSM303AGR driver (both sensors). `M` is [`Blocking`](crate::Blocking) or
+/// [`Async`](crate::Async).
+#[derive(Debug)]
+pub struct Lsm303agr<I2C, M = crate::Blocking> {
+    bus: Bus<I2C, M>,
+    remap: AxisRemap,
+    accel_rate: AccelDataRate,
+    accel_mode: AccelMode,
+    accel_range: AccelRange,
+    mag_rate: MagDataRate,
+}
+
+constructors!(Lsm303agr, (), |bus| Lsm303agr {
+    bus,
+    remap: AxisRemap::IDENTITY,
+    accel_rate: AccelDataRate::Hz100,
+    accel_mode: AccelMode::HighResolution,
+    accel_range: AccelRange::G2,
+    mag_rate: MagDataRate::Hz50,
+});
+
+impl<I2C, M> Lsm303agr<I2C, M> {
+    /// Sets the chip → body axis mapping (identity by default), for both sensors.
+    pub fn with_axes(mut self, remap: AxisRemap) -> Self {
+        self.remap = remap;
+        self
+    }
+    /// The accelerometer range.
+    pub fn accel_range(&self) -> AccelRange {
+        self.accel_range
+    }
+    /// The accelerometer mode.
+    pub fn accel_mode(&self) -> AccelMode {
+        self.accel_mode
+    }
+    /// Gives the bus back.
+    pub fn destroy(self) -> I2C {
+        self.bus.i2c
+    }
+}
+
+impl<I2C, M> Lsm303agr<I2C, M>
+where
+    Bus<I2C, M>: RegisterBus,
+{
+    async fn write_accel(
+        &mut self,
+        rate: AccelDataRate,
+        mode: AccelMode,
+        range: AccelRange,
+    ) -> Result<(), BusError<Bus<I2C, M>>> {
+        let [c1, c4] = accel_config(rate, mode, range).ok_or(Error::InvalidConfiguration)?;
+        let a = register::ACCEL_ADDRESS;
+        self.bus.write_register(a, register::CTRL_REG1_A, c1).await?;
+        self.bus.write_register(a, register::CTRL_REG4_A, c4).await?;
+        (self.accel_rate, self.accel_mode, self.accel_range) = (rate, mode, range);
+        Ok(())
+    }
+    async fn write_mag(&mut self, rate: MagDataRate) -> Result<(), BusError<Bus<I2C, M>>> {
+        let [a, b, c] =
+            lis2mdl::config_bytes(rate, MagMode::Continuous, MagPowerMode::HighResolution);
+        self.bus
+            .write(register::MAG_ADDRESS, &[register::CFG_REG_A_M, a, b, c])
+            .await
+            .map_err(Error::Bus)?;
+        self.mag_rate = rate;
+        Ok(())
+    }
+    async fn check_identity_inner(&mut self) -> Result<(), BusError<Bus<I2C, M>>> {
+        self.bus
+            .check_identity(
+                register::ACCEL_ADDRESS,
+                register::WHO_AM_I_A,
+                register::WHO_AM_I_A_VALUE,
+            )
+            .await?;
+        self.bus
+            .check_identity(
+                register::MAG_ADDRESS,
+                register::WHO_AM_I_M,
+                register::WHO_AM_I_M_VALUE,
+            )
+            .await
+    }
+    async fn init_inner(&mut self) -> Result<(), BusError<Bus<I2C, M>>> {
+        self.check_identity_inner().await?;
+        self.write_accel(self.accel_rate, self.accel_mode, self.accel_range)
+            .await?;
+        self.write_mag(self.mag_rate).await
+    }
+    async fn set_accel_range_inner(
+        &mut self,
+        range: AccelRange,
+    ) -> Result<(), BusError<Bus<I2C, M>>> {
+        self.write_accel(self.accel_rate, self.accel_mode, range)
+            .await
+    }
+    async fn set_accel_mode_inner(&mut self, mode: AccelMode) -> Result<(), BusError<Bus<I2C, M>>> {
+        self.write_accel(self.accel_rate, mode, self.accel_range)
+            .await
+    }
+    async fn set_accel_data_rate_inner(
+        &mut self,
+        rate: AccelDataRate,
+    ) -> Result<(), BusError<Bus<I2C, M>>> {
+        self.write_accel(rate, self.accel_mode, self.accel_range)
+            .await
+    }
+    async fn accel_sample(&mut self) -> Result<(Status, [i32; 3]), BusError<Bus<I2C, M>>> {
+        let mut b = [0u8; 7];
+        self.bus
+            .read_registers(
+                register::ACCEL_ADDRESS,
+                register::STATUS_REG_A | register::AUTO_INCREMENT,
+                &mut b,
+            )
+            .await?;
+        Ok(decode_accel(&b, self.accel_mode))
+    }
+    async fn acceleration_inner(&mut self) -> Result<Vec3, BusError<Bus<I2C, M>>> {
+        let (status, counts) = self.accel_sample().await?;
+        acceleration(
+            status,
+            counts,
+            self.accel_mode,
+            self.accel_range,
+            &self.remap,
+        )
+    }
+    async fn accel_status_inner(&mut self) -> Result<Status, BusError<Bus<I2C, M>>> {
+        let s = self
+            .bus
+            .read_register(register::ACCEL_ADDRESS, register::STATUS_REG_A)
+            .await?;
+        Ok(decode_accel(&[s, 0, 0, 0, 0, 0, 0], self.accel_mode).0)
+    }
+    async fn raw_acceleration_inner(&mut self) -> Result<[i32; 3], BusError<Bus<I2C, M>>> {
+        Ok(self.accel_sample().await?.1)
+    }
+    async fn mag_sample(&mut self) -> Result<(Status, [i16; 3]), BusError<Bus<I2C, M>>> {
+        let mut b = [0u8; 7];
+        self.bus
+            .read_registers(register::MAG_ADDRESS, register::STATUS_REG_M, &mut b)
+            .await?;
+        Ok(lis2mdl::decode_sample(&b))
+    }
+    async fn magnetic_field_inner(&mut self) -> Result<Vec3, BusError<Bus<I2C, M>>> {
+        let (status, raw) = self.mag_sample().await?;
+        lis2mdl::field(status, raw, &self.remap)
+    }
+    async fn mag_status_inner(&mut self) -> Result<Status, BusError<Bus<I2C, M>>> {
+        Ok(self.mag_sample().await?.0)
+    }
+    async fn set_mag_data_rate_inner(
+        &mut self,
+        rate: MagDataRate,
+    ) -> Result<(), BusError<Bus<I2C, M>>> {
+        self.write_mag(rate).await
+    }
+}
+
+dual_api! {
+    Lsm303agr;
+    /// Checks both identities, then configures the accelerometer (100 Hz, high resolution,
+    /// ±2 g, block data update) and the magnetometer (continuous, 50 Hz, temperature
+    /// compensation, offset cancellation, block data update).
+    fn init(&mut self) -> () = init_inner;
+    /// Reads `WHO_AM_I_A` (0x33) and `WHO_AM_I_M` (0x40).
+    fn check_identity(&mut self) -> () = check_identity_inner;
+    /// Sets the accelerometer full scale.
+    fn set_accel_range(&mut self, range: AccelRange) -> () = set_accel_range_inner;
+    /// Sets the accelerometer resolution mode.
+    /// [`Error::InvalidConfiguration`] if the data rate does not exist in that mode.
+    fn set_accel_mode(&mut self, mode: AccelMode) -> () = set_accel_mode_inner;
+    /// Sets the accelerometer data rate.
+    /// [`Error::InvalidConfiguration`] if the rate does not exist in the current mode.
+    fn set_accel_data_rate(&mut self, rate: AccelDataRate) -> () = set_accel_data_rate_inner;
+    /// Reads `STATUS_REG_A`.
+    fn accel_status(&mut self) -> Status = accel_status_inner;
+    /// Reads the raw accelerometer output (chip axes, right-justified counts), unchecked.
+    fn raw_acceleration(&mut self) -> [i32; 3] = raw_acceleration_inner;
+    /// One accelerometer sample: m/s², body frame.
+    fn acceleration(&mut self) -> Vec3 = acceleration_inner;
+    /// Sets the magnetometer data rate.
+    fn set_mag_data_rate(&mut self, rate: MagDataRate) -> () = set_mag_data_rate_inner;
+    /// Reads the magnetometer status.
+    fn mag_status(&mut self) -> Status = mag_status_inner;
+    /// One magnetometer sample: µT, body frame.
+    fn magnetic_field(&mut self) -> Vec3 = magnetic_field_inner;
+}
+
+impl_sensor!(Lsm303agr, Accelerometer, acceleration);
+impl_sensor!(Lsm303agr, Magnetometer, magnetic_field);
