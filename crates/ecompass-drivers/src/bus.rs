@@ -190,7 +190,7 @@ macro_rules! impl_sensor {
         impl<I2C: embedded_hal::i2c::I2c> $crate::traits::$tr for $ty<I2C, $crate::bus::Blocking> {
             type Error = $crate::Error<I2C::Error>;
             fn $method(&mut self) -> Result<glam::Vec3, Self::Error> {
-                $ty::$method(self)
+                $ty::<I2C, $crate::bus::Blocking>::$method(self)
             }
         }
         #[cfg(feature = "async")]
@@ -199,7 +199,7 @@ macro_rules! impl_sensor {
         {
             type Error = $crate::Error<I2C::Error>;
             async fn $method(&mut self) -> Result<glam::Vec3, Self::Error> {
-                $ty::$method(self).await
+                $ty::<I2C, $crate::bus::Async>::$method(self).await
             }
         }
     };

@@ -47,3 +47,53 @@ pub(crate) mod si {
     /// rad/s per °/s.
     pub const RADPS_PER_DPS: f32 = core::f32::consts::PI / 180.0;
 }
+
+/// The other half of a combined accelerometer + gyroscope read, kept for the next call.
+///
+/// IMUs clear their data-ready flag when the sample is read, and one burst reads both sensors;
+/// so that `acceleration()` followed by `angular_rate()` returns both halves of one sample
+/// (and neither call reports a false `NotReady`), the half not asked for waits here.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Pending {
+    pub acc: Option<[i16; 3]>,
+    pub gyr: Option<[i16; 3]>,
+}
+
+/// Which half a caller wants.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Half {
+    Acc,
+    Gyr,
+}
+
+impl Pending {
+    /// The wanted half if a previous read left it here.
+    pub fn cached(&mut self, half: Half) -> Option<[i16; 3]> {
+        match half {
+            Half::Acc => self.acc.take(),
+            Half::Gyr => self.gyr.take(),
+        }
+    }
+    /// From a fresh read (`None` = not ready): keeps the other half, returns the wanted one.
+    pub fn split(
+        &mut self,
+        half: Half,
+        acc: Option<[i16; 3]>,
+        gyr: Option<[i16; 3]>,
+    ) -> Option<[i16; 3]> {
+        match half {
+            Half::Acc => {
+                self.gyr = gyr.or(self.gyr);
+                acc
+            }
+            Half::Gyr => {
+                self.acc = acc.or(self.acc);
+                gyr
+            }
+        }
+    }
+    /// Forgets both halves (after a combined read or a reconfiguration).
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+}
