@@ -31,7 +31,7 @@
 //! # let mut i2c = Mock::new(&[
 //! #     T::write_read(0x0D, vec![0x0D], vec![0xFF]),
 //! #     T::write(0x0D, vec![0x0B, 0x01]),
-//! #     T::write(0x0D, vec![0x09, 0x1D]),
+//! #     T::write(0x0D, vec![0x09, 0x19]),
 //! #     T::write_read(0x0D, vec![0x06], vec![0x01]),
 //! #     T::write_read(0x0D, vec![0x00], vec![0xB8, 0x0B, 0, 0, 0x48, 0xF4]),
 //! # ]);
@@ -42,7 +42,7 @@
 //! let field = compass.magnetic_field()?; // µT, body frame (FRD)
 //! assert!((field.x - 100.0).abs() < 1e-3 && (field.z - 100.0).abs() < 1e-3);
 //! # compass.destroy(); i2c.done();
-//! # Ok::<(), ecompass_drivers::Error<embedded_hal_mock::eh1::i2c::Error>>(())
+//! # Ok::<(), ecompass_drivers::Error<embedded_hal::i2c::ErrorKind>>(())
 //! ```
 #![no_std]
 #![forbid(unsafe_code)]

@@ -17,7 +17,7 @@
 //! # ]);
 //! assert_eq!(probe_0x1e(&mut i2c)?, Some(Chip0x1E::Lsm303agr));
 //! # i2c.done();
-//! # Ok::<(), ecompass_drivers::Error<embedded_hal_mock::eh1::i2c::Error>>(())
+//! # Ok::<(), ecompass_drivers::Error<embedded_hal::i2c::ErrorKind>>(())
 //! ```
 use crate::bus::{block_on, Bus, BusError, RegisterBus, RegisterBusExt};
 use crate::{hmc5883l, lis2mdl, lis3mdl, lsm303agr, Error};

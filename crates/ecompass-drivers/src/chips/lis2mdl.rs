@@ -30,7 +30,7 @@
 //! let b = mag.magnetic_field()?; // µT, body frame
 //! assert!((b.x - 15.0).abs() < 1e-4 && (b.y + 15.0).abs() < 1e-4 && (b.z - 150.0).abs() < 1e-3);
 //! # mag.destroy(); bus.done();
-//! # Ok::<(), ecompass_drivers::Error<embedded_hal_mock::eh1::i2c::Error>>(())
+//! # Ok::<(), ecompass_drivers::Error<embedded_hal::i2c::ErrorKind>>(())
 //! ```
 use glam::Vec3;
 

@@ -93,7 +93,7 @@ impl SimChip for SimMmc5983ma {
                     self.measure();
                 }
             }
-            0x0A if v & 0x80 != 0 => *self = Self { ..Self::new() }.with_faults(self),
+            0x0A if v & 0x80 != 0 => *self = Self::new().with_faults(self),
             0x0A..=0x0C => self.regs[self.ptr as usize] = v,
             _ => {}
         }

@@ -1,0 +1,669 @@
+//! Transaction-level tests with embedded-hal-mock: the exact bytes each driver sends for
+//! init/configuration/reads, and the scaling of hand-computed raw values to SI units (the
+//! expected numbers are worked out from the datasheet sensitivities in the comments, not from
+//! the driver's code).
+use ecompass_drivers::{AxisRemap, Error};
+use embedded_hal::i2c::ErrorKind;
+use embedded_hal_mock::eh1::i2c::{Mock, Transaction as T};
+use glam::Vec3;
+
+const G: f32 = 9.80665;
+
+fn close(a: Vec3, b: Vec3, tol: f32) {
+    assert!((a - b).abs().max_element() <= tol, "{a} vs {b}");
+}
+
+/// Runs a future that is ready at once (the mock's async bus never waits).
+fn ready<F: core::future::Future>(f: F) -> F::Output {
+    let mut f = core::pin::pin!(f);
+    let mut cx = core::task::Context::from_waker(core::task::Waker::noop());
+    match f.as_mut().poll(&mut cx) {
+        core::task::Poll::Ready(v) => v,
+        core::task::Poll::Pending => panic!("mock future pending"),
+    }
+}
+
+mod lis2mdl {
+    use super::*;
+    use ecompass_drivers::lis2mdl::{DataRate, Lis2mdl, Mode};
+
+    fn init() -> Vec<T> {
+        vec![
+            T::write_read(0x1E, vec![0x4F], vec![0x40]),
+            // COMP_TEMP_EN | ODR 50 Hz (10b) | continuous; OFF_CANC; BDU.
+            T::write(0x1E, vec![0x60, 0x88, 0x02, 0x10]),
+        ]
+    }
+
+    #[test]
+    fn init_read_scale() {
+        let mut t = init();
+        // x = 1000 LSB, y = −200, z = 1; ×0.15 µT (1.5 mgauss/LSB).
+        t.push(T::write_read(
+            0x1E,
+            vec![0x67],
+            vec![0x08, 0xE8, 0x03, 0x38, 0xFF, 0x01, 0x00],
+        ));
+        // Single mode keeps the 50 Hz rate; then 100 Hz keeps single mode.
+        t.push(T::write(0x1E, vec![0x60, 0x80 | (2 << 2) | 1, 0x02, 0x10]));
+        t.push(T::write(0x1E, vec![0x60, 0x80 | (3 << 2) | 1, 0x02, 0x10]));
+        let mut bus = Mock::new(&t);
+        let mut m = Lis2mdl::new(bus.clone());
+        m.init().unwrap();
+        close(m.magnetic_field().unwrap(), Vec3::new(150.0, -30.0, 0.15), 1e-4);
+        m.set_mode(Mode::Single).unwrap();
+        m.set_data_rate(DataRate::Hz100).unwrap();
+        m.destroy();
+        bus.done();
+    }
+
+    #[test]
+    fn wrong_identity_not_ready_overrun_saturation() {
+        let mut bus = Mock::new(&[
+            T::write_read(0x1E, vec![0x4F], vec![0x3D]),
+            T::write_read(0x1E, vec![0x67], vec![0x00, 1, 0, 2, 0, 3, 0]),
+            T::write_read(0x1E, vec![0x67], vec![0x88, 0xFF, 0x7F, 0, 0, 0, 0]),
+            T::write_read(0x1E, vec![0x67], vec![0x88]),
+        ]);
+        let mut m = Lis2mdl::new(bus.clone());
+        assert_eq!(
+            m.init(),
+            Err(Error::WrongDevice {
+                found: 0x3D,
+                expected: 0x40
+            })
+        );
+        assert_eq!(m.magnetic_field(), Err(Error::NotReady));
+        assert_eq!(m.magnetic_field(), Err(Error::Overflow));
+        let s = m.status().unwrap();
+        assert!(s.data_ready && s.overrun);
+        m.destroy();
+        bus.done();
+    }
+
+    #[test]
+    fn async_flavour_sends_the_same_bytes() {
+        let mut t = init();
+        t.push(T::write_read(
+            0x1E,
+            vec![0x67],
+            vec![0x08, 0xE8, 0x03, 0x38, 0xFF, 0x01, 0x00],
+        ));
+        let mut bus = Mock::new(&t);
+        let mut m = Lis2mdl::new_async(bus.clone());
+        ready(m.init()).unwrap();
+        let b = ready(m.magnetic_field()).unwrap();
+        close(b, Vec3::new(150.0, -30.0, 0.15), 1e-4);
+        m.destroy();
+        bus.done();
+    }
+}
+
+mod lsm303agr {
+    use super::*;
+    use ecompass_drivers::lsm303agr::{AccelDataRate, AccelMode, AccelRange, Lsm303agr};
+
+    fn init() -> Vec<T> {
+        vec![
+            T::write_read(0x19, vec![0x0F], vec![0x33]),
+            T::write_read(0x1E, vec![0x4F], vec![0x40]),
+            T::write(0x19, vec![0x20, 0x57]), // ODR 100 Hz (0101), XYZ enabled
+            T::write(0x19, vec![0x23, 0x88]), // BDU | ±2 g | HR
+            T::write(0x1E, vec![0x60, 0x88, 0x02, 0x10]),
+        ]
+    }
+
+    #[test]
+    fn init_read_scale_all_modes() {
+        let mut t = init();
+        // HR ±2 g: 12-bit, 0.98 mg/digit. z = 1020 digits left-justified = 0x3FC0;
+        // x = −512 digits = 0xE000.
+        t.push(T::write_read(
+            0x19,
+            vec![0xA7],
+            vec![0x08, 0x00, 0xE0, 0x00, 0x00, 0xC0, 0x3F],
+        ));
+        // ±8 g HR: CTRL_REG4_A = BDU | FS=10 | HR; 256 digits (0x1000) × 3.9 mg.
+        t.push(T::write(0x19, vec![0x20, 0x57]));
+        t.push(T::write(0x19, vec![0x23, 0xA8]));
+        t.push(T::write_read(
+            0x19,
+            vec![0xA7],
+            vec![0x08, 0, 0, 0, 0, 0x00, 0x10],
+        ));
+        // Low-power ±8 g: LPen in CTRL_REG1_A, HR off: 8-bit, 62.52 mg/digit; 16 digits = 0x1000.
+        t.push(T::write(0x19, vec![0x20, 0x5F]));
+        t.push(T::write(0x19, vec![0x23, 0xA0]));
+        t.push(T::write_read(
+            0x19,
+            vec![0xA7],
+            vec![0x08, 0, 0, 0, 0, 0x00, 0x10],
+        ));
+        // Magnetometer: 0x67 burst, x = −1000 LSB (0xFC18) → −150 µT.
+        t.push(T::write_read(
+            0x1E,
+            vec![0x67],
+            vec![0x08, 0x18, 0xFC, 0, 0, 0, 0],
+        ));
+        let mut bus = Mock::new(&t);
+        let mut d = Lsm303agr::new(bus.clone());
+        d.init().unwrap();
+        close(
+            d.acceleration().unwrap(),
+            Vec3::new(-512.0 * 0.98e-3 * G, 0.0, 1020.0 * 0.98e-3 * G),
+            1e-4,
+        );
+        d.set_accel_range(AccelRange::G8).unwrap();
+        close(
+            d.acceleration().unwrap(),
+            Vec3::new(0.0, 0.0, 256.0 * 3.9e-3 * G),
+            1e-4,
+        );
+        d.set_accel_mode(AccelMode::LowPower).unwrap();
+        close(
+            d.acceleration().unwrap(),
+            Vec3::new(0.0, 0.0, 16.0 * 62.52e-3 * G),
+            1e-4,
+        );
+        close(d.magnetic_field().unwrap(), Vec3::new(-150.0, 0.0, 0.0), 1e-4);
+        d.destroy();
+        bus.done();
+    }
+
+    #[test]
+    fn rates_that_do_not_exist_in_the_mode_are_rejected_without_traffic() {
+        let mut bus = Mock::new(&[]);
+        let mut d = Lsm303agr::new(bus.clone());
+        assert_eq!(
+            d.set_accel_data_rate(AccelDataRate::Hz1620),
+            Err(Error::InvalidConfiguration)
+        );
+        assert_eq!(
+            d.set_accel_data_rate(AccelDataRate::Hz5376),
+            Err(Error::InvalidConfiguration)
+        );
+        d.destroy();
+        bus.done();
+    }
+
+    #[test]
+    fn saturated_12_bit_code_is_overflow() {
+        // 2047 digits left-justified = 0x7FF0.
+        let mut bus = Mock::new(&[T::write_read(
+            0x19,
+            vec![0xA7],
+            vec![0x08, 0xF0, 0x7F, 0, 0, 0, 0],
+        )]);
+        let mut d = Lsm303agr::new(bus.clone());
+        assert_eq!(d.acceleration(), Err(Error::Overflow));
+        d.destroy();
+        bus.done();
+    }
+}
+
+mod lis3mdl {
+    use super::*;
+    use ecompass_drivers::lis3mdl::{Address, Lis3mdl, Range};
+
+    #[test]
+    fn init_read_scale_ranges() {
+        let mut bus = Mock::new(&[
+            T::write_read(0x1C, vec![0x0F], vec![0x3D]),
+            // CTRL1: OM=UHP (11), DO=80 Hz (111); CTRL2 ±4 G; CTRL3 continuous; CTRL4 OMZ=UHP;
+            // CTRL5 BDU — one auto-increment write.
+            T::write(0x1C, vec![0xA0, 0x7C, 0x00, 0x00, 0x0C, 0x40]),
+            // 6842 LSB = 1 gauss = 100 µT at ±4 gauss; −3421 = −50 µT.
+            T::write_read(
+                0x1C,
+                vec![0xA7],
+                vec![0x08, 0xBA, 0x1A, 0xA3, 0xF2, 0, 0],
+            ),
+            T::write(0x1C, vec![0xA0, 0x7C, 0x60, 0x00, 0x0C, 0x40]),
+            // ±16 gauss: 1711 LSB/gauss.
+            T::write_read(0x1C, vec![0xA7], vec![0x08, 0, 0, 0, 0, 0xAF, 0x06]),
+        ]);
+        let mut m = Lis3mdl::new(bus.clone(), Address::Sa1Low);
+        m.init().unwrap();
+        close(m.magnetic_field().unwrap(), Vec3::new(100.0, -50.0, 0.0), 1e-3);
+        m.set_range(Range::Gauss16).unwrap();
+        close(m.magnetic_field().unwrap(), Vec3::new(0.0, 0.0, 100.0), 1e-3);
+        m.destroy();
+        bus.done();
+    }
+}
+
+mod qmc5883l {
+    use super::*;
+    use ecompass_drivers::qmc5883l::{Qmc5883l, Range};
+
+    #[test]
+    fn init_read_scale_overflow() {
+        let mut bus = Mock::new(&[
+            T::write_read(0x0D, vec![0x0D], vec![0xFF]),
+            T::write(0x0D, vec![0x0B, 0x01]),
+            // OSR 512 (00) | RNG 2 G (00) | ODR 100 Hz (10) | continuous (01).
+            T::write(0x0D, vec![0x09, 0x09]),
+            T::write_read(0x0D, vec![0x06], vec![0x01]),
+            // 12000 LSB/gauss: x = 6000 → 50 µT, y = −1200 → −10 µT, z = 0.
+            T::write_read(0x0D, vec![0x00], vec![0x70, 0x17, 0x50, 0xFB, 0, 0]),
+            T::write_read(0x0D, vec![0x06], vec![0x00]),
+            T::write_read(0x0D, vec![0x06], vec![0x03]),
+            T::write_read(0x0D, vec![0x00], vec![0xFF, 0x7F, 0, 0, 0, 0]),
+        ]);
+        let mut m = Qmc5883l::new(bus.clone()).with_range(Range::Gauss2);
+        m.init().unwrap();
+        close(m.magnetic_field().unwrap(), Vec3::new(50.0, -10.0, 0.0), 1e-4);
+        assert_eq!(m.magnetic_field(), Err(Error::NotReady));
+        assert_eq!(m.magnetic_field(), Err(Error::Overflow));
+        m.destroy();
+        bus.done();
+    }
+}
+
+mod hmc5883l {
+    use super::*;
+    use ecompass_drivers::hmc5883l::{Gain, Hmc5883l};
+
+    #[test]
+    fn init_read_xzy_order_and_overflow() {
+        let mut bus = Mock::new(&[
+            T::write_read(0x1E, vec![0x0A], b"H43".to_vec()),
+            // CRA: 8 averaged (11), 75 Hz (110), normal; CRB: gain 1090 (001); continuous.
+            T::write(0x1E, vec![0x00, 0x78, 0x20, 0x00]),
+            T::write_read(0x1E, vec![0x09], vec![0x01]),
+            // Registers X, Z, Y big-endian: X = 1090 (100 µT), Z = −545 (−50 µT), Y = 218 (20 µT).
+            T::write_read(0x1E, vec![0x03], vec![0x04, 0x42, 0xFD, 0xDF, 0x00, 0xDA]),
+            T::write(0x1E, vec![0x00, 0x78, 0xE0, 0x00]),
+            T::write_read(0x1E, vec![0x09], vec![0x01]),
+            // Gain 230 LSB/gauss: Z = 230 → 100 µT; X = −4096: overflow.
+            T::write_read(0x1E, vec![0x03], vec![0xF0, 0x00, 0x00, 0xE6, 0, 0]),
+            T::write_read(0x1E, vec![0x09], vec![0x00]),
+        ]);
+        let mut m = Hmc5883l::new(bus.clone());
+        m.init().unwrap();
+        close(m.magnetic_field().unwrap(), Vec3::new(100.0, 20.0, -50.0), 1e-3);
+        m.set_gain(Gain::Gauss8_1).unwrap();
+        assert_eq!(m.magnetic_field(), Err(Error::Overflow));
+        assert_eq!(m.magnetic_field(), Err(Error::NotReady));
+        m.destroy();
+        bus.done();
+    }
+
+    #[test]
+    fn identity_mismatch_names_the_byte() {
+        let mut bus = Mock::new(&[T::write_read(0x1E, vec![0x0A], b"H44".to_vec())]);
+        let mut m = Hmc5883l::new(bus.clone());
+        assert_eq!(
+            m.init(),
+            Err(Error::WrongDevice {
+                found: b'4',
+                expected: b'3'
+            })
+        );
+        m.destroy();
+        bus.done();
+    }
+}
+
+mod mmc5983ma {
+    use super::*;
+    use ecompass_drivers::mmc5983ma::{Bandwidth, DataRate, Mmc5983ma};
+
+    const N: u32 = 131_072;
+
+    /// Seven output bytes for three 18-bit codes.
+    fn out(codes: [u32; 3]) -> Vec<u8> {
+        let mut b = Vec::new();
+        let mut low = 0u8;
+        for (i, c) in codes.into_iter().enumerate() {
+            b.push((c >> 10) as u8);
+            b.push((c >> 2) as u8);
+            low |= ((c & 3) as u8) << (6 - 2 * i);
+        }
+        b.push(low);
+        b
+    }
+
+    fn with_status(codes: [u32; 3], status: u8) -> Vec<u8> {
+        let mut b = out(codes);
+        b.push(0x40); // Tout
+        b.push(status);
+        b
+    }
+
+    #[test]
+    fn init_read_18_bit_scale() {
+        let mut bus = Mock::new(&[
+            T::write_read(0x30, vec![0x2F], vec![0x30]),
+            T::write(0x30, vec![0x09, 0x08]), // SET
+            T::write(0x30, vec![0x0A, 0x00]), // BW 100 Hz
+            T::write(0x30, vec![0x0B, 0x0C]), // Cmm_en | 50 Hz
+            // 16384 counts/gauss: x = N + 16384 → 100 µT, y = N − 8192 → −50 µT,
+            // z = N + 3 → 3 × 100/16384 µT (the two low bits live in XYZout2).
+            T::write_read(0x30, vec![0x00], with_status([N + 16384, N - 8192, N + 3], 0x01)),
+            T::write(0x30, vec![0x08, 0x01]),
+            T::write_read(0x30, vec![0x00], with_status([N, N, N], 0x00)),
+        ]);
+        let mut m = Mmc5983ma::new(bus.clone());
+        m.init().unwrap();
+        close(
+            m.magnetic_field().unwrap(),
+            Vec3::new(100.0, -50.0, 300.0 / 16384.0),
+            1e-4,
+        );
+        assert_eq!(m.magnetic_field(), Err(Error::NotReady));
+        m.destroy();
+        bus.done();
+    }
+
+    #[test]
+    fn set_reset_pair_cancels_the_bridge_offset() {
+        let off = 1000u32; // bridge offset, counts (6.1 µT)
+        let one_shot = |pulse: u8, codes: [u32; 3]| {
+            vec![
+                T::write(0x30, vec![0x09, pulse]),
+                T::write(0x30, vec![0x09, 0x01]), // TM_M
+                T::write_read(0x30, vec![0x08], vec![0x01]),
+                T::write_read(0x30, vec![0x00], with_status(codes, 0x01)),
+                T::write(0x30, vec![0x08, 0x01]),
+            ]
+        };
+        let mut t = vec![T::write(0x30, vec![0x0B, 0x00])];
+        t.extend(one_shot(0x08, [N + off + 16384, N + off - 8192, N + off]));
+        t.extend(one_shot(0x10, [N + off - 16384, N + off + 8192, N + off]));
+        t.extend([
+            T::write(0x30, vec![0x09, 0x08]),
+            T::write(0x30, vec![0x0A, 0x00]),
+            T::write(0x30, vec![0x0B, 0x0C]),
+            // A continuous sample at zero field reads N + offset: corrected to zero.
+            T::write_read(0x30, vec![0x00], with_status([N + off; 3], 0x01)),
+            T::write(0x30, vec![0x08, 0x01]),
+        ]);
+        let mut bus = Mock::new(&t);
+        let mut m = Mmc5983ma::new(bus.clone());
+        close(
+            m.magnetic_field_offset_cancelled().unwrap(),
+            Vec3::new(100.0, -50.0, 0.0),
+            1e-4,
+        );
+        close(m.bridge_offset(), Vec3::splat(1000.0 * 100.0 / 16384.0), 1e-4);
+        close(m.magnetic_field().unwrap(), Vec3::ZERO, 1e-4);
+        m.destroy();
+        bus.done();
+    }
+
+    #[test]
+    fn rate_needs_bandwidth() {
+        let mut bus = Mock::new(&[]);
+        let mut m = Mmc5983ma::new(bus.clone());
+        assert_eq!(
+            m.set_data_rate(DataRate::Hz1000),
+            Err(Error::InvalidConfiguration)
+        );
+        assert_eq!(
+            m.set_data_rate(DataRate::Hz200),
+            Err(Error::InvalidConfiguration)
+        );
+        m.destroy();
+        bus.done();
+        let mut bus = Mock::new(&[
+            T::write(0x30, vec![0x0A, 0x03]),
+            T::write(0x30, vec![0x0B, 0x0C]),
+            T::write(0x30, vec![0x0A, 0x03]),
+            T::write(0x30, vec![0x0B, 0x0F]),
+        ]);
+        let mut m = Mmc5983ma::new(bus.clone());
+        m.set_bandwidth(Bandwidth::Hz800).unwrap();
+        m.set_data_rate(DataRate::Hz1000).unwrap();
+        m.destroy();
+        bus.done();
+    }
+}
+
+mod mpu6050 {
+    use super::*;
+    use ecompass_drivers::mpu6050::{Address, GyroRange, Mpu6050};
+
+    fn burst(status: u8, acc: [i16; 3], gyr: [i16; 3]) -> Vec<u8> {
+        let mut b = vec![status];
+        for v in acc {
+            b.extend(v.to_be_bytes());
+        }
+        b.extend([0x12, 0x34]); // temperature
+        for v in gyr {
+            b.extend(v.to_be_bytes());
+        }
+        b
+    }
+
+    #[test]
+    fn init_read_scale_and_shared_sample() {
+        let mut bus = Mock::new(&[
+            T::write_read(0x69, vec![0x75], vec![0x68]),
+            T::write(0x69, vec![0x6B, 0x01]),
+            T::write(0x69, vec![0x1A, 0x03]),
+            T::write(0x69, vec![0x19, 0x09]),
+            T::write(0x69, vec![0x1B, 0x08]), // ±500 °/s
+            T::write(0x69, vec![0x1C, 0x08]), // ±4 g
+            T::write(0x69, vec![0x38, 0x01]),
+            // ±4 g: 8192 LSB/g; ±500 °/s: 65.5 LSB/(°/s): 655 → 10 °/s.
+            T::write_read(0x69, vec![0x3A], burst(0x01, [8192, -4096, 0], [0, 0, 655])),
+            // angular_rate() then comes from the same burst: no transaction.
+            T::write_read(0x69, vec![0x3A], burst(0x00, [0; 3], [0; 3])),
+            T::write(0x69, vec![0x1B, 0x18]),
+            T::write_read(0x69, vec![0x3A], burst(0x01, [0; 3], [-164, 0, 0])),
+        ]);
+        let mut m = Mpu6050::new(bus.clone(), Address::Ad0High);
+        m.init().unwrap();
+        close(m.acceleration().unwrap(), Vec3::new(G, -G / 2.0, 0.0), 1e-4);
+        close(
+            m.angular_rate().unwrap(),
+            Vec3::new(0.0, 0.0, 10f32.to_radians()),
+            1e-5,
+        );
+        assert_eq!(m.angular_rate(), Err(Error::NotReady));
+        m.set_gyro_range(GyroRange::Dps2000).unwrap();
+        let (_, g) = m.motion().unwrap();
+        close(g, Vec3::new(-10f32.to_radians(), 0.0, 0.0), 1e-5); // 164 / 16.4 = 10 °/s
+        m.destroy();
+        bus.done();
+    }
+}
+
+mod lsm6dsox {
+    use super::*;
+    use ecompass_drivers::lsm6dsox::{AccelRange, Address, GyroRange, Lsm6dsox};
+
+    fn burst(status: u8, gyr: [i16; 3], acc: [i16; 3]) -> Vec<u8> {
+        let mut b = vec![status, 0, 0, 0];
+        for v in gyr.into_iter().chain(acc) {
+            b.extend(v.to_le_bytes());
+        }
+        b
+    }
+
+    #[test]
+    fn init_read_scale_ranges() {
+        let mut bus = Mock::new(&[
+            T::write_read(0x6A, vec![0x0F], vec![0x6C]),
+            T::write(0x6A, vec![0x12, 0x44]),
+            // CTRL1_XL: 104 Hz | FS ±4 g (10); CTRL2_G: 104 Hz | FS ±500 °/s (01).
+            T::write(0x6A, vec![0x10, 0x48, 0x44]),
+            // ±4 g: 0.122 mg/LSB, 8196 → 999.912 mg; ±500 °/s: 17.5 m°/s/LSB, 1000 → 17.5 °/s.
+            T::write_read(0x6A, vec![0x1E], burst(0x03, [1000, 0, 0], [0, 0, 8196])),
+            // ±16 g is code 01 and ±125 °/s sets FS_125.
+            T::write(0x6A, vec![0x10, 0x44, 0x44]),
+            T::write(0x6A, vec![0x10, 0x44, 0x42]),
+            T::write_read(0x6A, vec![0x1E], burst(0x03, [0, -1000, 0], [2049, 0, 0])),
+            T::write_read(0x6A, vec![0x1E], burst(0x02, [0; 3], [0; 3])),
+        ]);
+        let mut m = Lsm6dsox::new(bus.clone(), Address::Sa0Low);
+        m.init().unwrap();
+        close(
+            m.acceleration().unwrap(),
+            Vec3::new(0.0, 0.0, 8196.0 * 0.122e-3 * G),
+            1e-4,
+        );
+        close(
+            m.angular_rate().unwrap(),
+            Vec3::new(17.5f32.to_radians(), 0.0, 0.0),
+            1e-5,
+        );
+        m.set_accel_range(AccelRange::G16).unwrap();
+        m.set_gyro_range(GyroRange::Dps125).unwrap();
+        close(
+            m.angular_rate().unwrap(),
+            Vec3::new(0.0, -4.375f32.to_radians(), 0.0),
+            1e-6,
+        );
+        close(
+            m.acceleration().unwrap(),
+            Vec3::new(2049.0 * 0.488e-3 * G, 0.0, 0.0),
+            1e-4,
+        );
+        // Only GDA set: the accelerometer has nothing new.
+        assert_eq!(m.acceleration(), Err(Error::NotReady));
+        m.destroy();
+        bus.done();
+    }
+}
+
+mod icm20948 {
+    use super::*;
+    use ecompass_drivers::icm20948::{Address, Icm20948};
+
+    fn init() -> Vec<T> {
+        vec![
+            T::write(0x69, vec![0x7F, 0x00]),
+            T::write_read(0x69, vec![0x00], vec![0xEA]),
+            T::write(0x69, vec![0x06, 0x01]),
+            T::write(0x69, vec![0x07, 0x00]),
+            T::write(0x69, vec![0x03, 0x00]),
+            T::write(0x69, vec![0x0F, 0x02]), // BYPASS_EN
+            T::write(0x69, vec![0x11, 0x01]),
+            T::write(0x69, vec![0x7F, 0x20]), // bank 2
+            T::write(0x69, vec![0x00, 0x09]),
+            T::write(0x69, vec![0x01, 0x1B]), // DLPF 3, ±500 °/s (01), FCHOICE
+            T::write(0x69, vec![0x11, 0x09]),
+            T::write(0x69, vec![0x14, 0x1B]), // DLPF 3, ±4 g (01), FCHOICE
+            T::write(0x69, vec![0x7F, 0x00]),
+            T::write_read(0x0C, vec![0x01], vec![0x09]),
+            T::write(0x0C, vec![0x31, 0x08]), // continuous 100 Hz
+        ]
+    }
+
+    #[test]
+    fn init_read_scale_and_magnetometer_axes() {
+        let mut t = init();
+        let mut data = Vec::new();
+        for v in [0i16, 8192, 0, 0, 0, -655] {
+            data.extend(v.to_be_bytes());
+        }
+        t.push(T::write_read(0x69, vec![0x1A], vec![0x01]));
+        t.push(T::write_read(0x69, vec![0x2D], data));
+        // AK09916: hx = 1000, hy = 200, hz = −300 LSB × 0.15 µT, little-endian, then TMPS, ST2.
+        t.push(T::write_read(
+            0x0C,
+            vec![0x10],
+            vec![0x01, 0xE8, 0x03, 0xC8, 0x00, 0xD4, 0xFE, 0x00, 0x00],
+        ));
+        t.push(T::write_read(
+            0x0C,
+            vec![0x10],
+            vec![0x01, 0, 0, 0, 0, 0, 0, 0x00, 0x08],
+        ));
+        let mut bus = Mock::new(&t);
+        let mut m = Icm20948::new(bus.clone(), Address::Ad0High);
+        m.init().unwrap();
+        close(m.acceleration().unwrap(), Vec3::new(0.0, G, 0.0), 1e-4);
+        close(
+            m.angular_rate().unwrap(),
+            Vec3::new(0.0, 0.0, -10f32.to_radians()),
+            1e-5,
+        );
+        // Magnetometer y and z point against the accelerometer's: (150, −30, 45) µT.
+        close(m.magnetic_field().unwrap(), Vec3::new(150.0, -30.0, 45.0), 1e-4);
+        assert_eq!(m.magnetic_field(), Err(Error::Overflow)); // ST2.HOFL
+        m.destroy();
+        bus.done();
+    }
+
+    #[test]
+    fn a_failed_bank_switch_is_redone_before_the_next_read() {
+        let mut t = init();
+        t.push(T::write(0x69, vec![0x7F, 0x20]));
+        t.push(T::write(0x69, vec![0x00, 0x09]).with_error(ErrorKind::Other));
+        // The driver does not know which bank the chip is in: it selects bank 0 again.
+        t.push(T::write(0x69, vec![0x7F, 0x00]));
+        t.push(T::write_read(0x69, vec![0x1A], vec![0x00]));
+        let mut bus = Mock::new(&t);
+        let mut m = Icm20948::new(bus.clone(), Address::Ad0High);
+        m.init().unwrap();
+        assert_eq!(
+            m.set_accel_range(ecompass_drivers::icm20948::AccelRange::G8),
+            Err(Error::Bus(ErrorKind::Other))
+        );
+        assert_eq!(m.acceleration(), Err(Error::NotReady));
+        m.destroy();
+        bus.done();
+    }
+}
+
+mod probe {
+    use super::*;
+    use ecompass_drivers::probe::{probe_0x1e, Chip0x1E};
+    use embedded_hal::i2c::NoAcknowledgeSource;
+
+    fn run(t: &[T]) -> Result<Option<Chip0x1E>, Error<ErrorKind>> {
+        let mut bus = Mock::new(t);
+        let r = probe_0x1e(&mut bus);
+        bus.done();
+        r
+    }
+
+    #[test]
+    fn tells_the_four_apart() {
+        assert_eq!(
+            run(&[T::write_read(0x1E, vec![0x0A], b"H43".to_vec())]),
+            Ok(Some(Chip0x1E::Hmc5883l))
+        );
+        assert_eq!(
+            run(&[
+                T::write_read(0x1E, vec![0x0A], vec![0; 3]),
+                T::write_read(0x1E, vec![0x0F], vec![0x3D]),
+            ]),
+            Ok(Some(Chip0x1E::Lis3mdl))
+        );
+        let lis2 = [
+            T::write_read(0x1E, vec![0x0A], vec![0; 3]),
+            T::write_read(0x1E, vec![0x0F], vec![0x00]),
+            T::write_read(0x1E, vec![0x4F], vec![0x40]),
+        ];
+        let mut t = lis2.to_vec();
+        t.push(
+            T::write_read(0x19, vec![0x0F], vec![0])
+                .with_error(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address)),
+        );
+        assert_eq!(run(&t), Ok(Some(Chip0x1E::Lis2mdl)));
+        let mut t = lis2.to_vec();
+        t.push(T::write_read(0x19, vec![0x0F], vec![0x33]));
+        assert_eq!(run(&t), Ok(Some(Chip0x1E::Lsm303agr)));
+        let mut t = lis2[..2].to_vec();
+        t.push(T::write_read(0x1E, vec![0x4F], vec![0x00]));
+        assert_eq!(run(&t), Ok(None));
+    }
+}
+
+#[test]
+fn axis_remap_applies_to_driver_output() {
+    use ecompass_drivers::lis2mdl::Lis2mdl;
+    let mut bus = Mock::new(&[T::write_read(
+        0x1E,
+        vec![0x67],
+        vec![0x08, 0xE8, 0x03, 0x38, 0xFF, 0x01, 0x00],
+    )]);
+    let mut m = Lis2mdl::new(bus.clone()).with_axes(AxisRemap::FLU_TO_FRD);
+    close(m.magnetic_field().unwrap(), Vec3::new(150.0, 30.0, -0.15), 1e-4);
+    m.destroy();
+    bus.done();
+}
