@@ -1,0 +1,299 @@
+//! Simulated chips: the core simulator's sample → chip registers (the chip model's scale,
+//! quantisation, axis order, byte order, mounting) → driver → SI body frame, compared with the
+//! simulator's value. With ideal sensor errors the only error left is the chip's quantisation,
+//! so every axis must come back within half an LSB (plus f32 rounding).
+use ecompass_core::sim::{Motion, Sample, SimConfig};
+use ecompass_drivers::sim::*;
+use ecompass_drivers::{
+    hmc5883l, icm20948, lis2mdl, lis3mdl, lsm303agr, lsm6dsox, mmc5983ma, mpu6050, qmc5883l,
+};
+use ecompass_drivers::{Accelerometer, AxisRemap, Error, Gyroscope, SignedAxis};
+use glam::{DVec3, Vec3};
+
+fn samples(n: usize) -> Vec<Sample> {
+    // A hand tumble: the field, gravity and the rate sweep through all axes and signs.
+    let config = SimConfig {
+        seed: 6,
+        sample_rate: 20.0,
+        duration: n as f64 / 20.0,
+        motion: Motion::tumble(),
+        ..SimConfig::default()
+    };
+    config.simulate()
+}
+
+/// A 90° mounting about z, to exercise the axis remap both ways.
+fn rotated() -> AxisRemap {
+    AxisRemap::new(SignedAxis::PlusY, SignedAxis::MinusX, SignedAxis::PlusZ).unwrap()
+}
+
+/// Largest per-axis error, in LSB.
+fn err_lsb(read: Vec3, truth: Vec3, lsb: f32) -> f32 {
+    (read - truth).abs().max_element() / lsb
+}
+
+/// Half an LSB, plus f32 rounding of the product (values here are < 2¹⁵ LSB).
+const HALF_LSB: f32 = 0.5 + 1e-3;
+
+fn check<E: core::fmt::Debug>(
+    name: &str,
+    bus: &SimBus,
+    mut read: impl FnMut() -> Result<Vec3, Error<E>>,
+    truth: impl Fn(&Sample) -> Vec3,
+    lsb: f32,
+) {
+    let mut worst = 0.0f32;
+    let mut span = Vec3::ZERO;
+    for s in samples(100) {
+        bus.feed(&s);
+        let v = read().unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        let e = err_lsb(v, truth(&s), lsb);
+        assert!(e <= HALF_LSB, "{name}: {v} vs {} ({e} LSB)", truth(&s));
+        worst = worst.max(e);
+        span = span.max(v.abs());
+    }
+    // The test saw real signals on every axis, not zeros.
+    assert!(span.min_element() > 20.0 * lsb, "{name}: span {span}");
+    println!("{name}: worst {worst:.3} LSB (LSB = {lsb})");
+}
+
+#[test]
+fn lis2mdl_recovers_the_field() {
+    let bus = SimBus::new();
+    bus.attach(SimLis2mdl::new().with_mounting(rotated()));
+    let mut d = lis2mdl::Lis2mdl::new(bus.clone()).with_axes(rotated());
+    d.init().unwrap();
+    check("LIS2MDL", &bus, || d.magnetic_field(), |s| s.mag, 0.15);
+}
+
+#[test]
+fn lsm303agr_recovers_field_and_specific_force() {
+    let bus = SimBus::new();
+    bus.attach(SimLsm303agr::new().with_mounting(AxisRemap::FLU_TO_FRD));
+    let mut d = lsm303agr::Lsm303agr::new(bus.clone()).with_axes(AxisRemap::FLU_TO_FRD);
+    d.init().unwrap();
+    let mut worst = (0.0f32, 0.0f32);
+    let acc_lsb = 0.98e-3 * 9.80665; // HR ±2 g
+    for s in samples(100) {
+        bus.feed(&s);
+        let a = d.acceleration().unwrap();
+        let m = d.magnetic_field().unwrap();
+        worst.0 = worst.0.max(err_lsb(a, s.acc, acc_lsb));
+        worst.1 = worst.1.max(err_lsb(m, s.mag, 0.15));
+    }
+    assert!(worst.0 <= HALF_LSB && worst.1 <= HALF_LSB, "{worst:?}");
+    // Normal (10-bit) mode at ±8 g: 15.63 mg/digit.
+    d.set_accel_mode(lsm303agr::AccelMode::Normal).unwrap();
+    d.set_accel_range(lsm303agr::AccelRange::G8).unwrap();
+    check(
+        "LSM303AGR accel normal ±8 g",
+        &bus,
+        || d.acceleration(),
+        |s| s.acc,
+        15.63e-3 * 9.80665,
+    );
+}
+
+#[test]
+fn lis3mdl_recovers_the_field_in_every_range() {
+    let bus = SimBus::new();
+    bus.attach(SimLis3mdl::new(0x1C).with_mounting(rotated()));
+    let mut d = lis3mdl::Lis3mdl::new(bus.clone(), lis3mdl::Address::Sa1Low).with_axes(rotated());
+    d.init().unwrap();
+    for (range, lsb_per_gauss) in [
+        (lis3mdl::Range::Gauss4, 6842.0),
+        (lis3mdl::Range::Gauss8, 3421.0),
+        (lis3mdl::Range::Gauss12, 2281.0),
+        (lis3mdl::Range::Gauss16, 1711.0),
+    ] {
+        d.set_range(range).unwrap();
+        check("LIS3MDL", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / lsb_per_gauss);
+    }
+}
+
+#[test]
+fn qmc5883l_recovers_the_field_in_both_ranges() {
+    let bus = SimBus::new();
+    bus.attach(SimQmc5883l::new().with_mounting(AxisRemap::FLU_TO_FRD));
+    let mut d = qmc5883l::Qmc5883l::new(bus.clone()).with_axes(AxisRemap::FLU_TO_FRD);
+    d.init().unwrap();
+    check("QMC5883L ±8 G", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / 3000.0);
+    d.set_range(qmc5883l::Range::Gauss2).unwrap();
+    check("QMC5883L ±2 G", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / 12000.0);
+}
+
+#[test]
+fn hmc5883l_recovers_the_field_through_its_xzy_registers() {
+    let bus = SimBus::new();
+    bus.attach(SimHmc5883l::new().with_mounting(rotated()));
+    let mut d = hmc5883l::Hmc5883l::new(bus.clone()).with_axes(rotated());
+    d.init().unwrap();
+    check("HMC5883L 1.3 G", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / 1090.0);
+    d.set_gain(hmc5883l::Gain::Gauss0_88).unwrap();
+    check("HMC5883L 0.88 G", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / 1370.0);
+}
+
+#[test]
+fn mmc5983ma_set_reset_removes_the_bridge_offset() {
+    let bus = SimBus::new();
+    let offset = DVec3::new(3.0, -2.0, 5.0); // µT, chip axes
+    bus.attach(
+        SimMmc5983ma::new()
+            .with_mounting(rotated())
+            .with_bridge_offset(offset),
+    );
+    let mut d = mmc5983ma::Mmc5983ma::new(bus.clone()).with_axes(rotated());
+    d.init().unwrap();
+    let lsb = 100.0 / 16384.0;
+    let s = &samples(1)[0];
+    bus.feed(s);
+    // Before SET/RESET the offset is in the reading (≥ 2 µT on every axis).
+    let raw_err = (d.magnetic_field().unwrap() - s.mag).abs();
+    assert!(raw_err.min_element() > 1.9, "{raw_err}");
+    let cancelled = d.magnetic_field_offset_cancelled().unwrap();
+    assert!(err_lsb(cancelled, s.mag, lsb) <= HALF_LSB);
+    let measured = d.bridge_offset().as_dvec3();
+    assert!((measured - offset).abs().max_element() <= lsb as f64, "{measured}");
+    // Afterwards every continuous sample is offset-free within one LSB (half from the sample,
+    // half from the offset estimate).
+    let mut worst = 0.0f32;
+    for s in samples(100) {
+        bus.feed(&s);
+        let e = err_lsb(d.magnetic_field().unwrap(), s.mag, lsb);
+        assert!(e <= 2.0 * HALF_LSB, "{e}");
+        worst = worst.max(e);
+    }
+    println!("MMC5983MA: worst {worst:.3} LSB after SET/RESET");
+}
+
+fn check_imu<E: core::fmt::Debug>(
+    name: &str,
+    bus: &SimBus,
+    d: &mut (impl Accelerometer<Error = Error<E>> + Gyroscope<Error = Error<E>>),
+    acc_lsb: f32,
+    gyr_lsb: f32,
+) {
+    let mut worst = (0.0f32, 0.0f32);
+    let mut span = Vec3::ZERO;
+    for s in samples(100) {
+        bus.feed(&s);
+        let a = d.acceleration().unwrap();
+        let g = d.angular_rate().unwrap();
+        let (ea, eg) = (err_lsb(a, s.acc, acc_lsb), err_lsb(g, s.gyr, gyr_lsb));
+        assert!(ea <= HALF_LSB && eg <= HALF_LSB, "{name}: {a} {g} vs {} {}", s.acc, s.gyr);
+        worst = (worst.0.max(ea), worst.1.max(eg));
+        span = span.max(g.abs());
+        // The sample is consumed: nothing new until the next one.
+        assert!(matches!(d.acceleration(), Err(Error::NotReady)));
+    }
+    assert!(span.min_element() > 100.0 * gyr_lsb, "{name}: rate span {span}");
+    println!("{name}: worst acc {:.3} LSB, gyro {:.3} LSB", worst.0, worst.1);
+}
+
+#[test]
+fn mpu6050_recovers_specific_force_and_rate() {
+    let bus = SimBus::new();
+    bus.attach(SimMpu6050::new(0x68).with_mounting(rotated()));
+    let mut d = mpu6050::Mpu6050::new(bus.clone(), mpu6050::Address::Ad0Low).with_axes(rotated());
+    d.init().unwrap();
+    check_imu("MPU-6050", &bus, &mut d, 9.80665 / 8192.0, (1.0f32 / 65.5).to_radians());
+    d.set_gyro_range(mpu6050::GyroRange::Dps250).unwrap();
+    d.set_accel_range(mpu6050::AccelRange::G2).unwrap();
+    check_imu("MPU-6050 ±2 g ±250", &bus, &mut d, 9.80665 / 16384.0, (1.0f32 / 131.0).to_radians());
+}
+
+#[test]
+fn lsm6dsox_recovers_specific_force_and_rate() {
+    let bus = SimBus::new();
+    bus.attach(SimLsm6dsox::new(0x6B).with_mounting(AxisRemap::FLU_TO_FRD));
+    let mut d = lsm6dsox::Lsm6dsox::new(bus.clone(), lsm6dsox::Address::Sa0High)
+        .with_axes(AxisRemap::FLU_TO_FRD);
+    d.init().unwrap();
+    check_imu("LSM6DSOX", &bus, &mut d, 0.122e-3 * 9.80665, 17.5e-3f32.to_radians());
+    d.set_accel_range(lsm6dsox::AccelRange::G16).unwrap();
+    d.set_gyro_range(lsm6dsox::GyroRange::Dps125).unwrap();
+    check_imu("LSM6DSOX ±16 g ±125", &bus, &mut d, 0.488e-3 * 9.80665, 4.375e-3f32.to_radians());
+}
+
+#[test]
+fn icm20948_recovers_all_three_sensors() {
+    let bus = SimBus::new();
+    bus.attach(SimIcm20948::new(0x69).with_mounting(rotated()));
+    let mut d = icm20948::Icm20948::new(bus.clone(), icm20948::Address::Ad0High).with_axes(rotated());
+    d.init().unwrap();
+    let mut worst = 0.0f32;
+    for s in samples(100) {
+        bus.feed(&s);
+        let m = d.magnetic_field().unwrap();
+        worst = worst.max(err_lsb(m, s.mag, 0.15));
+        // Every burst reads ST2, so the next sample is never held back.
+        let _ = d.acceleration().unwrap();
+        let _ = d.angular_rate().unwrap();
+    }
+    assert!(worst <= HALF_LSB, "{worst}");
+    println!("ICM-20948 AK09916: worst {worst:.3} LSB");
+    check_imu("ICM-20948", &bus, &mut d, 9.80665 / 8192.0, (1.0f32 / 65.5).to_radians());
+}
+
+#[test]
+fn reading_the_ak09916_without_st2_holds_back_the_next_sample() {
+    use embedded_hal::i2c::I2c;
+    let mut bus = SimBus::new();
+    bus.attach(SimIcm20948::new(0x69));
+    let mut d = icm20948::Icm20948::new(bus.clone(), icm20948::Address::Ad0High);
+    d.init().unwrap();
+    let s = samples(3);
+    bus.feed(&s[0]);
+    // A careless reader takes HXL…HZH and stops before ST2: the data stay protected.
+    let mut six = [0u8; 6];
+    bus.write_read(0x0C, &[0x11], &mut six).unwrap();
+    bus.feed(&s[1]); // skipped by the chip: still protected
+    // The driver's burst reads ST1 (DRDY clear: the sample was skipped) … ST2 (unlocks).
+    assert_eq!(d.magnetic_field(), Err(Error::NotReady));
+    bus.feed(&s[2]);
+    let m = d.magnetic_field().unwrap();
+    assert!(err_lsb(m, s[2].mag, 0.15) <= HALF_LSB);
+    let st = d.mag_status().unwrap();
+    assert!(!st.data_ready);
+}
+
+#[test]
+fn async_drivers_on_the_simulated_bus() {
+    fn ready<F: core::future::Future>(f: F) -> F::Output {
+        let mut f = core::pin::pin!(f);
+        let mut cx = core::task::Context::from_waker(core::task::Waker::noop());
+        match f.as_mut().poll(&mut cx) {
+            core::task::Poll::Ready(v) => v,
+            core::task::Poll::Pending => panic!("pending"),
+        }
+    }
+    let bus = SimBus::new();
+    bus.attach(SimLsm303agr::new());
+    bus.attach(SimHmc5883l::new()); // not used: 0x1E taken first by the LSM303AGR
+    let mut d = lsm303agr::Lsm303agr::new_async(bus.clone());
+    ready(d.init()).unwrap();
+    for s in samples(10) {
+        bus.feed(&s);
+        let a = ready(d.acceleration()).unwrap();
+        let m = ready(d.magnetic_field()).unwrap();
+        assert!(err_lsb(a, s.acc, 0.98e-3 * 9.80665) <= HALF_LSB);
+        assert!(err_lsb(m, s.mag, 0.15) <= HALF_LSB);
+    }
+}
+
+#[test]
+fn probe_on_simulated_chips() {
+    use ecompass_drivers::probe::{probe_0x1e, Chip0x1E};
+    let cases: [(Box<dyn Fn(&SimBus)>, Option<Chip0x1E>); 4] = [
+        (Box::new(|b| b.attach(SimHmc5883l::new())), Some(Chip0x1E::Hmc5883l)),
+        (Box::new(|b| b.attach(SimLis3mdl::new(0x1E))), Some(Chip0x1E::Lis3mdl)),
+        (Box::new(|b| b.attach(SimLis2mdl::new())), Some(Chip0x1E::Lis2mdl)),
+        (Box::new(|b| b.attach(SimLsm303agr::new())), Some(Chip0x1E::Lsm303agr)),
+    ];
+    for (attach, expected) in cases {
+        let mut bus = SimBus::new();
+        attach(&bus);
+        assert_eq!(probe_0x1e(&mut bus).unwrap(), expected);
+    }
+    assert!(matches!(probe_0x1e(&mut SimBus::new()), Err(Error::Bus(_))));
+}
