@@ -16,6 +16,9 @@
 //!   registers hold a new measurement.
 //!
 //! The chip has no "new since last read" flag; `RDY` says the data registers are complete.
+//! A data read that fails part-way leaves `LOCK` set and the old sample in the registers
+//! (Table 13); the driver's next call finishes that read and reports
+//! [`Error::NotReady`] rather than returning the stale sample.
 use glam::Vec3;
 
 use crate::bus::{constructors, dual_api, impl_sensor, Bus, BusError, RegisterBus, RegisterBusExt};
@@ -134,6 +137,8 @@ pub struct Hmc5883l<I2C, M = crate::Blocking> {
     gain: Gain,
     rate: DataRate,
     averaging: Averaging,
+    /// A data read failed part-way: the chip's LOCK holds stale data until all six are read.
+    locked: bool,
 }
 
 constructors!(Hmc5883l, (), |bus| Hmc5883l {
@@ -142,6 +147,7 @@ constructors!(Hmc5883l, (), |bus| Hmc5883l {
     gain: Gain::Gauss1_3,
     rate: DataRate::Hz75,
     averaging: Averaging::X8,
+    locked: false,
 });
 
 impl<I2C, M> Hmc5883l<I2C, M> {
@@ -221,10 +227,22 @@ where
         Ok(decode_xzy(&b))
     }
     async fn field_inner(&mut self) -> Result<Vec3, BusError<Bus<I2C, M>>> {
+        if self.locked {
+            // Finish the interrupted read: it releases LOCK but returns the stale sample.
+            self.raw_inner().await?;
+            self.locked = false;
+            return Err(Error::NotReady);
+        }
         if !self.status_inner().await?.data_ready {
             return Err(Error::NotReady);
         }
-        let raw = self.raw_inner().await?;
+        let raw = match self.raw_inner().await {
+            Ok(raw) => raw,
+            Err(e) => {
+                self.locked = true;
+                return Err(e);
+            }
+        };
         if raw.contains(&register::OVERFLOW_CODE) {
             return Err(Error::Overflow);
         }

@@ -89,7 +89,8 @@ impl From<&Sample> for SensorInput {
 pub enum BusFault {
     /// The addressed device does not acknowledge.
     Nack,
-    /// A read of two or more bytes fails with a bus error after half its bytes.
+    /// The next read of two or more bytes (in any later transaction) fails with a bus error
+    /// after half its bytes.
     ErrorMidBurst,
 }
 
@@ -216,11 +217,14 @@ impl SimBus {
     fn run(&self, address: u8, operations: &mut [Operation<'_>]) -> Result<(), ErrorKind> {
         let mut s = self.lock();
         s.transactions += 1;
-        let fault = s.fault.take();
-        if fault == Some(BusFault::Nack) {
+        if s.fault == Some(BusFault::Nack) {
+            s.fault = None;
             return Err(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address));
         }
-        let chip = s
+        // A mid-burst error waits for the next read of two or more bytes.
+        let mut mid_burst = s.fault == Some(BusFault::ErrorMidBurst);
+        let state = &mut *s;
+        let chip = state
             .chips
             .iter_mut()
             .find(|c| c.answers(address))
@@ -239,8 +243,11 @@ impl SimBus {
                     }
                 }
                 Operation::Read(buffer) => {
-                    let cut = (fault == Some(BusFault::ErrorMidBurst) && buffer.len() >= 2)
-                        .then_some(buffer.len() / 2);
+                    let cut = (mid_burst && buffer.len() >= 2).then_some(buffer.len() / 2);
+                    if cut.is_some() {
+                        mid_burst = false;
+                        state.fault = None;
+                    }
                     for (i, b) in buffer.iter_mut().enumerate() {
                         if Some(i) == cut {
                             return Err(ErrorKind::Bus);
