@@ -98,7 +98,7 @@ impl AxisRemap {
         // Permutation parity: even for the cyclic orders.
         let even = (i + 1) % 3 == j;
         let negatives = x.negative() as u8 + y.negative() as u8 + z.negative() as u8;
-        let det_positive = even == (negatives % 2 == 0);
+        let det_positive = even == (negatives & 1 == 0);
         if det_positive {
             Some(Self { axes: [x, y, z] })
         } else {
@@ -170,9 +170,8 @@ mod tests {
         for x in ALL {
             for y in ALL {
                 for z in ALL {
-                    let distinct = x.index() != y.index()
-                        && y.index() != z.index()
-                        && x.index() != z.index();
+                    let distinct =
+                        x.index() != y.index() && y.index() != z.index() && x.index() != z.index();
                     match AxisRemap::new(x, y, z) {
                         Some(r) => {
                             n += 1;
@@ -181,11 +180,13 @@ mod tests {
                             assert_eq!(r.inverse().apply(r.apply(v)), v);
                             assert_eq!(r.apply(r.inverse().apply(v)), v);
                         }
-                        None => assert!(!distinct || {
-                            let m = [x, y, z];
-                            // a mirror: build it unchecked and look at its determinant
-                            det(&AxisRemap { axes: m }) < 0.0
-                        }),
+                        None => assert!(
+                            !distinct || {
+                                let m = [x, y, z];
+                                // a mirror: build it unchecked and look at its determinant
+                                det(&AxisRemap { axes: m }) < 0.0
+                            }
+                        ),
                     }
                 }
             }

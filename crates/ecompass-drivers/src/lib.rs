@@ -21,9 +21,9 @@
 //! | TDK MPU-6050 | [`mpu6050`] | accelerometer + gyroscope | `WHO_AM_I` 0x68 |
 //!
 //! What the core consumes is in [`traits`]: [`Magnetometer`], [`Accelerometer`], [`Gyroscope`]
-//! (and their async twins in [`traits::asynch`]). Chip mounting is an [`AxisRemap`]. All
+//! (and their async twins in `traits::asynch`, feature `async`). Chip mounting is an [`AxisRemap`]. All
 //! drivers fail with the one [`Error`]. [`probe`] tells apart the chips that share address 0x1E.
-//! Feature `sim` adds register-level simulated chips on a fake bus ([`sim`]).
+//! Feature `sim` adds register-level simulated chips on a fake bus (module `sim`).
 //!
 //! ```
 //! # use embedded_hal_mock::eh1::i2c::{Mock, Transaction as T};

@@ -45,12 +45,16 @@ async fn probe<B: RegisterBus>(bus: &mut B) -> Result<Option<Chip0x1E>, BusError
     if id == hmc5883l::register::ID_VALUE {
         return Ok(Some(Chip0x1E::Hmc5883l));
     }
-    if bus.read_register(ADDRESS, lis3mdl::register::WHO_AM_I).await?
+    if bus
+        .read_register(ADDRESS, lis3mdl::register::WHO_AM_I)
+        .await?
         == lis3mdl::register::WHO_AM_I_VALUE
     {
         return Ok(Some(Chip0x1E::Lis3mdl));
     }
-    if bus.read_register(ADDRESS, lis2mdl::register::WHO_AM_I).await?
+    if bus
+        .read_register(ADDRESS, lis2mdl::register::WHO_AM_I)
+        .await?
         != lis2mdl::register::WHO_AM_I_VALUE
     {
         return Ok(None);

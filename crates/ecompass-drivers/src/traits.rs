@@ -1,7 +1,7 @@
 //! What the core consumes: one sample, in SI units, in the body frame.
 //!
 //! Every driver implements the traits for the sensors it has, for its blocking flavour (these
-//! traits) and, with the `async` feature, for its async flavour ([`asynch`]). A call returns the
+//! traits) and, with the `async` feature, for its async flavour (`asynch`). A call returns the
 //! newest sample if the chip has one that was not read yet, [`Error::NotReady`](crate::Error) if
 //! not, and [`Error::Overflow`](crate::Error) if an axis is saturated.
 use glam::Vec3;

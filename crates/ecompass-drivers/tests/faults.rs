@@ -6,10 +6,10 @@ use std::rc::Rc;
 
 use ecompass_core::sim::{Motion, Sample, SimConfig};
 use ecompass_drivers::sim::*;
+use ecompass_drivers::Error;
 use ecompass_drivers::{
     hmc5883l, icm20948, lis2mdl, lis3mdl, lsm303agr, lsm6dsox, mmc5983ma, mpu6050, qmc5883l,
 };
-use ecompass_drivers::Error;
 use embedded_hal::i2c::{ErrorKind, NoAcknowledgeSource};
 use glam::Vec3;
 
@@ -87,7 +87,10 @@ fn cases() -> Vec<Case> {
     {
         let bus = SimBus::new();
         bus.attach(SimLis3mdl::new(0x1E));
-        let d = shared(lis3mdl::Lis3mdl::new(bus.clone(), lis3mdl::Address::Sa1High));
+        let d = shared(lis3mdl::Lis3mdl::new(
+            bus.clone(),
+            lis3mdl::Address::Sa1High,
+        ));
         let (a, b) = (d.clone(), d);
         v.push(Case {
             name: "LIS3MDL",
@@ -170,7 +173,10 @@ fn cases() -> Vec<Case> {
     {
         let bus = SimBus::new();
         bus.attach(SimLsm6dsox::new(0x6A));
-        let d = shared(lsm6dsox::Lsm6dsox::new(bus.clone(), lsm6dsox::Address::Sa0Low));
+        let d = shared(lsm6dsox::Lsm6dsox::new(
+            bus.clone(),
+            lsm6dsox::Address::Sa0Low,
+        ));
         let (a, b) = (d.clone(), d);
         v.push(Case {
             name: "LSM6DSOX",
@@ -189,7 +195,10 @@ fn cases() -> Vec<Case> {
     {
         let bus = SimBus::new();
         bus.attach(SimIcm20948::new(0x69));
-        let d = shared(icm20948::Icm20948::new(bus.clone(), icm20948::Address::Ad0High));
+        let d = shared(icm20948::Icm20948::new(
+            bus.clone(),
+            icm20948::Address::Ad0High,
+        ));
         let (a, b) = (d.clone(), d);
         v.push(Case {
             name: "ICM-20948",
@@ -263,7 +272,8 @@ fn every_fault_gives_its_error_and_every_chip_recovers() {
         recovers(&mut c, &mut s);
 
         // Wrong identity: init refuses, and says what it found.
-        c.bus.set_chip_fault(c.address, ChipFault::WrongIdentity(0x5A));
+        c.bus
+            .set_chip_fault(c.address, ChipFault::WrongIdentity(0x5A));
         assert_eq!(
             (c.init)(),
             Err(Error::WrongDevice {

@@ -50,7 +50,11 @@ mod lis2mdl {
         let mut bus = Mock::new(&t);
         let mut m = Lis2mdl::new(bus.clone());
         m.init().unwrap();
-        close(m.magnetic_field().unwrap(), Vec3::new(150.0, -30.0, 0.15), 1e-4);
+        close(
+            m.magnetic_field().unwrap(),
+            Vec3::new(150.0, -30.0, 0.15),
+            1e-4,
+        );
         m.set_mode(Mode::Single).unwrap();
         m.set_data_rate(DataRate::Hz100).unwrap();
         m.destroy();
@@ -165,7 +169,11 @@ mod lsm303agr {
             Vec3::new(0.0, 0.0, 16.0 * 62.52e-3 * G),
             1e-4,
         );
-        close(d.magnetic_field().unwrap(), Vec3::new(-150.0, 0.0, 0.0), 1e-4);
+        close(
+            d.magnetic_field().unwrap(),
+            Vec3::new(-150.0, 0.0, 0.0),
+            1e-4,
+        );
         d.destroy();
         bus.done();
     }
@@ -213,20 +221,24 @@ mod lis3mdl {
             // CTRL5 BDU — one auto-increment write.
             T::write(0x1C, vec![0xA0, 0x7C, 0x00, 0x00, 0x0C, 0x40]),
             // 6842 LSB = 1 gauss = 100 µT at ±4 gauss; −3421 = −50 µT.
-            T::write_read(
-                0x1C,
-                vec![0xA7],
-                vec![0x08, 0xBA, 0x1A, 0xA3, 0xF2, 0, 0],
-            ),
+            T::write_read(0x1C, vec![0xA7], vec![0x08, 0xBA, 0x1A, 0xA3, 0xF2, 0, 0]),
             T::write(0x1C, vec![0xA0, 0x7C, 0x60, 0x00, 0x0C, 0x40]),
             // ±16 gauss: 1711 LSB/gauss.
             T::write_read(0x1C, vec![0xA7], vec![0x08, 0, 0, 0, 0, 0xAF, 0x06]),
         ]);
         let mut m = Lis3mdl::new(bus.clone(), Address::Sa1Low);
         m.init().unwrap();
-        close(m.magnetic_field().unwrap(), Vec3::new(100.0, -50.0, 0.0), 1e-3);
+        close(
+            m.magnetic_field().unwrap(),
+            Vec3::new(100.0, -50.0, 0.0),
+            1e-3,
+        );
         m.set_range(Range::Gauss16).unwrap();
-        close(m.magnetic_field().unwrap(), Vec3::new(0.0, 0.0, 100.0), 1e-3);
+        close(
+            m.magnetic_field().unwrap(),
+            Vec3::new(0.0, 0.0, 100.0),
+            1e-3,
+        );
         m.destroy();
         bus.done();
     }
@@ -252,7 +264,11 @@ mod qmc5883l {
         ]);
         let mut m = Qmc5883l::new(bus.clone()).with_range(Range::Gauss2);
         m.init().unwrap();
-        close(m.magnetic_field().unwrap(), Vec3::new(50.0, -10.0, 0.0), 1e-4);
+        close(
+            m.magnetic_field().unwrap(),
+            Vec3::new(50.0, -10.0, 0.0),
+            1e-4,
+        );
         assert_eq!(m.magnetic_field(), Err(Error::NotReady));
         assert_eq!(m.magnetic_field(), Err(Error::Overflow));
         m.destroy();
@@ -281,7 +297,11 @@ mod hmc5883l {
         ]);
         let mut m = Hmc5883l::new(bus.clone());
         m.init().unwrap();
-        close(m.magnetic_field().unwrap(), Vec3::new(100.0, 20.0, -50.0), 1e-3);
+        close(
+            m.magnetic_field().unwrap(),
+            Vec3::new(100.0, 20.0, -50.0),
+            1e-3,
+        );
         m.set_gain(Gain::Gauss8_1).unwrap();
         assert_eq!(m.magnetic_field(), Err(Error::Overflow));
         assert_eq!(m.magnetic_field(), Err(Error::NotReady));
@@ -340,7 +360,11 @@ mod mmc5983ma {
             T::write(0x30, vec![0x0B, 0x0C]), // Cmm_en | 50 Hz
             // 16384 counts/gauss: x = N + 16384 → 100 µT, y = N − 8192 → −50 µT,
             // z = N + 3 → 3 × 100/16384 µT (the two low bits live in XYZout2).
-            T::write_read(0x30, vec![0x00], with_status([N + 16384, N - 8192, N + 3], 0x01)),
+            T::write_read(
+                0x30,
+                vec![0x00],
+                with_status([N + 16384, N - 8192, N + 3], 0x01),
+            ),
             T::write(0x30, vec![0x08, 0x01]),
             T::write_read(0x30, vec![0x00], with_status([N, N, N], 0x00)),
         ]);
@@ -386,7 +410,11 @@ mod mmc5983ma {
             Vec3::new(100.0, -50.0, 0.0),
             1e-4,
         );
-        close(m.bridge_offset(), Vec3::splat(1000.0 * 100.0 / 16384.0), 1e-4);
+        close(
+            m.bridge_offset(),
+            Vec3::splat(1000.0 * 100.0 / 16384.0),
+            1e-4,
+        );
         close(m.magnetic_field().unwrap(), Vec3::ZERO, 1e-4);
         m.destroy();
         bus.done();
@@ -582,7 +610,11 @@ mod icm20948 {
             1e-5,
         );
         // Magnetometer y and z point against the accelerometer's: (150, −30, 45) µT.
-        close(m.magnetic_field().unwrap(), Vec3::new(150.0, -30.0, 45.0), 1e-4);
+        close(
+            m.magnetic_field().unwrap(),
+            Vec3::new(150.0, -30.0, 45.0),
+            1e-4,
+        );
         assert_eq!(m.magnetic_field(), Err(Error::Overflow)); // ST2.HOFL
         m.destroy();
         bus.done();
@@ -663,7 +695,11 @@ fn axis_remap_applies_to_driver_output() {
         vec![0x08, 0xE8, 0x03, 0x38, 0xFF, 0x01, 0x00],
     )]);
     let mut m = Lis2mdl::new(bus.clone()).with_axes(AxisRemap::FLU_TO_FRD);
-    close(m.magnetic_field().unwrap(), Vec3::new(150.0, 30.0, -0.15), 1e-4);
+    close(
+        m.magnetic_field().unwrap(),
+        Vec3::new(150.0, 30.0, -0.15),
+        1e-4,
+    );
     m.destroy();
     bus.done();
 }

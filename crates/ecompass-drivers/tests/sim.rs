@@ -107,7 +107,13 @@ fn lis3mdl_recovers_the_field_in_every_range() {
         (lis3mdl::Range::Gauss16, 1711.0),
     ] {
         d.set_range(range).unwrap();
-        check("LIS3MDL", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / lsb_per_gauss);
+        check(
+            "LIS3MDL",
+            &bus,
+            || d.magnetic_field(),
+            |s| s.mag,
+            100.0 / lsb_per_gauss,
+        );
     }
 }
 
@@ -117,9 +123,21 @@ fn qmc5883l_recovers_the_field_in_both_ranges() {
     bus.attach(SimQmc5883l::new().with_mounting(AxisRemap::FLU_TO_FRD));
     let mut d = qmc5883l::Qmc5883l::new(bus.clone()).with_axes(AxisRemap::FLU_TO_FRD);
     d.init().unwrap();
-    check("QMC5883L ±8 G", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / 3000.0);
+    check(
+        "QMC5883L ±8 G",
+        &bus,
+        || d.magnetic_field(),
+        |s| s.mag,
+        100.0 / 3000.0,
+    );
     d.set_range(qmc5883l::Range::Gauss2).unwrap();
-    check("QMC5883L ±2 G", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / 12000.0);
+    check(
+        "QMC5883L ±2 G",
+        &bus,
+        || d.magnetic_field(),
+        |s| s.mag,
+        100.0 / 12000.0,
+    );
 }
 
 #[test]
@@ -128,9 +146,21 @@ fn hmc5883l_recovers_the_field_through_its_xzy_registers() {
     bus.attach(SimHmc5883l::new().with_mounting(rotated()));
     let mut d = hmc5883l::Hmc5883l::new(bus.clone()).with_axes(rotated());
     d.init().unwrap();
-    check("HMC5883L 1.3 G", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / 1090.0);
+    check(
+        "HMC5883L 1.3 G",
+        &bus,
+        || d.magnetic_field(),
+        |s| s.mag,
+        100.0 / 1090.0,
+    );
     d.set_gain(hmc5883l::Gain::Gauss0_88).unwrap();
-    check("HMC5883L 0.88 G", &bus, || d.magnetic_field(), |s| s.mag, 100.0 / 1370.0);
+    check(
+        "HMC5883L 0.88 G",
+        &bus,
+        || d.magnetic_field(),
+        |s| s.mag,
+        100.0 / 1370.0,
+    );
 }
 
 #[test]
@@ -153,7 +183,10 @@ fn mmc5983ma_set_reset_removes_the_bridge_offset() {
     let cancelled = d.magnetic_field_offset_cancelled().unwrap();
     assert!(err_lsb(cancelled, s.mag, lsb) <= HALF_LSB);
     let measured = d.bridge_offset().as_dvec3();
-    assert!((measured - offset).abs().max_element() <= lsb as f64, "{measured}");
+    assert!(
+        (measured - offset).abs().max_element() <= lsb as f64,
+        "{measured}"
+    );
     // Afterwards every continuous sample is offset-free within one LSB (half from the sample,
     // half from the offset estimate).
     let mut worst = 0.0f32;
@@ -180,14 +213,25 @@ fn check_imu<E: core::fmt::Debug>(
         let a = d.acceleration().unwrap();
         let g = d.angular_rate().unwrap();
         let (ea, eg) = (err_lsb(a, s.acc, acc_lsb), err_lsb(g, s.gyr, gyr_lsb));
-        assert!(ea <= HALF_LSB && eg <= HALF_LSB, "{name}: {a} {g} vs {} {}", s.acc, s.gyr);
+        assert!(
+            ea <= HALF_LSB && eg <= HALF_LSB,
+            "{name}: {a} {g} vs {} {}",
+            s.acc,
+            s.gyr
+        );
         worst = (worst.0.max(ea), worst.1.max(eg));
         span = span.max(g.abs());
         // The sample is consumed: nothing new until the next one.
         assert!(matches!(d.acceleration(), Err(Error::NotReady)));
     }
-    assert!(span.min_element() > 100.0 * gyr_lsb, "{name}: rate span {span}");
-    println!("{name}: worst acc {:.3} LSB, gyro {:.3} LSB", worst.0, worst.1);
+    assert!(
+        span.min_element() > 100.0 * gyr_lsb,
+        "{name}: rate span {span}"
+    );
+    println!(
+        "{name}: worst acc {:.3} LSB, gyro {:.3} LSB",
+        worst.0, worst.1
+    );
 }
 
 #[test]
@@ -196,10 +240,22 @@ fn mpu6050_recovers_specific_force_and_rate() {
     bus.attach(SimMpu6050::new(0x68).with_mounting(rotated()));
     let mut d = mpu6050::Mpu6050::new(bus.clone(), mpu6050::Address::Ad0Low).with_axes(rotated());
     d.init().unwrap();
-    check_imu("MPU-6050", &bus, &mut d, 9.80665 / 8192.0, (1.0f32 / 65.5).to_radians());
+    check_imu(
+        "MPU-6050",
+        &bus,
+        &mut d,
+        9.80665 / 8192.0,
+        (1.0f32 / 65.5).to_radians(),
+    );
     d.set_gyro_range(mpu6050::GyroRange::Dps250).unwrap();
     d.set_accel_range(mpu6050::AccelRange::G2).unwrap();
-    check_imu("MPU-6050 ±2 g ±250", &bus, &mut d, 9.80665 / 16384.0, (1.0f32 / 131.0).to_radians());
+    check_imu(
+        "MPU-6050 ±2 g ±250",
+        &bus,
+        &mut d,
+        9.80665 / 16384.0,
+        (1.0f32 / 131.0).to_radians(),
+    );
 }
 
 #[test]
@@ -209,17 +265,30 @@ fn lsm6dsox_recovers_specific_force_and_rate() {
     let mut d = lsm6dsox::Lsm6dsox::new(bus.clone(), lsm6dsox::Address::Sa0High)
         .with_axes(AxisRemap::FLU_TO_FRD);
     d.init().unwrap();
-    check_imu("LSM6DSOX", &bus, &mut d, 0.122e-3 * 9.80665, 17.5e-3f32.to_radians());
+    check_imu(
+        "LSM6DSOX",
+        &bus,
+        &mut d,
+        0.122e-3 * 9.80665,
+        17.5e-3f32.to_radians(),
+    );
     d.set_accel_range(lsm6dsox::AccelRange::G16).unwrap();
     d.set_gyro_range(lsm6dsox::GyroRange::Dps125).unwrap();
-    check_imu("LSM6DSOX ±16 g ±125", &bus, &mut d, 0.488e-3 * 9.80665, 4.375e-3f32.to_radians());
+    check_imu(
+        "LSM6DSOX ±16 g ±125",
+        &bus,
+        &mut d,
+        0.488e-3 * 9.80665,
+        4.375e-3f32.to_radians(),
+    );
 }
 
 #[test]
 fn icm20948_recovers_all_three_sensors() {
     let bus = SimBus::new();
     bus.attach(SimIcm20948::new(0x69).with_mounting(rotated()));
-    let mut d = icm20948::Icm20948::new(bus.clone(), icm20948::Address::Ad0High).with_axes(rotated());
+    let mut d =
+        icm20948::Icm20948::new(bus.clone(), icm20948::Address::Ad0High).with_axes(rotated());
     d.init().unwrap();
     let mut worst = 0.0f32;
     for s in samples(100) {
@@ -232,7 +301,13 @@ fn icm20948_recovers_all_three_sensors() {
     }
     assert!(worst <= HALF_LSB, "{worst}");
     println!("ICM-20948 AK09916: worst {worst:.3} LSB");
-    check_imu("ICM-20948", &bus, &mut d, 9.80665 / 8192.0, (1.0f32 / 65.5).to_radians());
+    check_imu(
+        "ICM-20948",
+        &bus,
+        &mut d,
+        9.80665 / 8192.0,
+        (1.0f32 / 65.5).to_radians(),
+    );
 }
 
 #[test]
@@ -248,7 +323,7 @@ fn reading_the_ak09916_without_st2_holds_back_the_next_sample() {
     let mut six = [0u8; 6];
     bus.write_read(0x0C, &[0x11], &mut six).unwrap();
     bus.feed(&s[1]); // skipped by the chip: still protected
-    // The driver's burst reads ST1 (DRDY clear: the sample was skipped) … ST2 (unlocks).
+                     // The driver's burst reads ST1 (DRDY clear: the sample was skipped) … ST2 (unlocks).
     assert_eq!(d.magnetic_field(), Err(Error::NotReady));
     bus.feed(&s[2]);
     let m = d.magnetic_field().unwrap();
@@ -284,11 +359,12 @@ fn async_drivers_on_the_simulated_bus() {
 #[test]
 fn probe_on_simulated_chips() {
     use ecompass_drivers::probe::{probe_0x1e, Chip0x1E};
-    let cases: [(Box<dyn Fn(&SimBus)>, Option<Chip0x1E>); 4] = [
-        (Box::new(|b| b.attach(SimHmc5883l::new())), Some(Chip0x1E::Hmc5883l)),
-        (Box::new(|b| b.attach(SimLis3mdl::new(0x1E))), Some(Chip0x1E::Lis3mdl)),
-        (Box::new(|b| b.attach(SimLis2mdl::new())), Some(Chip0x1E::Lis2mdl)),
-        (Box::new(|b| b.attach(SimLsm303agr::new())), Some(Chip0x1E::Lsm303agr)),
+    type Attach = fn(&SimBus);
+    let cases: [(Attach, Option<Chip0x1E>); 4] = [
+        (|b| b.attach(SimHmc5883l::new()), Some(Chip0x1E::Hmc5883l)),
+        (|b| b.attach(SimLis3mdl::new(0x1E)), Some(Chip0x1E::Lis3mdl)),
+        (|b| b.attach(SimLis2mdl::new()), Some(Chip0x1E::Lis2mdl)),
+        (|b| b.attach(SimLsm303agr::new()), Some(Chip0x1E::Lsm303agr)),
     ];
     for (attach, expected) in cases {
         let mut bus = SimBus::new();

@@ -120,7 +120,11 @@ pub enum Averaging {
 
 /// Configuration A, B and mode for continuous measurement (pure).
 pub(crate) fn config_bytes(avg: Averaging, rate: DataRate, gain: Gain) -> [u8; 3] {
-    [((avg as u8) << 5) | ((rate as u8) << 2), (gain as u8) << 5, 0x00]
+    [
+        ((avg as u8) << 5) | ((rate as u8) << 2),
+        (gain as u8) << 5,
+        0x00,
+    ]
 }
 
 /// The six data bytes (X, Z, Y big-endian) → chip-axis (x, y, z) counts (pure).

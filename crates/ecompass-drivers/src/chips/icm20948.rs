@@ -198,14 +198,11 @@ pub enum MagDataRate {
 }
 
 /// AK09916 axes → ICM-20948 accelerometer axes: (x, −y, −z).
-pub const MAG_TO_ACCEL_AXES: AxisRemap = match AxisRemap::new(
-    SignedAxis::PlusX,
-    SignedAxis::MinusY,
-    SignedAxis::MinusZ,
-) {
-    Some(r) => r,
-    None => AxisRemap::IDENTITY,
-};
+pub const MAG_TO_ACCEL_AXES: AxisRemap =
+    match AxisRemap::new(SignedAxis::PlusX, SignedAxis::MinusY, SignedAxis::MinusZ) {
+        Some(r) => r,
+        None => AxisRemap::IDENTITY,
+    };
 
 /// Decodes `ST1`…`ST2` (9 bytes): (status, raw chip-axis counts, overflow) (pure).
 pub(crate) fn decode_ak(b: &[u8; 9]) -> (Status, [i16; 3], bool) {
@@ -379,21 +376,31 @@ where
             return Ok(v);
         }
         let (a, g) = self.fresh().await?.ok_or(Error::NotReady)?;
-        self.pending.split(half, Some(a), Some(g)).ok_or(Error::NotReady)
+        self.pending
+            .split(half, Some(a), Some(g))
+            .ok_or(Error::NotReady)
     }
     async fn acceleration_inner(&mut self) -> Result<Vec3, BusError<Bus<I2C, M>>> {
         let raw = self.half(Half::Acc).await?;
         if i16_saturated(raw) {
             return Err(Error::Overflow);
         }
-        Ok(to_body(widen(raw), self.accel_range.mps2_per_lsb(), &self.remap))
+        Ok(to_body(
+            widen(raw),
+            self.accel_range.mps2_per_lsb(),
+            &self.remap,
+        ))
     }
     async fn angular_rate_inner(&mut self) -> Result<Vec3, BusError<Bus<I2C, M>>> {
         let raw = self.half(Half::Gyr).await?;
         if i16_saturated(raw) {
             return Err(Error::Overflow);
         }
-        Ok(to_body(widen(raw), self.gyro_range.radps_per_lsb(), &self.remap))
+        Ok(to_body(
+            widen(raw),
+            self.gyro_range.radps_per_lsb(),
+            &self.remap,
+        ))
     }
     async fn ak_burst(&mut self) -> Result<(Status, [i16; 3], bool), BusError<Bus<I2C, M>>> {
         let mut b = [0u8; 9];

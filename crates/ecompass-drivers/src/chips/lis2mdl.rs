@@ -205,7 +205,11 @@ where
     }
     async fn check_identity_inner(&mut self) -> Result<(), BusError<Bus<I2C, M>>> {
         self.bus
-            .check_identity(register::ADDRESS, register::WHO_AM_I, register::WHO_AM_I_VALUE)
+            .check_identity(
+                register::ADDRESS,
+                register::WHO_AM_I,
+                register::WHO_AM_I_VALUE,
+            )
             .await
     }
     async fn set_data_rate_inner(&mut self, rate: DataRate) -> Result<(), BusError<Bus<I2C, M>>> {

@@ -13,7 +13,7 @@
 //!   15.63 / 31.26 / 62.52 / 187.58. ODR codes (Table 31): 1/10/25/50/100/200/400 Hz = 1…7,
 //!   1.620 kHz (low-power only) = 8, 1.344 kHz (HR/normal) or 5.376 kHz (low-power) = 9.
 //! - Magnetometer: the LIS2MDL die, same registers (0x4F = 0x40, 0x60–0x6D) and 1.5 mgauss/LSB;
-//!   see [`lis2mdl`](crate::lis2mdl).
+//!   see [`lis2mdl`].
 //!
 //! The accelerometer reports specific force: +1 g on z lying flat, top up. Both sensors' axes are
 //! taken as drawn (aligned) in the datasheet's axis figure; one [`AxisRemap`] maps both to the
@@ -158,7 +158,11 @@ pub(crate) fn accel_config(
         r => r as u8,
     };
     let ctrl1 = (odr << 4) | if lp { LPEN } else { 0 } | XYZ_EN;
-    let hr = if mode == AccelMode::HighResolution { HR } else { 0 };
+    let hr = if mode == AccelMode::HighResolution {
+        HR
+    } else {
+        0
+    };
     Some([ctrl1, BDU | ((range as u8) << 4) | hr])
 }
 
@@ -187,7 +191,7 @@ pub(crate) fn acceleration<E>(
         return Err(Error::NotReady);
     }
     let max = (1i32 << (mode.bits() - 1)) - 1;
-    if counts.iter().any(|&c| c >= max || c <= -max - 1) {
+    if counts.iter().any(|&c| c >= max || c < -max) {
         return Err(Error::Overflow);
     }
     Ok(to_body(
@@ -250,8 +254,12 @@ where
     ) -> Result<(), BusError<Bus<I2C, M>>> {
         let [c1, c4] = accel_config(rate, mode, range).ok_or(Error::InvalidConfiguration)?;
         let a = register::ACCEL_ADDRESS;
-        self.bus.write_register(a, register::CTRL_REG1_A, c1).await?;
-        self.bus.write_register(a, register::CTRL_REG4_A, c4).await?;
+        self.bus
+            .write_register(a, register::CTRL_REG1_A, c1)
+            .await?;
+        self.bus
+            .write_register(a, register::CTRL_REG4_A, c4)
+            .await?;
         (self.accel_rate, self.accel_mode, self.accel_range) = (rate, mode, range);
         Ok(())
     }

@@ -280,10 +280,7 @@ where
         )
         .await
     }
-    async fn set_accel_range_inner(
-        &mut self,
-        r: AccelRange,
-    ) -> Result<(), BusError<Bus<I2C, M>>> {
+    async fn set_accel_range_inner(&mut self, r: AccelRange) -> Result<(), BusError<Bus<I2C, M>>> {
         self.configure(self.accel_rate, r, self.gyro_rate, self.gyro_range)
             .await
     }
@@ -298,10 +295,7 @@ where
         self.configure(r, self.accel_range, self.gyro_rate, self.gyro_range)
             .await
     }
-    async fn set_gyro_data_rate_inner(
-        &mut self,
-        r: DataRate,
-    ) -> Result<(), BusError<Bus<I2C, M>>> {
+    async fn set_gyro_data_rate_inner(&mut self, r: DataRate) -> Result<(), BusError<Bus<I2C, M>>> {
         self.configure(self.accel_rate, self.accel_range, r, self.gyro_range)
             .await
     }
@@ -326,14 +320,22 @@ where
         if i16_saturated(raw) {
             return Err(Error::Overflow);
         }
-        Ok(to_body(widen(raw), self.accel_range.mps2_per_lsb(), &self.remap))
+        Ok(to_body(
+            widen(raw),
+            self.accel_range.mps2_per_lsb(),
+            &self.remap,
+        ))
     }
     async fn angular_rate_inner(&mut self) -> Result<Vec3, BusError<Bus<I2C, M>>> {
         let raw = self.half(Half::Gyr).await?;
         if i16_saturated(raw) {
             return Err(Error::Overflow);
         }
-        Ok(to_body(widen(raw), self.gyro_range.radps_per_lsb(), &self.remap))
+        Ok(to_body(
+            widen(raw),
+            self.gyro_range.radps_per_lsb(),
+            &self.remap,
+        ))
     }
     async fn status_inner(&mut self) -> Result<(Status, Status), BusError<Bus<I2C, M>>> {
         let s = self

@@ -3,8 +3,8 @@
 //! Source for every constant: MEMSIC, *MMC5983MA Low Noise, High Accuracy 3-axis Magnetic
 //! Sensor*, datasheet Rev A (formal release 4/3/2019):
 //! - I2C address 0x30 (7-bit) (page 11); product ID register 0x2F reads 0x30 (register map).
-//! - Output: `Xout0` (0x00) = X[17:10], `Xout1` (0x01) = X[9:2], likewise Y (0x02–0x03), Z
-//!   (0x04–0x05); `XYZout2` (0x06) = X[1:0] bits 7:6, Y[1:0] bits 5:4, Z[1:0] bits 3:2. Unsigned
+//! - Output: `Xout0` (0x00) = `X[17:10]`, `Xout1` (0x01) = `X[9:2]`, likewise Y (0x02–0x03), Z
+//!   (0x04–0x05); `XYZout2` (0x06) = `X[1:0]` bits 7:6, `Y[1:0]` bits 5:4, `Z[1:0]` bits 3:2. Unsigned
 //!   18-bit, zero field = 131072, sensitivity 16384 counts/gauss, range ±8 gauss (Table of
 //!   characteristics, "Output resolution 18 bits").
 //! - Status (0x08): `Meas_M_Done` bit 0 (cleared by writing 1 to it), `Meas_T_Done` bit 1,
@@ -122,7 +122,11 @@ pub fn decode_18bit(b: &[u8; 7]) -> [i32; 3] {
     let axis = |hi: u8, mid: u8, shift: u32| {
         ((hi as i32) << 10) | ((mid as i32) << 2) | (((b[6] >> shift) & 0x03) as i32)
     };
-    [axis(b[0], b[1], 6), axis(b[2], b[3], 4), axis(b[4], b[5], 2)]
+    [
+        axis(b[0], b[1], 6),
+        axis(b[2], b[3], 4),
+        axis(b[4], b[5], 2),
+    ]
 }
 
 fn saturated(codes: &[i32; 3]) -> bool {

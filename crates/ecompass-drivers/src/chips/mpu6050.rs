@@ -214,13 +214,21 @@ impl<I2C, M> Mpu6050<I2C, M> {
         if i16_saturated(raw) {
             return Err(Error::Overflow);
         }
-        Ok(to_body(widen(raw), self.accel_range.mps2_per_lsb(), &self.remap))
+        Ok(to_body(
+            widen(raw),
+            self.accel_range.mps2_per_lsb(),
+            &self.remap,
+        ))
     }
     fn convert_gyr<E>(&self, raw: [i16; 3]) -> Result<Vec3, Error<E>> {
         if i16_saturated(raw) {
             return Err(Error::Overflow);
         }
-        Ok(to_body(widen(raw), self.gyro_range.radps_per_lsb(), &self.remap))
+        Ok(to_body(
+            widen(raw),
+            self.gyro_range.radps_per_lsb(),
+            &self.remap,
+        ))
     }
 }
 
@@ -259,7 +267,10 @@ where
         self.pending.clear();
         Ok(())
     }
-    async fn set_gyro_range_inner(&mut self, range: GyroRange) -> Result<(), BusError<Bus<I2C, M>>> {
+    async fn set_gyro_range_inner(
+        &mut self,
+        range: GyroRange,
+    ) -> Result<(), BusError<Bus<I2C, M>>> {
         self.reg(register::GYRO_CONFIG, (range as u8) << 3).await?;
         self.gyro_range = range;
         self.pending.clear();

@@ -164,14 +164,22 @@ where
         rate: DataRate,
     ) -> Result<(), BusError<Bus<I2C, M>>> {
         self.bus
-            .write_register(register::ADDRESS, register::CONTROL_1, control_1(os, range, rate))
+            .write_register(
+                register::ADDRESS,
+                register::CONTROL_1,
+                control_1(os, range, rate),
+            )
             .await?;
         (self.oversampling, self.range, self.rate) = (os, range, rate);
         Ok(())
     }
     async fn check_identity_inner(&mut self) -> Result<(), BusError<Bus<I2C, M>>> {
         self.bus
-            .check_identity(register::ADDRESS, register::CHIP_ID, register::CHIP_ID_VALUE)
+            .check_identity(
+                register::ADDRESS,
+                register::CHIP_ID,
+                register::CHIP_ID_VALUE,
+            )
             .await
     }
     async fn init_inner(&mut self) -> Result<(), BusError<Bus<I2C, M>>> {
@@ -183,7 +191,8 @@ where
                 register::SET_RESET_PERIOD_VALUE,
             )
             .await?;
-        self.configure(self.oversampling, self.range, self.rate).await
+        self.configure(self.oversampling, self.range, self.rate)
+            .await
     }
     async fn set_range_inner(&mut self, range: Range) -> Result<(), BusError<Bus<I2C, M>>> {
         self.configure(self.oversampling, range, self.rate).await
