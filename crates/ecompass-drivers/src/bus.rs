@@ -140,8 +140,9 @@ pub(crate) trait RegisterBusExt: RegisterBus {
     }
 }
 
-/// Runs a future that is ready at its first poll (all the blocking flavour produces). Polling
-/// again is harmless should one ever not be, so this cannot hang on such a future nor panic.
+/// Runs a driver future on the blocking bus. Every `.await` inside is a synchronous
+/// `embedded-hal` call, so the future is ready at its first poll; the loop only exists so that
+/// there is no panic path if that ever changed.
 pub(crate) fn block_on<F: Future>(future: F) -> F::Output {
     let mut future = pin!(future);
     let mut cx = Context::from_waker(Waker::noop());
