@@ -143,7 +143,9 @@ mod lsm303agr {
             vec![0xA7],
             vec![0x08, 0, 0, 0, 0, 0x00, 0x10],
         ));
-        // Magnetometer: 0x67 burst, x = −1000 LSB (0xFC18) → −150 µT.
+        // Magnetometer: the status alone (one byte), then the 0x67 burst,
+        // x = −1000 LSB (0xFC18) → −150 µT.
+        t.push(T::write_read(0x1E, vec![0x67], vec![0x88]));
         t.push(T::write_read(
             0x1E,
             vec![0x67],
@@ -169,6 +171,8 @@ mod lsm303agr {
             Vec3::new(0.0, 0.0, 16.0 * 62.52e-3 * G),
             1e-4,
         );
+        let st = d.mag_status().unwrap();
+        assert!(st.data_ready && st.overrun);
         close(
             d.magnetic_field().unwrap(),
             Vec3::new(-150.0, 0.0, 0.0),

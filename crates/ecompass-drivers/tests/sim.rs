@@ -344,7 +344,6 @@ fn async_drivers_on_the_simulated_bus() {
     }
     let bus = SimBus::new();
     bus.attach(SimLsm303agr::new());
-    bus.attach(SimHmc5883l::new()); // not used: 0x1E taken first by the LSM303AGR
     let mut d = lsm303agr::Lsm303agr::new_async(bus.clone());
     ready(d.init()).unwrap();
     for s in samples(10) {

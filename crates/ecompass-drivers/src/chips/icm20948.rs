@@ -421,6 +421,17 @@ where
         let remap = MAG_TO_ACCEL_AXES.then(&self.remap);
         Ok(to_body(widen(raw), register::AK_UT_PER_LSB, &remap))
     }
+    async fn status_inner(&mut self) -> Result<Status, BusError<Bus<I2C, M>>> {
+        self.ensure_bank0().await?;
+        let s = self
+            .bus
+            .read_register(self.address, register::INT_STATUS_1)
+            .await?;
+        Ok(Status {
+            data_ready: s & register::RAW_DATA_0_RDY != 0,
+            overrun: false,
+        })
+    }
     async fn mag_status_inner(&mut self) -> Result<Status, BusError<Bus<I2C, M>>> {
         let s = self
             .bus
@@ -456,6 +467,8 @@ dual_api! {
     /// One AK09916 sample: µT, body frame. Reads `ST1`…`ST2` in one burst, so the chip's data
     /// protection is always released. [`Error::Overflow`] when `ST2.HOFL` is set.
     fn magnetic_field(&mut self) -> Vec3 = magnetic_field_inner;
+    /// Reads `INT_STATUS_1` (accelerometer/gyroscope data ready; reading clears it on the chip).
+    fn status(&mut self) -> Status = status_inner;
     /// Reads the AK09916 `ST1` (`DRDY`, `DOR`).
     fn mag_status(&mut self) -> Status = mag_status_inner;
     /// Raw AK09916 output (its own axes), unchecked (reads through `ST2`).

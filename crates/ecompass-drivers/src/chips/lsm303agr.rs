@@ -356,7 +356,12 @@ where
         lis2mdl::field(status, raw, &self.remap)
     }
     async fn mag_status_inner(&mut self) -> Result<Status, BusError<Bus<I2C, M>>> {
-        Ok(self.mag_sample().await?.0)
+        // The status register alone: reading the output would consume the sample.
+        let s = self
+            .bus
+            .read_register(register::MAG_ADDRESS, register::STATUS_REG_M)
+            .await?;
+        Ok(lis2mdl::decode_sample(&[s, 0, 0, 0, 0, 0, 0]).0)
     }
     async fn set_mag_data_rate_inner(
         &mut self,
@@ -390,7 +395,7 @@ dual_api! {
     fn acceleration(&mut self) -> Vec3 = acceleration_inner;
     /// Sets the magnetometer data rate.
     fn set_mag_data_rate(&mut self, rate: MagDataRate) -> () = set_mag_data_rate_inner;
-    /// Reads the magnetometer status.
+    /// Reads the magnetometer's `STATUS_REG_M` (does not consume the sample).
     fn mag_status(&mut self) -> Status = mag_status_inner;
     /// One magnetometer sample: µT, body frame.
     fn magnetic_field(&mut self) -> Vec3 = magnetic_field_inner;
