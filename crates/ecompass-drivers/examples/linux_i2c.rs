@@ -158,13 +158,13 @@ mod app {
             let m = sample(|| mag.magnetic_field()).map_err(|e| format!("magnetometer: {e}"))?;
             let m = m - hard_iron;
             match tilt_compensated_heading(a, m) {
-                Some(h) => println!(
+                Ok(h) => println!(
                     "heading {:6.1}°  |B| {:5.1} µT  acc {:5.2} m/s²",
                     h.to_degrees(),
                     m.length(),
                     a.length()
                 ),
-                None => println!("no heading (field parallel to gravity?)"),
+                Err(e) => println!("no heading: {e}"),
             }
             sleep(Duration::from_millis(100));
         }

@@ -52,7 +52,7 @@ mod firmware {
             }
             if let (Some(a), Ok(m)) = (acc, compass.magnetic_field()) {
                 // TODO(calibration): subtract the board's hard iron here once calibrated.
-                if let Some(h) = tilt_compensated_heading(a, m) {
+                if let Ok(h) = tilt_compensated_heading(a, m) {
                     HEADING_CDEG.store((h.to_degrees() * 100.0) as u32, Ordering::Relaxed);
                     SAMPLES.fetch_add(1, Ordering::Relaxed);
                 }

@@ -3,7 +3,10 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod compass;
+mod geomagnetic;
 mod orientation;
+mod params;
 mod sim;
 
 /// The native extension module, imported by the `ecompass` Python package.
@@ -17,5 +20,8 @@ fn _ecompass(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(orientation::heading, m)?)?;
     m.add_function(wrap_pyfunction!(orientation::tilt_heading, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
+    m.add_class::<compass::PyECompass>()?;
+    m.add_class::<geomagnetic::PyMagneticField>()?;
+    m.add_function(wrap_pyfunction!(geomagnetic::magnetic_field, m)?)?;
     Ok(())
 }

@@ -15,16 +15,22 @@ True
 
 from ._ecompass import (
     STANDARD_GRAVITY,
+    ECompass,
+    MagneticField,
     __version__,
     heading,
+    magnetic_field,
     simulate,
     tilt_heading,
 )
 
 __all__ = [
     "STANDARD_GRAVITY",
+    "ECompass",
+    "MagneticField",
     "__version__",
     "heading",
+    "magnetic_field",
     "simulate",
     "tilt_heading",
 ]

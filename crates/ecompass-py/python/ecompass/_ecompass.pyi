@@ -1,10 +1,11 @@
 """Type stubs of the native module (kept beside it; checked by the tests with mypy.stubtest)."""
 
-from typing import Optional, Sequence, Tuple, Union
+from typing import Any, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import ArrayLike
+from typing_extensions import Self
 
 __version__: str
 STANDARD_GRAVITY: float
@@ -31,3 +32,54 @@ def simulate(
     rate: float = 30.0,
     magnet: Optional[Tuple[float, float, Sequence[float]]] = None,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
+
+@final
+class ECompass:
+    def __new__(
+        cls,
+        sample_rate: float,
+        frame: str = "NED",
+        *,
+        magnetometer_noise: float = 0.5,
+        accelerometer_noise: float = 0.05,
+        expected_angular_rate: float = ...,
+        turn_onset_time: float = 0.25,
+        declination: float = 0.0,
+        reference_field_strength: Optional[float] = None,
+        reference_dip: Optional[float] = None,
+    ) -> Self: ...
+    def update_batch(
+        self, acc: ArrayLike, mag: ArrayLike, *, skip_invalid: bool = False, details: bool = False
+    ) -> Any: ...
+    @property
+    def quat(self) -> Optional[Tuple[float, float, float, float]]: ...
+    @property
+    def heading(self) -> Optional[float]: ...
+    @property
+    def heading_sigma(self) -> Optional[float]: ...
+    @property
+    def magnetic_disturbance(self) -> bool: ...
+    @property
+    def accelerating(self) -> bool: ...
+    def reset(self) -> None: ...
+
+@final
+class MagneticField:
+    @property
+    def declination(self) -> float: ...
+    @property
+    def inclination(self) -> float: ...
+    @property
+    def total_intensity(self) -> float: ...
+    @property
+    def horizontal_intensity(self) -> float: ...
+    @property
+    def north(self) -> float: ...
+    @property
+    def east(self) -> float: ...
+    @property
+    def down(self) -> float: ...
+    @property
+    def warning(self) -> Optional[str]: ...
+
+def magnetic_field(lat_deg: float, lon_deg: float, height_km: float = 0.0, year: float = 2026.0) -> MagneticField: ...

@@ -1,0 +1,100 @@
+"""Estimators over whole logs: accuracy against the simulator's truth, chunking, bad input."""
+
+import numpy as np
+import pytest
+
+import ecompass
+
+
+def wrap(d):
+    return (np.asarray(d) + 180.0) % 360.0 - 180.0
+
+
+def rms(x):
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return ecompass.simulate("walk", duration=30.0, sample_rate=50.0, mag_noise=0.5, acc_noise=0.05, heading=70.0, seed=2)
+
+
+def test_ecompass_beats_the_raw_compass_on_a_walk(walk):
+    compass = ecompass.ECompass(50.0)
+    quat = compass.update_batch(walk["acc"], walk["mag"])
+    assert quat.shape == (1500, 4)
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-5)
+    filtered = wrap(ecompass.heading(quat) - walk["heading"])[100:]
+    raw = wrap(ecompass.tilt_heading(walk["acc"], walk["mag"]) - walk["heading"])[100:]
+    assert rms(filtered) < 0.5 * rms(raw), (rms(filtered), rms(raw))
+
+
+def test_chunks_give_the_same_result_as_one_batch(walk):
+    whole = ecompass.ECompass(50.0).update_batch(walk["acc"], walk["mag"])
+    compass = ecompass.ECompass(50.0)
+    parts = [compass.update_batch(walk["acc"][i : i + 333], walk["mag"][i : i + 333]) for i in range(0, 1500, 333)]
+    np.testing.assert_array_equal(np.vstack(parts), whole)
+    assert compass.heading == pytest.approx(ecompass.heading(whole[-1]), abs=1e-4)
+    assert compass.heading_sigma is not None and 0 < compass.heading_sigma < 5
+
+
+def test_details_flags_and_sigma_during_a_magnet():
+    log = ecompass.simulate("static", duration=12.0, sample_rate=50.0, mag_noise=0.5, acc_noise=0.05, heading=200.0, magnet=(5.0, 3.0, [0.0, 20.0, -10.0]))
+    out = ecompass.ECompass(50.0).update_batch(log["acc"], log["mag"], details=True)
+    assert set(out) >= {"quat", "heading", "heading_sigma", "roll", "pitch", "magnetic_disturbance", "accelerating", "rejected"}
+    assert out["magnetic_disturbance"][(log["t"] > 5.5) & (log["t"] < 7.5)].all()
+    assert not out["magnetic_disturbance"][log["t"] < 4.5].any()
+    # Held while flagged (the core's tests cover the onset itself).
+    held = (log["t"] > 5.2) & (log["t"] < 7.75)
+    raw = wrap(ecompass.tilt_heading(log["acc"], log["mag"]) - log["heading"])
+    assert np.min(np.abs(raw[held])) > 20.0
+    assert np.max(np.abs(wrap(out["heading"] - log["heading"])[held])) < 3.0
+    assert np.all((out["heading_sigma"] > 0) & np.isfinite(out["heading_sigma"]))
+
+
+def test_declination_makes_it_true_north():
+    log = ecompass.simulate("static", duration=5.0, sample_rate=50.0, declination=10.0, heading=30.0)
+    out = ecompass.ECompass(50.0, declination=10.0).update_batch(log["acc"], log["mag"], details=True)
+    assert abs(wrap(out["heading"][-1] - 30.0)) < 0.2
+
+
+def test_bad_rows_raise_and_lose_nothing(walk):
+    compass = ecompass.ECompass(50.0)
+    compass.update_batch(walk["acc"][:100], walk["mag"][:100])
+    before = compass.quat
+    acc = walk["acc"][100:200].copy()
+    acc[40] = np.nan
+    with pytest.raises(ValueError, match="row 40"):
+        compass.update_batch(acc, walk["mag"][100:200])
+    assert compass.quat == before
+    held = compass.update_batch(acc, walk["mag"][100:200], skip_invalid=True, details=True)
+    assert held["rejected"][40] and held["rejected"].sum() == 1
+    np.testing.assert_array_equal(held["quat"][40], held["quat"][39])
+    assert np.isfinite(held["quat"]).all()
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"sample_rate": 0.0}, "sample_rate"),
+    ({"sample_rate": 50.0, "magnetometer_noise": -1.0}, "magnetometer_noise"),
+    ({"sample_rate": 50.0, "frame": "XYZ"}, "frame"),
+    ({"sample_rate": 50.0, "reference_field_strength": 50.0}, "both"),
+])
+def test_bad_settings_raise(kwargs, words):
+    with pytest.raises(ValueError, match=words):
+        ecompass.ECompass(**kwargs)
+
+
+def test_magnetic_field_matches_the_official_wmm2025_test_value():
+    # WMM2025_TEST_VALUES.txt: 2025.0, 0 km, 80°N 0°E: X 6521.6, Y 145.9, Z 54791.5, F 55178.5 nT,
+    # I 83.21°, D 1.28°.
+    f = ecompass.magnetic_field(80.0, 0.0, 0.0, 2025.0)
+    assert f.total_intensity == pytest.approx(55178.5, abs=1.0)
+    assert f.north == pytest.approx(6521.6, abs=1.0)
+    assert f.down == pytest.approx(54791.5, abs=1.0)
+    assert f.inclination == pytest.approx(83.21, abs=0.01)
+    assert f.declination == pytest.approx(1.28, abs=0.01)
+    assert f.warning in (None, "caution", "blackout")
+    with pytest.raises(ValueError, match="latitude"):
+        ecompass.magnetic_field(95.0, 0.0)
+    with pytest.raises(ValueError, match="date"):
+        ecompass.magnetic_field(10.0, 0.0, 0.0, 2040.0)
