@@ -46,3 +46,43 @@ def test_errors_are_reported_not_raised(tmp_path):
         raise AssertionError("a log without complete columns was accepted")
     out = run("simulate", "--duration", "-1")
     assert out.returncode == 2 and "duration" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_heading_filters_a_simulated_log(tmp_path):
+    log = tmp_path / "walk.csv"
+    out = run("simulate", "--motion", "walk", "--duration", "10", "--rate", "50", "--mag-noise", "0.5", "--acc-noise", "0.05")
+    log.write_text(out.stdout)
+    result = tmp_path / "heading.csv"
+    out = run("heading", str(log), "--out", str(result))
+    assert out.returncode == 0, out.stderr
+    table = np.genfromtxt(result, delimiter=",", names=True)
+    truth = np.genfromtxt(log, delimiter=",", names=True)["heading_deg"]
+    err = (table["heading_deg"] - truth + 180) % 360 - 180
+    assert np.sqrt(np.mean(err[50:] ** 2)) < 2.0
+    assert np.all(table["heading_sigma_deg"] > 0)
+
+
+def test_heading_reads_a_broad_file_as_it_is(tmp_path):
+    import gzip
+    from conftest import repo_root
+
+    broad = repo_root().parent / "shared" / "data" / "broad" / "02_undisturbed_slow_rotation_B.csv.gz"
+    assert broad.exists(), f"{broad} missing: the BROAD trials live in shared/ beside the repository"
+    # The first 2000 rows keep the test quick; the columns are BROAD's own.
+    small = tmp_path / "broad.csv.gz"
+    with gzip.open(broad, "rt") as src, gzip.open(small, "wt") as dst:
+        for i, line in enumerate(src):
+            if i > 2000:
+                break
+            dst.write(line)
+    out = run("heading", str(small), "--frame", "ENU")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("\n") == 2001
+
+
+def test_declination_prints_the_wmm_values():
+    out = run("declination", "--lat", "80", "--lon", "0", "--date", "2025.0")
+    assert out.returncode == 0, out.stderr
+    assert "+1.28°" in out.stdout and "83.21°" in out.stdout
+    bad = run("declination", "--lat", "80", "--lon", "0", "--date", "yesterday")
+    assert bad.returncode == 2 and "YYYY-MM-DD" in bad.stderr

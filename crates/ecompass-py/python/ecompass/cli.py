@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import datetime
 import sys
-from typing import List, Optional
+from typing import Any, Dict, List, Optional
+
+import numpy as np
 
 
 
 from . import _ecompass
-from .io import write_csv
+from .io import Log, read_log, write_csv
 
 
 class Progress:
@@ -63,6 +66,78 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+FILTERS = ("ecompass",)
+
+
+def _run_filter(name: str, log: Log, rate: float, frame: str, chunk: int = 50_000) -> Dict[str, Any]:
+    """Runs one estimator over a log in chunks (state carries over), with a progress bar."""
+    if "acc" not in log or "mag" not in log:
+        raise ValueError(f"--filter {name} needs acc_* and mag_* columns")
+    estimator = _ecompass.ECompass(rate, frame)
+    progress = Progress(log.n, f"{name}")
+    parts: List[Dict[str, Any]] = []
+    for start in range(0, log.n, chunk):
+        stop = min(start + chunk, log.n)
+        parts.append(estimator.update_batch(log["acc"][start:stop], log["mag"][start:stop], skip_invalid=True, details=True))
+        progress.update(stop)
+    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+def _cmd_heading(args: argparse.Namespace) -> int:
+    log = read_log(args.log)
+    rate = args.rate or log.sample_rate()
+    if rate is None:
+        raise ValueError("the log has no t_s column: give --rate")
+    out = _run_filter(args.filter, log, rate, args.frame)
+    t = log["t"] if "t" in log else np.arange(log.n) / rate
+    columns = {
+        "t_s": t,
+        "quat": out["quat"],
+        "heading_deg": out["heading"],
+        "heading_sigma_deg": out["heading_sigma"],
+        "roll_deg": out["roll"],
+        "pitch_deg": out["pitch"],
+        "magnetic_disturbance": out["magnetic_disturbance"].astype(np.float64),
+    }
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as f:
+            write_csv(f, columns)
+    else:
+        write_csv(sys.stdout, columns)
+    return 0
+
+
+def _cmd_declination(args: argparse.Namespace) -> int:
+    year = _decimal_year(args.date)
+    field = _ecompass.magnetic_field(args.lat, args.lon, args.height, year)
+    print(f"position     {args.lat:.4f}°, {args.lon:.4f}°, {args.height:g} km, {year:.3f}")
+    print(f"declination  {field.declination:+.2f}°  (true heading = magnetic heading + declination)")
+    print(f"inclination  {field.inclination:+.2f}°")
+    print(f"intensity    F {field.total_intensity:.0f} nT, H {field.horizontal_intensity:.0f} nT")
+    print(f"components   N {field.north:.0f} nT, E {field.east:.0f} nT, D {field.down:.0f} nT")
+    if field.warning:
+        print(f"warning      {field.warning} zone: a magnetic compass is unreliable here")
+    return 0
+
+
+def _decimal_year(date: Optional[str]) -> float:
+    """``YYYY-MM-DD`` or a decimal year; today when None."""
+    if date is None:
+        day = datetime.date.today()
+    else:
+        try:
+            return float(date)
+        except ValueError:
+            pass
+        try:
+            day = datetime.date.fromisoformat(date)
+        except ValueError:
+            raise ValueError(f"--date must be YYYY-MM-DD or a decimal year, got {date!r}") from None
+    start = datetime.date(day.year, 1, 1)
+    length = (datetime.date(day.year + 1, 1, 1) - start).days
+    return day.year + (day - start).days / length
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ecompass", description=__doc__)
     parser.add_argument("--version", action="version", version=f"ecompass {_ecompass.__version__}")
@@ -82,6 +157,21 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--acc-noise", type=float, default=0.02, help="σ, m/s²")
     sim.add_argument("--gyr-noise", type=float, default=0.003, help="σ, rad/s")
     sim.set_defaults(func=_cmd_simulate)
+
+    head = sub.add_parser("heading", help="filter a log and write orientation and heading (CSV)")
+    head.add_argument("log", help="CSV log with acc_*, mag_* (and gyr_*) columns; .gz accepted")
+    head.add_argument("--filter", default="ecompass", choices=FILTERS)
+    head.add_argument("--frame", default="NED", choices=["NED", "ENU"])
+    head.add_argument("--rate", type=float, help="sample rate, Hz (default: from t_s)")
+    head.add_argument("--out", help="output CSV (default: stdout)")
+    head.set_defaults(func=_cmd_heading)
+
+    decl = sub.add_parser("declination", help="World Magnetic Model 2025 at a position and date")
+    decl.add_argument("--lat", type=float, required=True, help="degrees north")
+    decl.add_argument("--lon", type=float, required=True, help="degrees east")
+    decl.add_argument("--height", type=float, default=0.0, help="km above the WGS 84 ellipsoid")
+    decl.add_argument("--date", help="YYYY-MM-DD or decimal year (default: today)")
+    decl.set_defaults(func=_cmd_declination)
     return parser
 
 
