@@ -5,6 +5,7 @@
 //!
 //! | module | stage |
 //! |---|---|
+//! | [`calibration`] | magnetometer hard/soft iron (batch, streaming, planar), accelerometer, gyro bias, flash records |
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
 //! | [`tilt`] | tilt-compensated heading from accelerometer + magnetometer |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
@@ -31,6 +32,7 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod calibration;
 pub mod conventions;
 #[cfg(feature = "sim")]
 pub mod sim;

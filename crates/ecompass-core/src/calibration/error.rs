@@ -1,0 +1,118 @@
+//! Why a calibration could not be computed.
+use core::fmt;
+
+/// A calibration that could not be computed, and why. Every variant's `Display` says what went
+/// wrong and what to do about it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CalibrationError {
+    /// Fewer samples than the requested model needs.
+    TooFewSamples {
+        /// Samples the model needs.
+        needed: usize,
+        /// Samples given.
+        got: usize,
+    },
+    /// A sample holds NaN or ±∞ (the sample at `index`; 0 for a streamed sample).
+    NonFiniteInput {
+        /// Position of the first bad sample.
+        index: usize,
+    },
+    /// A streamed sample is beyond the range the fixed-size store can hold.
+    SampleOutOfRange {
+        /// The largest axis magnitude of the sample, µT.
+        magnitude: f32,
+        /// The store's limit per axis, µT.
+        max: f32,
+    },
+    /// The samples span only a point (`dimensions` 0) or a line (1): the device was not rotated.
+    Degenerate {
+        /// 0 for (nearly) identical samples, 1 for (nearly) collinear samples.
+        dimensions: u8,
+    },
+    /// The samples lie (nearly) in one plane, so a 3-D model cannot be fitted: the device only
+    /// turned about one axis. Tilt it through other orientations, or use `MagModel::Planar`.
+    Planar {
+        /// Spread of the samples across the plane relative to their spread along it (the ratio
+        /// of the smallest to the largest principal standard deviation).
+        thickness: f32,
+        /// The smallest ratio a 3-D model accepts.
+        min: f32,
+    },
+    /// The samples do not cover enough of the sphere of field directions for the model.
+    InsufficientCoverage {
+        /// Fraction of the equal-area sphere regions (or, for planar data, of the circle
+        /// sectors) that hold a sample, 0..1.
+        coverage: f32,
+        /// The fraction the model needs.
+        needed: f32,
+    },
+    /// The fitted quadric is not an ellipsoid (an eigenvalue of its matrix is not positive): the
+    /// data is too noisy, too sparse or disturbed.
+    NotAnEllipsoid,
+    /// The fitted field strength is outside the plausible range.
+    FieldOutOfRange {
+        /// The fitted field strength, µT (m/s² for an accelerometer).
+        field_strength: f32,
+        /// Smallest plausible value.
+        min: f32,
+        /// Largest plausible value.
+        max: f32,
+    },
+    /// The normal equations are numerically singular, e.g. because of too many identical samples.
+    Singular,
+}
+
+impl fmt::Display for CalibrationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::TooFewSamples { needed, got } => write!(
+                f,
+                "too few samples: the model needs at least {needed}, got {got}; collect more while rotating the device"
+            ),
+            Self::NonFiniteInput { index } => write!(
+                f,
+                "sample {index} is not finite (NaN or infinity); check the sensor read-out"
+            ),
+            Self::SampleOutOfRange { magnitude, max } => write!(
+                f,
+                "sample component {magnitude} µT exceeds the store's ±{max} µT; check the sensor's unit and scale"
+            ),
+            Self::Degenerate { dimensions: 0 } => write!(
+                f,
+                "all samples are (nearly) the same; rotate the device through many orientations"
+            ),
+            Self::Degenerate { .. } => write!(
+                f,
+                "the samples lie on a line; rotate the device through many orientations"
+            ),
+            Self::Planar { thickness, min } => write!(
+                f,
+                "the samples lie in a plane (thickness {thickness:.3} < {min:.3}): the device turned about one axis only; tilt it through other orientations or use the planar model"
+            ),
+            Self::InsufficientCoverage { coverage, needed } => write!(
+                f,
+                "the samples cover {:.0} % of the directions, the model needs {:.0} %; rotate the device towards the missing directions",
+                coverage * 100.0,
+                needed * 100.0
+            ),
+            Self::NotAnEllipsoid => write!(
+                f,
+                "the fit is not an ellipsoid; the data is too noisy, too sparse or magnetically disturbed: move away from magnets and iron and repeat"
+            ),
+            Self::FieldOutOfRange {
+                field_strength,
+                min,
+                max,
+            } => write!(
+                f,
+                "fitted field strength {field_strength:.1} is outside the plausible {min:.1}..{max:.1}; check the units, move away from magnetic disturbances, or widen the range in the settings"
+            ),
+            Self::Singular => write!(
+                f,
+                "the fit is numerically singular; collect samples in more varied orientations"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for CalibrationError {}

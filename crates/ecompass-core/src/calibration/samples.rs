@@ -1,0 +1,111 @@
+//! Sample sets and their spread: what every fit checks before it starts.
+//!
+//! All fits work on centred and scaled samples `x = (m − centroid) / scale`, with `scale` the RMS
+//! distance from the centroid, so that the entries of the normal equations are of order one and
+//! f32 keeps about seven significant digits for them (in raw µT with a 60 µT offset, the
+//! 10-coefficient normal matrix spans some 10 orders of magnitude and f32 fails).
+use super::convert::vec_to_na;
+use super::CalibrationError;
+use glam::Vec3;
+use nalgebra::{Matrix3, SymmetricEigen};
+
+/// Random access to a set of samples without owning them (a slice, or the streaming store).
+pub(crate) trait SampleSet {
+    /// Number of samples.
+    fn count(&self) -> usize;
+    /// Sample `i`, `i < count()`.
+    fn sample(&self, i: usize) -> Vec3;
+}
+
+impl SampleSet for [Vec3] {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn sample(&self, i: usize) -> Vec3 {
+        self[i]
+    }
+}
+
+/// The samples with their third (z) component dropped, for the planar fit.
+pub(crate) struct Horizontal<'a, S: SampleSet + ?Sized>(pub &'a S);
+
+impl<S: SampleSet + ?Sized> SampleSet for Horizontal<'_, S> {
+    fn count(&self) -> usize {
+        self.0.count()
+    }
+    fn sample(&self, i: usize) -> Vec3 {
+        let m = self.0.sample(i);
+        Vec3::new(m.x, m.y, 0.0)
+    }
+}
+
+/// Centroid, scale and principal spreads of a sample set.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Spread {
+    /// Mean of the samples.
+    pub centroid: Vec3,
+    /// RMS distance of the samples from the centroid (> 0).
+    pub scale: f32,
+    /// Principal standard deviations, largest first.
+    pub principal: [f32; 3],
+}
+
+impl Spread {
+    /// Smallest over largest principal standard deviation, 0..1.
+    pub fn thickness(&self) -> f32 {
+        self.principal[2] / self.principal[0]
+    }
+
+    /// Sample `m` centred and scaled.
+    pub fn normalise(&self, m: Vec3) -> Vec3 {
+        (m - self.centroid) / self.scale
+    }
+}
+
+/// Relative spread below which samples count as identical or collinear.
+const DEGENERATE: f32 = 1e-4;
+
+/// Checks the samples for finiteness and computes their [`Spread`]; rejects point-like and
+/// collinear sets.
+pub(crate) fn spread<S: SampleSet + ?Sized>(set: &S) -> Result<Spread, CalibrationError> {
+    let n = set.count();
+    if n == 0 {
+        return Err(CalibrationError::TooFewSamples { needed: 1, got: 0 });
+    }
+    let mut sum = Vec3::ZERO;
+    for i in 0..n {
+        let m = set.sample(i);
+        if !m.is_finite() {
+            return Err(CalibrationError::NonFiniteInput { index: i });
+        }
+        sum += m;
+    }
+    // Two passes (mean first) so that a large common offset does not cancel digits.
+    let centroid = sum / n as f32;
+    let mut cov = Matrix3::<f32>::zeros();
+    for i in 0..n {
+        let d = vec_to_na(set.sample(i) - centroid);
+        cov += d * d.transpose();
+    }
+    cov /= n as f32;
+    let trace = cov.trace();
+    let magnitude = centroid.length().max(1.0);
+    if !(libm::sqrtf(trace) > DEGENERATE * magnitude) {
+        return Err(CalibrationError::Degenerate { dimensions: 0 });
+    }
+    let eigen = SymmetricEigen::new(cov);
+    let mut ev = [
+        libm::sqrtf(eigen.eigenvalues[0].max(0.0)),
+        libm::sqrtf(eigen.eigenvalues[1].max(0.0)),
+        libm::sqrtf(eigen.eigenvalues[2].max(0.0)),
+    ];
+    ev.sort_unstable_by(|a, b| b.total_cmp(a));
+    if ev[1] < DEGENERATE * ev[0] * 10.0 {
+        return Err(CalibrationError::Degenerate { dimensions: 1 });
+    }
+    Ok(Spread {
+        centroid,
+        scale: libm::sqrtf(trace),
+        principal: ev,
+    })
+}
