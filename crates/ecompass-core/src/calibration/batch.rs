@@ -1,7 +1,7 @@
 //! The batch magnetometer calibration: checks, algebraic start, robust refinement, model choice.
 use super::convert::{mat_from_na, vec_from_na};
 use super::quadric::{algebraic_fit, scatter, Ellipsoid, Shape};
-use super::refine::{refine, Refined};
+use super::refine::{loss_of, refine, sample_residual, Refined};
 use super::regions::RegionSet;
 use super::samples::{spread, SampleSet, Spread};
 use super::{planar, CalibrationError, CalibrationSettings, MagCalibration, MagModel};
@@ -54,11 +54,16 @@ pub(crate) fn coverage_around<S: SampleSet + ?Sized>(
     regions.coverage()
 }
 
-fn clipped_rss<S: SampleSet + ?Sized>(set: &S, spread: &Spread, e: &Ellipsoid, clip: f32) -> f32 {
+fn clipped_rss<S: SampleSet + ?Sized>(
+    set: &S,
+    spread: &Spread,
+    e: &Ellipsoid,
+    shape: Shape,
+    clip: f32,
+) -> f32 {
     let mut rss = 0.0f32;
     for i in 0..set.count() {
-        let x = spread.normalise(set.sample(i));
-        let r = (e.w * (Vector3::new(x.x, x.y, x.z) - e.centre)).norm() - 1.0;
+        let r = sample_residual(e, shape, spread, set.sample(i)).unwrap_or(clip);
         rss += (r * r).min(clip * clip);
     }
     rss
@@ -128,51 +133,87 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
     let m = scatter(set, &spread);
     let sphere = algebraic_fit(&m, Shape::HardIron)?;
     let coverage = coverage_around(set, &spread, &sphere.centre);
-    let candidates = [Shape::HardIron, Shape::AxisAligned, Shape::Full];
+    let last = shape.unwrap_or(Shape::Full);
     let mut fitted: [Option<Candidate>; 3] = [None, None, None];
     let mut first_error = None;
-    for (slot, &s) in fitted.iter_mut().zip(candidates.iter()) {
-        if shape.is_some_and(|wanted| wanted != s) {
-            continue;
-        }
-        let needed_coverage = coverage_needed(s, settings);
-        let attempt = if n < min_samples(s) {
-            Err(CalibrationError::TooFewSamples {
-                needed: min_samples(s),
-                got: n,
-            })
-        } else if coverage < needed_coverage {
-            Err(CalibrationError::InsufficientCoverage {
-                coverage,
-                needed: needed_coverage,
-            })
-        } else {
-            let start = if s == Shape::HardIron {
-                Ok(sphere)
+    // Each richer shape starts from the better (lower robust loss) of its algebraic fit and the
+    // refined simpler shape: on partial coverage the algebraic ellipsoid is often not an
+    // ellipsoid at all, while the geometric refinement from the sphere still converges.
+    let mut previous: Option<Refined> = None;
+    let mut simpler: [Option<Refined>; 3] = [None, None, None];
+    let mut simpler_count = 0;
+    for (slot, s) in fitted
+        .iter_mut()
+        .zip([Shape::HardIron, Shape::AxisAligned, Shape::Full])
+    {
+        let wanted = shape.is_none_or(|w| w == s);
+        if wanted {
+            let needed_coverage = coverage_needed(s, settings);
+            let unsupported = if n < min_samples(s) {
+                Some(CalibrationError::TooFewSamples {
+                    needed: min_samples(s),
+                    got: n,
+                })
+            } else if coverage < needed_coverage {
+                Some(CalibrationError::InsufficientCoverage {
+                    coverage,
+                    needed: needed_coverage,
+                })
             } else {
-                algebraic_fit(&m, s)
+                None
             };
-            start.and_then(|start| {
-                let refined = refine(set, &spread, &start, s, settings.outlier_scale);
-                let (_, _, field) = to_physical(&refined.ellipsoid, &spread)?;
+            if let Some(e) = unsupported {
+                first_error.get_or_insert(e);
+                // The richer shapes need at least as much.
+                break;
+            }
+        }
+        let algebraic = if s == Shape::HardIron {
+            Ok(sphere)
+        } else {
+            algebraic_fit(&m, s)
+        };
+        // Candidate starts: the algebraic fit, and every refined simpler shape.
+        let mut start = algebraic;
+        let c = settings.outlier_scale * previous.map_or(1.0, |p| p.sigma.max(1e-5));
+        let mut start_loss = match &start {
+            Ok(a) => loss_of(set, &spread, a, s, c),
+            Err(_) => f32::INFINITY,
+        };
+        for p in simpler.iter().flatten() {
+            let l = loss_of(set, &spread, &p.ellipsoid, s, c);
+            if l < start_loss || start.is_err() {
+                start = Ok(p.ellipsoid);
+                start_loss = l;
+            }
+        }
+        let refined = match start {
+            Ok(start) => refine(set, &spread, &start, s, settings.outlier_scale),
+            Err(e) => {
+                first_error.get_or_insert(e);
+                break;
+            }
+        };
+        previous = Some(refined);
+        simpler[simpler_count] = Some(refined);
+        simpler_count += 1;
+        if wanted {
+            let valid = to_physical(&refined.ellipsoid, &spread).and_then(|(_, _, field)| {
                 check_range(
                     field,
                     settings.min_field_strength,
                     settings.max_field_strength,
-                )?;
-                Ok(Candidate { shape: s, refined })
-            })
-        };
-        match attempt {
-            Ok(c) => *slot = Some(c),
-            Err(e) => {
-                first_error.get_or_insert(e);
-                // An automatic choice stops at the first model the data cannot support: the
-                // richer ones need at least as much.
-                if shape.is_none() {
-                    break;
+                )
+            });
+            match valid {
+                Ok(()) => *slot = Some(Candidate { shape: s, refined }),
+                Err(e) => {
+                    first_error.get_or_insert(e);
                 }
             }
+        }
+        if s == last {
+            break;
         }
     }
     // The best (lowest σ) candidate sets the clipping level, then the simplest model that is
@@ -185,7 +226,7 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
         return Err(first_error.unwrap_or(CalibrationError::Singular));
     };
     let clip = 3.0 * best.refined.sigma.max(1e-6);
-    let best_rss = clipped_rss(set, &spread, &best.refined.ellipsoid, clip);
+    let best_rss = clipped_rss(set, &spread, &best.refined.ellipsoid, best.shape, clip);
     let best_params = best.shape.parameters();
     let mut chosen = best;
     for c in fitted.iter().flatten() {
@@ -194,7 +235,7 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
         }
         let extra = (best_params - c.shape.parameters()) as f32;
         let dof = (n - best_params).max(1) as f32;
-        let rss = clipped_rss(set, &spread, &c.refined.ellipsoid, clip);
+        let rss = clipped_rss(set, &spread, &c.refined.ellipsoid, c.shape, clip);
         if rss <= best_rss * (1.0 + F_CRITICAL * extra / dof) {
             chosen = c;
         }
@@ -202,7 +243,7 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
     Ok(Some(Ellipsoid3 {
         spread,
         ellipsoid: chosen.refined.ellipsoid,
-        sigma: chosen.refined.sigma,
+        sigma: chosen.refined.sigma_fraction,
         shape: chosen.shape,
     }))
 }

@@ -13,7 +13,6 @@ pub(crate) fn vec_from_na(v: &Vector3<f32>) -> Vec3 {
 }
 
 /// glam → nalgebra matrix (both column-major).
-#[cfg(test)]
 pub(crate) fn mat_to_na(m: Mat3) -> Matrix3<f32> {
     Matrix3::from_column_slice(&m.to_cols_array())
 }

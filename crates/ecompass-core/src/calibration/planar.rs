@@ -117,7 +117,7 @@ pub(crate) fn fit<S: SampleSet + ?Sized>(
         hard_iron,
         soft_iron: mat_from_na(&w),
         field_strength,
-        fit_error: 100.0 * refined.sigma,
+        fit_error: 100.0 * refined.sigma_fraction,
         model: MagModel::Planar,
     })
 }

@@ -1,32 +1,56 @@
-//! Geometric refinement: robust Levenberg–Marquardt on `|W (x − v)| − 1`.
+//! Geometric refinement: robust Levenberg–Marquardt on the distance to the ellipsoid.
 //!
 //! The algebraic fit minimises a residual that is not a distance, so it is biased (towards
 //! flatter ellipsoids where coverage is thin) and any outlier pulls it. This refinement starts
 //! from it and minimises the Cauchy loss `Σ c²/2 · ln(1 + (rᵢ/c)²)` of the geometric residual
-//! `rᵢ = |W (xᵢ − v)| − 1` (a fraction of the radius), with `c` a multiple of the robust residual
-//! scale `σ = 1.4826 · median |rᵢ|`. Each step is the iteratively reweighted Gauss–Newton step
-//! (weights `1 / (1 + (r/c)²)`) with Levenberg–Marquardt damping; a step is kept only if it
-//! lowers the loss, so the result is never worse than the start. Three rounds re-estimate `c`
-//! from the improved fit: the algebraic start is off by several σ when 5 % of the samples are
-//! outliers.
+//! `rᵢ` (see [`residual`]: the distance of sample `i` from the surface `|W (x − v)| = 1`), with
+//! `c` a multiple of the robust residual scale `σ = 1.4826 · median |rᵢ|`. Each step is the
+//! iteratively reweighted Gauss–Newton step (weights `1 / (1 + (r/c)²)`) with
+//! Levenberg–Marquardt damping; a step is kept only if it lowers the loss, so the result is
+//! never worse than the start. A first round of plain least squares brings a poor start (the
+//! algebraic fit on partial coverage, or with 5 % outliers) into the right basin; up to three
+//! robust rounds then re-estimate `c` from the improved fit.
 //!
 //! The loss is redescending: a sample 10 σ off the ellipsoid has about 5 % of the weight of a
 //! good one, and one 20 σ off about 1 %, so a passing magnet does not drag the fit.
+//!
+//! The per-sample loops use glam and plain arrays (they run thousands of times per solve and
+//! must stay fast in unoptimised test builds too); nalgebra solves the 9×9 system.
+use super::convert::{mat_from_na, mat_to_na, vec_from_na, vec_to_na};
 use super::quadric::{Ellipsoid, Shape};
 use super::samples::{SampleSet, Spread};
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use glam::{Mat3, Vec3};
+use nalgebra::{SMatrix, SVector};
 
-/// Floor of the robust scale (fraction of the radius), so noise-free data still converges.
+/// Floor of the robust scale (normalised units), so noise-free data still converges.
 const MIN_SIGMA: f32 = 1e-5;
-/// Rounds of scale re-estimation and inner LM iterations.
-const ROUNDS: usize = 3;
+/// Rounds: one least-squares round, then up to three robust ones.
+const ROUNDS: usize = 4;
+/// A Cauchy scale far beyond any residual: the loss is then least squares.
+const LEAST_SQUARES_C: f32 = 1e3;
+/// Gauss–Newton iterations per round (a good start converges in 2–4).
 const ITERATIONS: usize = 30;
+/// Damping increases tried before a round gives up improving.
+const DAMPING_TRIES: usize = 6;
+
+/// Weight of the soft-iron prior per sample (in squared normalised units).
+///
+/// A hemisphere of field directions (a device that is never turned upside down) leaves the
+/// ellipsoid's extent towards the missing side weakly determined. A weak prior that the
+/// correction is isotropic, `P · ‖W − (tr W / 3) I‖²_F` with `P = 1e-4 · n`, keeps the fit from
+/// wandering along that direction: on a full sphere its pull is about 1e-4 of the data's (a
+/// bias of ~1e-4 in `W`, ≈ 0.005° of heading), while along an undetermined direction it
+/// decides.
+const PRIOR_PER_SAMPLE: f32 = 1e-4;
+
+/// (row, column) of the symmetric parameters w00, w11, w22, w01, w02, w12.
+const SYMMETRIC_ENTRY: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
 
 /// Parameters: centre (3) and the six entries of the symmetric `W`
 /// (order w00, w11, w22, w01, w02, w12).
 #[derive(Clone, Copy, Debug)]
 struct Params {
-    v: Vector3<f32>,
+    v: Vec3,
     w: [f32; 6],
 }
 
@@ -34,7 +58,7 @@ impl Params {
     fn from_ellipsoid(e: &Ellipsoid) -> Self {
         let w = e.w;
         Self {
-            v: e.centre,
+            v: vec_from_na(&e.centre),
             w: [
                 w[(0, 0)],
                 w[(1, 1)],
@@ -46,24 +70,26 @@ impl Params {
         }
     }
 
-    fn matrix(&self) -> Matrix3<f32> {
+    fn matrix(&self) -> Mat3 {
         let w = &self.w;
-        Matrix3::new(w[0], w[3], w[4], w[3], w[1], w[5], w[4], w[5], w[2])
+        Mat3::from_cols(
+            Vec3::new(w[0], w[3], w[4]),
+            Vec3::new(w[3], w[1], w[5]),
+            Vec3::new(w[4], w[5], w[2]),
+        )
     }
 
     fn ellipsoid(&self) -> Ellipsoid {
         Ellipsoid {
-            centre: self.v,
-            w: self.matrix(),
+            centre: vec_to_na(self.v),
+            w: mat_to_na(self.matrix()),
         }
     }
 
     /// Applies a step in the model's parameter slots (see [`project`]).
     fn step(&self, shape: Shape, delta: &SVector<f32, 9>) -> Self {
         let mut p = *self;
-        for i in 0..3 {
-            p.v[i] += delta[i];
-        }
+        p.v += Vec3::new(delta[0], delta[1], delta[2]);
         match shape {
             Shape::Full => {
                 for i in 0..6 {
@@ -81,6 +107,7 @@ impl Params {
                 }
             }
             Shape::Planar => {
+                p.v.z = 0.0;
                 p.w[0] += delta[3];
                 p.w[1] += delta[4];
                 p.w[3] += delta[6];
@@ -100,114 +127,236 @@ fn used(shape: Shape, k: usize) -> bool {
     }
 }
 
-/// Maps the full Jacobian row (v, w00, w11, w22, w01, w02, w12) onto the shape's slots.
-fn project(shape: Shape, j: &SVector<f32, 9>) -> SVector<f32, 9> {
-    let mut out = SVector::<f32, 9>::zeros();
+/// Maps a full Jacobian row (v, w00, w11, w22, w01, w02, w12) onto the shape's slots.
+fn project(shape: Shape, j: &mut [f32; 9]) {
     match shape {
-        Shape::Full => out = *j,
-        Shape::AxisAligned => out.fixed_rows_mut::<6>(0).copy_from(&j.fixed_rows::<6>(0)),
+        Shape::Full => {}
+        Shape::AxisAligned => j[6..].fill(0.0),
         Shape::HardIron => {
-            out.fixed_rows_mut::<3>(0).copy_from(&j.fixed_rows::<3>(0));
-            out[3] = j[3] + j[4] + j[5];
+            j[3] += j[4] + j[5];
+            j[4..].fill(0.0);
         }
         Shape::Planar => {
-            out[0] = j[0];
-            out[1] = j[1];
-            out[3] = j[3];
-            out[4] = j[4];
-            out[6] = j[6];
+            j[2] = 0.0;
+            j[5] = 0.0;
+            j[7] = 0.0;
+            j[8] = 0.0;
         }
     }
-    out
 }
 
-/// Geometric residual of one normalised sample and, if wanted, its Jacobian row.
-fn residual(w: &Matrix3<f32>, v: &Vector3<f32>, x: Vector3<f32>) -> (f32, Option<SVector<f32, 9>>) {
+/// Geometric-mean radius of the ellipsoid `|W d| = 1` (1/∛det W; 1/√det for the planar shape,
+/// whose pinned `w22 = 1`), or `None` if the determinant is not positive.
+fn mean_radius(w: &Mat3, shape: Shape) -> Option<f32> {
+    let det = w.determinant();
+    if !(det > 0.0) || !det.is_finite() {
+        return None;
+    }
+    Some(match shape {
+        Shape::Planar => 1.0 / libm::sqrtf(det),
+        _ => 1.0 / libm::cbrtf(det),
+    })
+}
+
+/// Residual of one normalised sample `x` (normalised units: times the data scale for µT), and,
+/// if `jacobian` is given, its exact Jacobian row in the full parameter slots. `None` for a
+/// sample at the centre.
+///
+/// The residual is the first-order geometric distance to the ellipsoid,
+/// `(|W d| − 1) / |W n|` with `d = x − v` and `n = W d / |W d|` (`W n` is the gradient of
+/// `|W d|`). The plain radial residual `|W d| − 1` would measure distance in the stretched
+/// space of `W`: a fit could then hide noise by shrinking `W` along a direction the data does
+/// not constrain (a needle-shaped ellipsoid on hemisphere data). For a sphere both agree. It is
+/// an absolute distance: dividing by the fitted radius would reward ever larger ellipsoids.
+/// The Jacobian is exact (an approximate one stalls far from the optimum).
+fn residual(w: &Mat3, v: Vec3, x: Vec3, jacobian: Option<&mut [f32; 9]>) -> Option<f32> {
     let d = x - v;
-    let u = w * d;
-    let len = u.norm();
+    let u = *w * d;
+    let len = u.length();
     if !(len > 1e-12) {
-        return (-1.0, None);
+        return None;
     }
     let n = u / len;
-    let dv = -(w * n); // W symmetric
-    let j = SVector::<f32, 9>::from([
-        dv[0],
-        dv[1],
-        dv[2],
-        n[0] * d[0],
-        n[1] * d[1],
-        n[2] * d[2],
-        n[0] * d[1] + n[1] * d[0],
-        n[0] * d[2] + n[2] * d[0],
-        n[1] * d[2] + n[2] * d[1],
-    ]);
-    (len - 1.0, Some(j))
+    let a = *w * n;
+    let g = a.length();
+    if !(g > 1e-12) {
+        return None;
+    }
+    let f = len - 1.0;
+    let Some(j) = jacobian else {
+        return Some(f / g);
+    };
+    // For each parameter θ: with ∂u = ∂W d − W ∂v, ∂f = nᵀ∂u, ∂n = (∂u − n nᵀ∂u) / |u|,
+    // ∂a = ∂W n + W ∂n, ∂g = aᵀ∂a / g, and ∂r = ∂f / g − f ∂g / g².
+    let cols = [w.x_axis, w.y_axis, w.z_axis];
+    for (k, jk) in j.iter_mut().enumerate() {
+        let (du, dw_n) = if k < 3 {
+            (-cols[k], Vec3::ZERO)
+        } else {
+            let (r, c) = SYMMETRIC_ENTRY[k - 3];
+            let mut du = Vec3::ZERO;
+            let mut dwn = Vec3::ZERO;
+            du[r] += d[c];
+            dwn[r] += n[c];
+            if r != c {
+                du[c] += d[r];
+                dwn[c] += n[r];
+            }
+            (du, dwn)
+        };
+        let df = n.dot(du);
+        let dn = (du - n * df) / len;
+        let da = dw_n + *w * dn;
+        let dg = a.dot(da) / g;
+        *jk = df / g - f * dg / (g * g);
+    }
+    Some(f / g)
 }
 
-fn normalised<S: SampleSet + ?Sized>(set: &S, spread: &Spread, i: usize) -> Vector3<f32> {
-    let x = spread.normalise(set.sample(i));
-    Vector3::new(x.x, x.y, x.z)
-}
-
-/// Median of `|rᵢ|` without a buffer: bisection on the value (24 passes, ~1e-7 relative).
-pub(crate) fn median_abs_residual<S: SampleSet + ?Sized>(
-    set: &S,
-    spread: &Spread,
-    e: &Ellipsoid,
-) -> f32 {
+/// Median of `|rᵢ|` without a buffer: by Markov's inequality it lies below `√2 · RMS`; three
+/// passes of a 32-bin histogram then narrow it to 3e-5 of that bound.
+fn median_abs_residual<S: SampleSet + ?Sized>(set: &S, spread: &Spread, w: &Mat3, v: Vec3) -> f32 {
+    const BINS: usize = 32;
     let n = set.count();
-    let mut hi = 0.0f32;
+    let abs_residual = |i: usize| {
+        residual(w, v, spread.normalise(set.sample(i)), None).map_or(f32::INFINITY, libm::fabsf)
+    };
+    let mut sum = 0.0f32;
     for i in 0..n {
-        hi = hi.max(
-            residual(&e.w, &e.centre, normalised(set, spread, i))
-                .0
-                .abs(),
-        );
+        let r = abs_residual(i);
+        sum += r * r;
     }
     let mut lo = 0.0f32;
+    let mut hi = libm::sqrtf(2.0 * sum / n.max(1) as f32);
+    if !hi.is_finite() {
+        return f32::INFINITY;
+    }
     let half = n.div_ceil(2);
-    for _ in 0..24 {
-        let mid = 0.5 * (lo + hi);
-        let below = (0..n)
-            .filter(|&i| {
-                residual(&e.w, &e.centre, normalised(set, spread, i))
-                    .0
-                    .abs()
-                    <= mid
-            })
-            .count();
-        if below >= half {
-            hi = mid;
-        } else {
-            lo = mid;
+    for _ in 0..3 {
+        let width = (hi - lo) / BINS as f32;
+        if !(width > 0.0) {
+            break;
         }
+        let mut below = 0usize;
+        let mut counts = [0u32; BINS];
+        for i in 0..n {
+            let r = abs_residual(i);
+            if r < lo {
+                below += 1;
+            } else if r < hi {
+                counts[(((r - lo) / width) as usize).min(BINS - 1)] += 1;
+            }
+        }
+        let mut k = BINS - 1;
+        for (bin, &c) in counts.iter().enumerate() {
+            below += c as usize;
+            if below >= half {
+                k = bin;
+                break;
+            }
+        }
+        lo += width * k as f32;
+        hi = lo + width;
     }
     hi
 }
 
-/// Robust residual scale σ (fraction of the radius) of an ellipsoid on the samples.
-pub(crate) fn robust_sigma<S: SampleSet + ?Sized>(set: &S, spread: &Spread, e: &Ellipsoid) -> f32 {
-    1.4826 * median_abs_residual(set, spread, e)
+/// Robust residual scale σ = 1.4826 · median |r| (normalised units).
+fn robust_sigma<S: SampleSet + ?Sized>(set: &S, spread: &Spread, p: &Params) -> f32 {
+    1.4826 * median_abs_residual(set, spread, &p.matrix(), p.v)
 }
 
-fn cauchy_loss<S: SampleSet + ?Sized>(set: &S, spread: &Spread, p: &Params, c: f32) -> f32 {
+/// Residual of one raw sample on a normalised ellipsoid (see [`residual`]), normalised units;
+/// `None` if the ellipsoid is degenerate or the sample at its centre.
+pub(crate) fn sample_residual(
+    e: &Ellipsoid,
+    shape: Shape,
+    spread: &Spread,
+    m: Vec3,
+) -> Option<f32> {
+    let w = mat_from_na(&e.w);
+    mean_radius(&w, shape)?;
+    residual(&w, vec_from_na(&e.centre), spread.normalise(m), None)
+}
+
+/// The prior's residuals (see [`PRIOR_PER_SAMPLE`]) and their Jacobian rows in the full
+/// parameter slots; none for the planar shape, whose z entries are pinned.
+fn prior(p: &Params, shape: Shape) -> ([f32; 6], [[f32; 9]; 6]) {
+    let mut r = [0.0f32; 6];
+    let mut j = [[0.0f32; 9]; 6];
+    if shape == Shape::Planar {
+        return (r, j);
+    }
+    let mean = (p.w[0] + p.w[1] + p.w[2]) / 3.0;
+    for i in 0..3 {
+        r[i] = p.w[i] - mean;
+        for k in 0..3 {
+            j[i][3 + k] = if i == k { 2.0 / 3.0 } else { -1.0 / 3.0 };
+        }
+    }
+    for i in 3..6 {
+        // Off-diagonal entries appear twice in the Frobenius norm.
+        r[i] = core::f32::consts::SQRT_2 * p.w[i];
+        j[i][3 + i] = core::f32::consts::SQRT_2;
+    }
+    (r, j)
+}
+
+fn cauchy_loss<S: SampleSet + ?Sized>(
+    set: &S,
+    spread: &Spread,
+    p: &Params,
+    shape: Shape,
+    c: f32,
+) -> f32 {
     let w = p.matrix();
+    if mean_radius(&w, shape).is_none() {
+        return f32::INFINITY;
+    }
     let c2 = c * c;
-    let mut loss = 0.0f32;
+    let weight = PRIOR_PER_SAMPLE * set.count() as f32;
+    let mut loss = 0.5 * weight * prior(p, shape).0.iter().map(|r| r * r).sum::<f32>();
     for i in 0..set.count() {
-        let (r, _) = residual(&w, &p.v, normalised(set, spread, i));
+        // A sample at the centre counts as an outlier at distance c.
+        let r = residual(&w, p.v, spread.normalise(set.sample(i)), None).unwrap_or(c);
         loss += 0.5 * c2 * libm::log1pf(r * r / c2);
     }
     loss
+}
+
+/// The robust loss of ellipsoid `e` with Cauchy scale `c` (to compare starting points).
+pub(crate) fn loss_of<S: SampleSet + ?Sized>(
+    set: &S,
+    spread: &Spread,
+    e: &Ellipsoid,
+    shape: Shape,
+    c: f32,
+) -> f32 {
+    cauchy_loss(set, spread, &Params::from_ellipsoid(e), shape, c)
+}
+
+/// Adds `weight · j jᵀ` and `weight · r · j` to the normal equations (upper triangle).
+fn accumulate(h: &mut [[f32; 9]; 9], g: &mut [f32; 9], j: &[f32; 9], r: f32, weight: f32) {
+    for a in 0..9 {
+        let wa = weight * j[a];
+        if wa == 0.0 {
+            continue;
+        }
+        g[a] += wa * r;
+        for b in a..9 {
+            h[a][b] += wa * j[b];
+        }
+    }
 }
 
 /// The refined ellipsoid and its robust residual scale.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Refined {
     pub ellipsoid: Ellipsoid,
-    /// Robust σ of the geometric residual, fraction of the radius.
+    /// Robust σ of the geometric residual, normalised units.
     pub sigma: f32,
+    /// The same as a fraction of the ellipsoid's mean radius.
+    pub sigma_fraction: f32,
 }
 
 /// Robust LM refinement of `start`, `outlier_scale` the Cauchy `c` in units of σ.
@@ -219,67 +368,98 @@ pub(crate) fn refine<S: SampleSet + ?Sized>(
     outlier_scale: f32,
 ) -> Refined {
     let mut p = Params::from_ellipsoid(start);
-    if shape == Shape::Planar {
+    match shape {
         // z is zero in the samples; pin the out-of-plane entries at a harmless identity.
-        p.v[2] = 0.0;
-        p.w[2] = 1.0;
-        p.w[4] = 0.0;
-        p.w[5] = 0.0;
-    }
-    if shape == Shape::HardIron {
-        let s = (p.w[0] + p.w[1] + p.w[2]) / 3.0;
-        p.w = [s, s, s, 0.0, 0.0, 0.0];
-    }
-    if shape == Shape::AxisAligned {
-        p.w[3] = 0.0;
-        p.w[4] = 0.0;
-        p.w[5] = 0.0;
+        Shape::Planar => {
+            p.v.z = 0.0;
+            p.w[2] = 1.0;
+            p.w[4] = 0.0;
+            p.w[5] = 0.0;
+        }
+        Shape::HardIron => {
+            let s = (p.w[0] + p.w[1] + p.w[2]) / 3.0;
+            p.w = [s, s, s, 0.0, 0.0, 0.0];
+        }
+        Shape::AxisAligned => p.w[3..].fill(0.0),
+        Shape::Full => {}
     }
     let n = set.count();
-    for _ in 0..ROUNDS {
-        let sigma = robust_sigma(set, spread, &p.ellipsoid()).max(MIN_SIGMA);
-        let c = outlier_scale * sigma;
+    let prior_weight = PRIOR_PER_SAMPLE * n as f32;
+    let mut sigma = f32::INFINITY;
+    for round in 0..ROUNDS {
+        if round > 0 {
+            let new_sigma = robust_sigma(set, spread, &p).max(MIN_SIGMA);
+            // The scale has settled: another round would repeat the last one.
+            let settled = round > 1 && libm::fabsf(new_sigma - sigma) < 0.05 * sigma;
+            sigma = new_sigma;
+            if settled {
+                break;
+            }
+        }
+        // Round 0 is plain least squares (c so large that every weight is 1): convex enough to
+        // reach the right basin from a poor start, where a redescending loss could settle on a
+        // subset of the samples. The robust rounds then discount the outliers.
+        let c = if round == 0 {
+            LEAST_SQUARES_C
+        } else {
+            outlier_scale * sigma
+        };
         let c2 = c * c;
-        let mut loss = cauchy_loss(set, spread, &p, c);
+        let mut loss = cauchy_loss(set, spread, &p, shape, c);
         let mut lambda = 1e-3f32;
         for _ in 0..ITERATIONS {
             let w = p.matrix();
-            let mut h = SMatrix::<f32, 9, 9>::zeros();
-            let mut g = SVector::<f32, 9>::zeros();
+            let mut h = [[0.0f32; 9]; 9];
+            let mut g = [0.0f32; 9];
+            let mut j = [0.0f32; 9];
             for i in 0..n {
-                let (r, j) = residual(&w, &p.v, normalised(set, spread, i));
-                let Some(j) = j else { continue };
-                let j = project(shape, &j);
-                let weight = 1.0 / (1.0 + r * r / c2);
-                h.syger(weight, &j, &j, 1.0);
-                g += j * (weight * r);
+                let Some(r) = residual(&w, p.v, spread.normalise(set.sample(i)), Some(&mut j))
+                else {
+                    continue;
+                };
+                project(shape, &mut j);
+                accumulate(&mut h, &mut g, &j, r, 1.0 / (1.0 + r * r / c2));
             }
-            for k in 0..9 {
-                if !used(shape, k) {
-                    h[(k, k)] = 1.0;
-                    g[k] = 0.0;
+            let (pr, pj) = prior(&p, shape);
+            for (r, j) in pr.iter().zip(pj.iter()) {
+                let mut j = *j;
+                project(shape, &mut j);
+                accumulate(&mut h, &mut g, &j, *r, prior_weight);
+            }
+            let mut hm = SMatrix::<f32, 9, 9>::zeros();
+            let mut gv = SVector::<f32, 9>::zeros();
+            for a in 0..9 {
+                gv[a] = g[a];
+                for b in a..9 {
+                    hm[(a, b)] = h[a][b];
+                    hm[(b, a)] = h[a][b];
+                }
+                if !used(shape, a) {
+                    hm[(a, a)] = 1.0;
+                    gv[a] = 0.0;
                 }
             }
             let mut improved = false;
-            let mut small = false;
-            for _ in 0..10 {
-                let mut damped = h;
+            let mut converged = false;
+            for _ in 0..DAMPING_TRIES {
+                let mut damped = hm;
                 for k in 0..9 {
-                    damped[(k, k)] += lambda * h[(k, k)].max(1e-9);
+                    damped[(k, k)] += lambda * hm[(k, k)].max(1e-9);
                 }
                 let Some(chol) = damped.cholesky() else {
                     lambda *= 10.0;
                     continue;
                 };
-                let delta = -chol.solve(&g);
+                let delta = -chol.solve(&gv);
                 if !delta.iter().all(|d| d.is_finite()) {
                     lambda *= 10.0;
                     continue;
                 }
                 let candidate = p.step(shape, &delta);
-                let candidate_loss = cauchy_loss(set, spread, &candidate, c);
+                let candidate_loss = cauchy_loss(set, spread, &candidate, shape, c);
                 if candidate_loss < loss {
-                    small = delta.norm() < 1e-6;
+                    // Converged when the step or the gain is at the level of f32 rounding.
+                    converged = delta.norm() < 1e-5 || loss - candidate_loss < 1e-6 * loss;
                     p = candidate;
                     loss = candidate_loss;
                     lambda = (lambda / 3.0).max(1e-7);
@@ -288,14 +468,47 @@ pub(crate) fn refine<S: SampleSet + ?Sized>(
                 }
                 lambda *= 4.0;
             }
-            if !improved || small {
+            if !improved || converged {
                 break;
             }
         }
     }
-    let ellipsoid = p.ellipsoid();
+    let rho = mean_radius(&p.matrix(), shape).unwrap_or(f32::INFINITY);
+    let sigma = robust_sigma(set, spread, &p);
     Refined {
-        ellipsoid,
-        sigma: robust_sigma(set, spread, &ellipsoid),
+        ellipsoid: p.ellipsoid(),
+        sigma,
+        sigma_fraction: sigma / rho,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let p = Params {
+            v: Vec3::new(0.1, -0.2, 0.05),
+            w: [1.1, 0.9, 1.05, 0.08, -0.05, 0.03],
+        };
+        let x = Vec3::new(0.7, 0.5, -0.6);
+        let mut j = [0.0f32; 9];
+        let r0 = residual(&p.matrix(), p.v, x, Some(&mut j)).unwrap();
+        let h = 1e-3f32;
+        for k in 0..9 {
+            let mut delta = SVector::<f32, 9>::zeros();
+            delta[k] = h;
+            let plus = p.step(Shape::Full, &delta);
+            let minus = p.step(Shape::Full, &(-delta));
+            let rp = residual(&plus.matrix(), plus.v, x, None).unwrap();
+            let rm = residual(&minus.matrix(), minus.v, x, None).unwrap();
+            let numeric = (rp - rm) / (2.0 * h);
+            assert!(
+                (numeric - j[k]).abs() < 2e-3,
+                "slot {k}: {numeric} vs {} (r {r0})",
+                j[k]
+            );
+        }
     }
 }

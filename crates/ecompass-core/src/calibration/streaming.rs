@@ -10,8 +10,11 @@
 //! sphere's centre. A region holds at most 10 samples; a new sample for a full region replaces
 //! that region's oldest, so lingering in one orientation refreshes that region instead of
 //! piling up samples that would bias the fit. When the store is full, a sample for a region
-//! with room replaces one from the most crowded region. Every 25 samples the centre is
-//! re-estimated by a sphere fit of the store and all samples are re-filed.
+//! with room replaces one from the most crowded region. The centre comes from a sphere fit of
+//! the store, first after 50 samples (until then samples are kept unfiled), then every 25
+//! samples. A sample keeps the region it was filed under: re-filing old samples around a new
+//! centre could empty a region, and the coverage shown to a user would fall back. So a region,
+//! once hit, stays hit, and coverage never decreases until [`reset`](MagCalibrator::reset).
 //!
 //! **Feedback.** [`coverage`](MagCalibrator::coverage) is the fraction of regions that hold a
 //! sample (0 until a first sphere fit succeeds); [`gaps`](MagCalibrator::gaps) says which body
@@ -57,7 +60,9 @@ const STORE_RANGE: f32 = 2047.0;
 /// Accepted samples between re-estimates of the centre.
 const RECENTRE_EVERY: u16 = 25;
 /// Samples needed before the first centre estimate.
-const MIN_FOR_CENTRE: usize = 12;
+const MIN_FOR_CENTRE: usize = 50;
+/// Region tag of a sample stored before the first centre estimate.
+const UNFILED: u8 = u8::MAX;
 
 /// A body axis, for [`Gaps`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -164,6 +169,7 @@ pub struct MagCalibrator {
     cursor: [u8; REGION_COUNT],
     len: u16,
     since_recentre: u16,
+    unfiled_cursor: u16,
     centre: Vec3,
     centred: bool,
 }
@@ -189,6 +195,7 @@ impl MagCalibrator {
             cursor: [0; REGION_COUNT],
             len: 0,
             since_recentre: 0,
+            unfiled_cursor: 0,
             centre: Vec3::ZERO,
             centred: false,
         }
@@ -237,15 +244,32 @@ impl MagCalibrator {
             libm::roundf(mag.y / RESOLUTION) as i16,
             libm::roundf(mag.z / RESOLUTION) as i16,
         ];
-        let stored = Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32) * RESOLUTION;
-        let r = region_of(stored - self.centre);
-        self.place(q, r);
+        if self.centred {
+            let stored = Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32) * RESOLUTION;
+            self.place(q, region_of(stored - self.centre));
+        } else {
+            self.place_unfiled(q);
+        }
         self.since_recentre += 1;
         if self.since_recentre >= RECENTRE_EVERY && self.len() >= MIN_FOR_CENTRE {
             self.since_recentre = 0;
             self.recentre();
         }
         Ok(())
+    }
+
+    /// Stores a sample before the first centre estimate (round robin once the store is full,
+    /// which only a store filled without any rotation reaches).
+    fn place_unfiled(&mut self, q: [i16; 3]) {
+        let i = if self.len() < STORE_CAPACITY {
+            self.len += 1;
+            self.len() - 1
+        } else {
+            self.unfiled_cursor = (self.unfiled_cursor + 1) % STORE_CAPACITY as u16;
+            self.unfiled_cursor as usize
+        };
+        self.store[i] = q;
+        self.region[i] = UNFILED;
     }
 
     fn place(&mut self, q: [i16; 3], r: usize) {
@@ -283,7 +307,8 @@ impl MagCalibrator {
         self.counts[new] += 1;
     }
 
-    /// Re-estimates the centre by a sphere fit of the store and re-files the samples.
+    /// Re-estimates the centre by a sphere fit of the store; the first time, files the samples
+    /// stored so far.
     fn recentre(&mut self) {
         let Ok(sp) = spread(self) else { return };
         if sp.thickness() < self.settings.min_thickness {
@@ -301,12 +326,13 @@ impl MagCalibrator {
             return;
         }
         self.centre = centre;
-        self.centred = true;
-        self.counts = [0; REGION_COUNT];
-        for i in 0..self.len() {
-            let r = region_of(self.sample(i) - centre);
-            self.region[i] = r as u8;
-            self.counts[r] += 1;
+        if !self.centred {
+            self.centred = true;
+            for i in 0..self.len() {
+                let r = region_of(self.sample(i) - centre);
+                self.region[i] = r as u8;
+                self.counts[r] += 1;
+            }
         }
     }
 
@@ -403,10 +429,22 @@ mod tests {
     #[test]
     fn lingering_does_not_pile_up() {
         let mut c = MagCalibrator::new(CalibrationSettings::default());
+        let golden = core::f32::consts::PI * (3.0 - libm::sqrtf(5.0));
+        for k in 0..300 {
+            let z = 1.0 - (k as f32 + 0.5) / 150.0;
+            let r = libm::sqrtf(1.0 - z * z);
+            let a = golden * k as f32;
+            c.add(Vec3::new(r * libm::cosf(a), r * libm::sinf(a), z) * 45.0)
+                .unwrap();
+        }
+        assert!(c.centred);
+        let before = c.len();
         for k in 0..1000 {
             let jitter = (k % 7) as f32 * 0.1;
-            c.add(Vec3::new(30.0 + jitter, 0.0, 40.0)).unwrap();
+            c.add(Vec3::new(30.0 + jitter, 0.0, 30.0)).unwrap();
         }
-        assert_eq!(c.len(), REGION_SLOTS as usize);
+        let r = region_of(Vec3::new(30.0, 0.0, 30.0) - c.centre);
+        assert_eq!(c.counts[r], REGION_SLOTS);
+        assert!(c.len() <= before + REGION_SLOTS as usize);
     }
 }

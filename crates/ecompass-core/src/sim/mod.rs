@@ -21,6 +21,7 @@
 //! let first = &samples[0];
 //! assert!((first.truth.field_body.length() - 50.0).abs() < 1e-9);
 //! ```
+pub mod device;
 pub mod disturbance;
 pub mod motion;
 pub mod sensors;

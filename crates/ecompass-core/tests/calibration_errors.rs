@@ -1,0 +1,215 @@
+//! Degenerate and bad inputs give the right typed error, never a panic or NaN.
+use ecompass_core::calibration::{calibrate, CalibrationError, CalibrationSettings, MagModel};
+use glam::Vec3;
+
+const MODELS_3D: [MagModel; 3] = [MagModel::HardIron, MagModel::AxisAligned, MagModel::Full];
+const ALL: [MagModel; 5] = [
+    MagModel::Auto,
+    MagModel::HardIron,
+    MagModel::AxisAligned,
+    MagModel::Full,
+    MagModel::Planar,
+];
+
+fn fib_sphere(n: usize, radius: f32, centre: Vec3) -> Vec<Vec3> {
+    let golden = core::f32::consts::PI * (3.0 - 5f32.sqrt());
+    (0..n)
+        .map(|k| {
+            let z = 1.0 - (k as f32 + 0.5) * 2.0 / n as f32;
+            let r = (1.0 - z * z).sqrt();
+            let a = golden * k as f32;
+            centre + radius * Vec3::new(r * a.cos(), r * a.sin(), z)
+        })
+        .collect()
+}
+
+fn settings() -> CalibrationSettings {
+    CalibrationSettings::default()
+}
+
+#[test]
+fn zero_samples() {
+    for model in ALL {
+        let e = calibrate(&[], model, &settings()).unwrap_err();
+        assert!(
+            matches!(e, CalibrationError::TooFewSamples { got: 0, .. }),
+            "{model:?}: {e:?}"
+        );
+    }
+}
+
+#[test]
+fn too_few_samples_for_the_model() {
+    let samples = fib_sphere(20, 50.0, Vec3::new(10.0, 0.0, 0.0));
+    let e = calibrate(&samples, MagModel::Full, &settings()).unwrap_err();
+    assert_eq!(
+        e,
+        CalibrationError::TooFewSamples {
+            needed: 27,
+            got: 20
+        }
+    );
+    // The hard-iron model needs only 12 and works.
+    let cal = calibrate(&samples, MagModel::HardIron, &settings()).unwrap();
+    assert!((cal.hard_iron - Vec3::new(10.0, 0.0, 0.0)).length() < 0.01);
+}
+
+#[test]
+fn one_repeated_sample() {
+    let samples = vec![Vec3::new(20.0, -5.0, 40.0); 200];
+    for model in ALL {
+        let e = calibrate(&samples, model, &settings()).unwrap_err();
+        assert_eq!(
+            e,
+            CalibrationError::Degenerate { dimensions: 0 },
+            "{model:?}"
+        );
+    }
+}
+
+#[test]
+fn collinear_samples() {
+    let samples: Vec<Vec3> = (0..200)
+        .map(|k| Vec3::new(10.0, 20.0, 30.0) + Vec3::new(1.0, -2.0, 0.5) * (k as f32 * 0.3 - 30.0))
+        .collect();
+    for model in ALL {
+        let e = calibrate(&samples, model, &settings()).unwrap_err();
+        assert_eq!(
+            e,
+            CalibrationError::Degenerate { dimensions: 1 },
+            "{model:?}"
+        );
+    }
+}
+
+#[test]
+fn a_plane_through_the_origin() {
+    // A circle of 50 µT in a tilted plane through the origin.
+    let u = Vec3::X;
+    let v = Vec3::new(0.0, 30f32.to_radians().cos(), 30f32.to_radians().sin());
+    let samples: Vec<Vec3> = (0..300)
+        .map(|k| {
+            let a = k as f32 * 0.021;
+            50.0 * (a.cos() * u + a.sin() * v)
+        })
+        .collect();
+    for model in MODELS_3D {
+        let e = calibrate(&samples, model, &settings()).unwrap_err();
+        assert!(
+            matches!(e, CalibrationError::Planar { thickness, .. } if thickness < 1e-3),
+            "{model:?}: {e:?}"
+        );
+    }
+    // Auto does not accept a 3-D model either: it falls back to the planar fit.
+    let cal = calibrate(&samples, MagModel::Auto, &settings()).unwrap();
+    assert_eq!(cal.model, MagModel::Planar);
+    // A plane seen edge-on from above (vertical plane) leaves no horizontal ellipse.
+    let vertical: Vec<Vec3> = (0..300)
+        .map(|k| {
+            let a = k as f32 * 0.021;
+            50.0 * Vec3::new(a.cos(), 0.0, a.sin())
+        })
+        .collect();
+    let e = calibrate(&vertical, MagModel::Auto, &settings()).unwrap_err();
+    assert_eq!(e, CalibrationError::Degenerate { dimensions: 1 });
+}
+
+#[test]
+fn non_finite_samples() {
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let mut samples = fib_sphere(200, 50.0, Vec3::ZERO);
+        samples[7].y = bad;
+        for model in ALL {
+            let e = calibrate(&samples, model, &settings()).unwrap_err();
+            assert_eq!(
+                e,
+                CalibrationError::NonFiniteInput { index: 7 },
+                "{model:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_small_cap_is_not_enough_for_the_full_model() {
+    // Directions within 48° of +z: a sixth of the sphere.
+    let samples: Vec<Vec3> = fib_sphere(800, 50.0, Vec3::ZERO)
+        .into_iter()
+        .filter(|m| m.z > 33.0)
+        .map(|m| m + Vec3::new(5.0, 5.0, 5.0))
+        .collect();
+    let e = calibrate(&samples, MagModel::Full, &settings()).unwrap_err();
+    assert!(
+        matches!(e, CalibrationError::InsufficientCoverage { coverage, needed } if coverage < needed),
+        "{e:?}"
+    );
+    // The hard-iron model is supported, and Auto settles for it.
+    let cal = calibrate(&samples, MagModel::Auto, &settings()).unwrap();
+    assert_eq!(cal.model, MagModel::HardIron);
+    assert!((cal.hard_iron - Vec3::splat(5.0)).length() < 0.05);
+}
+
+#[test]
+fn implausible_field_strength() {
+    let samples = fib_sphere(300, 300.0, Vec3::new(1.0, 2.0, 3.0));
+    let e = calibrate(&samples, MagModel::HardIron, &settings()).unwrap_err();
+    assert!(
+        matches!(e, CalibrationError::FieldOutOfRange { field_strength, .. } if (field_strength - 300.0).abs() < 1.0),
+        "{e:?}"
+    );
+    // Widening the range accepts it.
+    let wide = CalibrationSettings {
+        max_field_strength: 400.0,
+        ..settings()
+    };
+    let cal = calibrate(&samples, MagModel::Auto, &wide).unwrap();
+    assert!((cal.field_strength - 300.0).abs() < 0.1);
+}
+
+#[test]
+fn a_hyperboloid_is_not_accepted_as_an_ellipsoid() {
+    // x² + y² − z² = 40²: a one-sheet hyperboloid.
+    let samples: Vec<Vec3> = (0..600)
+        .map(|k| {
+            let z = (k % 30) as f32 * 2.0 - 30.0;
+            let a = k as f32 * 0.37;
+            let r = (40.0f32 * 40.0 + z * z).sqrt();
+            Vec3::new(r * a.cos(), r * a.sin(), z)
+        })
+        .collect();
+    let result = calibrate(&samples, MagModel::Full, &settings());
+    assert!(result.is_err(), "{result:?}");
+}
+
+#[test]
+fn every_error_explains_itself() {
+    let errors = [
+        CalibrationError::TooFewSamples { needed: 27, got: 3 },
+        CalibrationError::NonFiniteInput { index: 4 },
+        CalibrationError::SampleOutOfRange {
+            magnitude: 3000.0,
+            max: 2047.0,
+        },
+        CalibrationError::Degenerate { dimensions: 0 },
+        CalibrationError::Degenerate { dimensions: 1 },
+        CalibrationError::Planar {
+            thickness: 0.01,
+            min: 0.2,
+        },
+        CalibrationError::InsufficientCoverage {
+            coverage: 0.2,
+            needed: 0.35,
+        },
+        CalibrationError::NotAnEllipsoid,
+        CalibrationError::FieldOutOfRange {
+            field_strength: 300.0,
+            min: 15.0,
+            max: 100.0,
+        },
+        CalibrationError::Singular,
+    ];
+    for e in errors {
+        let text = e.to_string();
+        assert!(text.len() > 30, "{e:?}: {text}");
+    }
+}
