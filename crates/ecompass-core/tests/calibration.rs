@@ -9,7 +9,8 @@ use glam::{DQuat, Vec3};
 use support::*;
 
 /// Runs one case over [`DEVICES`] random devices: `orientations` draws the calibration
-/// orientations, `corrupt` may spoil samples. Returns the per-device heading errors.
+/// orientations, `corrupt` may spoil samples. Default settings, Auto model, tilted test poses.
+/// Returns the per-device heading errors.
 fn run_case(
     name: &str,
     seed: u64,
@@ -17,9 +18,9 @@ fn run_case(
     sigma: f64,
     mut orientations: impl FnMut(&mut Draws) -> DQuat,
     mut corrupt: impl FnMut(&mut Draws, &mut Vec<Vec3>),
-    settings: &CalibrationSettings,
-    poses: &[DQuat],
 ) -> Vec<f64> {
+    let settings = &CalibrationSettings::default();
+    let poses = &tilted_test_poses();
     let mut errors = Vec::new();
     let mut models = Vec::new();
     for device in 0..DEVICES as u64 {
@@ -54,8 +55,6 @@ fn full_sphere_500_samples() {
         0.3,
         |d| d.orientation(),
         |_, _| {},
-        &CalibrationSettings::default(),
-        &tilted_test_poses(),
     );
     let (median, _) = report("full sphere, 500 samples, σ 0.3 µT (f32 core)", &errors);
     assert!(median <= 0.10, "median {median}°");
@@ -70,8 +69,6 @@ fn full_sphere_100_noisy_samples() {
         1.0,
         |d| d.orientation(),
         |_, _| {},
-        &CalibrationSettings::default(),
-        &tilted_test_poses(),
     );
     let (median, _) = report("full sphere, 100 samples, σ 1.0 µT", &errors);
     assert!(median <= 0.8, "median {median}°");
@@ -87,15 +84,13 @@ fn mostly_level_400_samples() {
         0.3,
         |d| {
             k += 1;
-            if k % 5 == 0 {
+            if k.is_multiple_of(5) {
                 d.orientation()
             } else {
                 d.tilted_orientation(40f64.to_radians())
             }
         },
         |_, _| {},
-        &CalibrationSettings::default(),
-        &tilted_test_poses(),
     );
     let (median, _) = report("80 % within ±40° of level, 400 samples, σ 0.3 µT", &errors);
     assert!(median <= 0.12, "median {median}°");
@@ -110,8 +105,6 @@ fn hand_held_300_samples() {
         0.5,
         |d| d.tilted_orientation(60f64.to_radians()),
         |_, _| {},
-        &CalibrationSettings::default(),
-        &tilted_test_poses(),
     );
     let (median, _) = report("hand-held (tilt ±60°), 300 samples, σ 0.5 µT", &errors);
     assert!(median <= 0.30, "median {median}°");
@@ -126,20 +119,18 @@ fn full_sphere_with_5_percent_outliers() {
         0.3,
         |d| d.orientation(),
         |d, samples| {
-            // 25 distinct samples get +N(0, 20 µT) per axis.
-            let mut spoiled = 0;
-            while spoiled < samples.len() / 20 {
-                let i = d.uniform(0.0, samples.len() as f64) as usize;
-                if i % 2 == 0 || samples[i].x.to_bits() & 1 == 2 {
-                    // marker-free selection: every index at most once via the even/odd split
+            // 5 % of the samples (25 distinct ones) get +N(0, 20 µT) per axis.
+            let mut spoiled = vec![false; samples.len()];
+            let mut count = 0;
+            while count < samples.len() / 20 {
+                let i = (d.uniform(0.0, samples.len() as f64) as usize).min(samples.len() - 1);
+                if !spoiled[i] {
+                    spoiled[i] = true;
+                    samples[i] += (d.normal3() * 20.0).as_vec3();
+                    count += 1;
                 }
-                let offset = (d.normal3() * 20.0).as_vec3();
-                samples[i] += offset;
-                spoiled += 1;
             }
         },
-        &CalibrationSettings::default(),
-        &tilted_test_poses(),
     );
     let (median, _) = report("full sphere + 5 % outliers, 500 samples, σ 0.3 µT", &errors);
     assert!(median <= 0.15, "median {median}°");
@@ -190,4 +181,32 @@ fn level_turntable_with_known_field() {
         &errors,
     );
     assert!(median <= 1.0, "median {median}°");
+}
+
+/// Centring and scaling keep f32 accurate even far from the origin: a board next to a speaker
+/// magnet with 900 µT of hard iron (raw readings of ~1000 µT, where the quadric's normal
+/// equations in raw units would span 12 orders of magnitude).
+#[test]
+fn f32_holds_with_a_large_offset() {
+    let poses = tilted_test_poses();
+    let mut errors = Vec::new();
+    for device in 0..DEVICES as u64 {
+        let mut draws = Draws::new(11_000 + device);
+        let mut mag = draws.mag_errors(0.3);
+        mag.hard_iron += glam::DVec3::new(600.0, -500.0, 450.0);
+        let q: Vec<DQuat> = (0..500).map(|_| draws.orientation()).collect();
+        let samples = readings(mag, q, 11_000 + device);
+        let cal = calibrate(&samples, MagModel::Full, &CalibrationSettings::default()).unwrap();
+        let offset_error = (cal.hard_iron.as_dvec3() - mag.hard_iron).length();
+        assert!(
+            offset_error < 0.2,
+            "device {device}: hard iron off by {offset_error} µT"
+        );
+        errors.push(heading_error(&cal, &mag, &poses));
+    }
+    let (median, _) = report(
+        "full sphere, 900 µT hard iron, 500 samples, σ 0.3 µT (f32)",
+        &errors,
+    );
+    assert!(median <= 0.10, "median {median}°");
 }

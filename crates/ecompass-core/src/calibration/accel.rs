@@ -42,7 +42,8 @@ pub struct AccelSettings {
     pub tolerance: f32,
     /// Thinnest pose cloud accepted (see [`CalibrationSettings::min_thickness`]; default 0.2).
     pub min_thickness: f32,
-    /// Scale of the robust loss in units of the residual σ (default 2.385).
+    /// Scale of the robust loss in units of the residual σ (default 4, see
+    /// [`CalibrationSettings::outlier_scale`]).
     pub outlier_scale: f32,
 }
 
@@ -52,7 +53,7 @@ impl Default for AccelSettings {
             gravity: STANDARD_GRAVITY,
             tolerance: 0.2,
             min_thickness: 0.2,
-            outlier_scale: 2.385,
+            outlier_scale: 4.0,
         }
     }
 }

@@ -141,10 +141,10 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
     // ellipsoid at all, while the geometric refinement from the sphere still converges.
     let mut previous: Option<Refined> = None;
     let mut simpler: [Option<Refined>; 3] = [None, None, None];
-    let mut simpler_count = 0;
-    for (slot, s) in fitted
+    for (index, (slot, s)) in fitted
         .iter_mut()
         .zip([Shape::HardIron, Shape::AxisAligned, Shape::Full])
+        .enumerate()
     {
         let wanted = shape.is_none_or(|w| w == s);
         if wanted {
@@ -195,8 +195,7 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
             }
         };
         previous = Some(refined);
-        simpler[simpler_count] = Some(refined);
-        simpler_count += 1;
+        simpler[index] = Some(refined);
         if wanted {
             let valid = to_physical(&refined.ellipsoid, &spread).and_then(|(_, _, field)| {
                 check_range(

@@ -78,7 +78,7 @@ impl RestDetector {
     /// and returns whether the device is at rest. Non-finite input or `dt ≤ 0` is rejected and
     /// leaves the detector unchanged.
     pub fn update(&mut self, gyr: Vec3, acc: Vec3, dt: f32) -> Result<bool, CalibrationError> {
-        if !gyr.is_finite() || !acc.is_finite() || !(dt > 0.0 && dt.is_finite()) {
+        if !(gyr.is_finite() && acc.is_finite() && dt > 0.0 && dt.is_finite()) {
             return Err(CalibrationError::NonFiniteInput { index: 0 });
         }
         if !self.started {

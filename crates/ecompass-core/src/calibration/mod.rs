@@ -48,12 +48,16 @@
 //! | [`RecordError`] | why a stored record was rejected |
 //!
 //! How the batch fit works: the samples are centred and scaled (so that f32 suffices), the
-//! corrected general quadric is fitted by algebraic least squares ([`quadric`](self) module
-//! docs), then refined by robust Levenberg–Marquardt on the geometric residual
+//! corrected general quadric is fitted by algebraic least squares (with the trace constraint
+//! `a + b + c = 3`), then refined by robust Levenberg–Marquardt on the geometric residual
 //! `|W (m − v)| − B` (a Cauchy loss, so outliers do not drag it). Before any of this the data
 //! must be finite, spread in 3-D (not a point, line or plane) and cover enough of the sphere
 //! for the model; after it, `W` must be positive definite and the field strength plausible.
 //! Every failure is a [`CalibrationError`] saying why.
+// `!(x > y)` is used on purpose throughout: unlike `x <= y` it is also true when `x` is NaN,
+// so a NaN can never pass a validity check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod accel;
 mod batch;
 mod convert;
@@ -178,8 +182,9 @@ pub struct CalibrationSettings {
     /// Coverage the planar model needs: fraction of the twelve 30° sectors of the horizontal
     /// circle that hold a sample (default 0.75).
     pub min_planar_coverage: f32,
-    /// Scale of the Cauchy loss in units of the robust residual σ (default 2.385, which keeps
-    /// 95 % efficiency on Gaussian noise and all but ignores samples beyond about 10 σ).
+    /// Scale of the Cauchy loss in units of the robust residual σ (default 4: 98 % efficiency
+    /// on Gaussian noise; a sample 10 σ off the ellipsoid keeps 14 % of the weight of a good
+    /// one, 30 σ off 2 %).
     pub outlier_scale: f32,
     /// The Earth's field at the site, if known (e.g. from the WMM): used by the planar model to
     /// resolve the vertical offset and the field strength. Default `None`.
@@ -198,7 +203,7 @@ impl Default for CalibrationSettings {
             min_coverage: 0.2,
             min_coverage_full: 0.35,
             min_planar_coverage: 0.75,
-            outlier_scale: 2.385,
+            outlier_scale: 4.0,
             known_field: None,
             frame: Frame::Ned,
         }

@@ -1,27 +1,25 @@
-//! Fixed-size byte records of the calibrations, for flash or EEPROM.
-//!
-//! Every record is [`RECORD_LEN`] = 72 bytes, little-endian:
-//!
-//! | bytes | content |
-//! |---|---|
-//! | 0..4 | magic `ECAL` |
-//! | 4 | format version (1) |
-//! | 5 | kind: 1 magnetometer, 2 accelerometer, 3 gyroscope |
-//! | 6 | model (0 auto, 1 hard iron, 2 axis-aligned, 3 full, 4 planar) |
-//! | 7 | reserved, 0 |
-//! | 8..68 | 15 × f32 parameters (unused ones 0) |
-//! | 68..72 | CRC-32 (ISO-HDLC, the zlib/Ethernet one) of bytes 0..68 |
-//!
-//! Magnetometer: hard iron (3), soft iron column-major (9), field strength, fit error.
-//! Accelerometer: bias (3), correction column-major (9), fit error. Gyroscope: bias (3),
-//! standard error. A record that is too short, has another magic, version or kind, a bad CRC,
-//! an unknown model or a non-finite parameter is rejected with a [`RecordError`].
+//! Fixed-size byte records of the calibrations, for flash or EEPROM (format: [`RECORD_LEN`]).
 use super::{AccelCalibration, GyroCalibration, MagCalibration, MagModel};
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
 use glam::{Mat3, Vec3};
 
-/// Length of every calibration record, bytes.
+/// Length of every calibration record, bytes: 72, little-endian:
+///
+/// | bytes | content |
+/// |---|---|
+/// | 0..4 | magic `ECAL` |
+/// | 4 | format version (1) |
+/// | 5 | kind: 1 magnetometer, 2 accelerometer, 3 gyroscope |
+/// | 6 | model (0 auto, 1 hard iron, 2 axis-aligned, 3 full, 4 planar) |
+/// | 7 | reserved, 0 |
+/// | 8..68 | 15 × f32 parameters (unused ones 0) |
+/// | 68..72 | CRC-32 (ISO-HDLC, the zlib/Ethernet one) of bytes 0..68 |
+///
+/// Magnetometer: hard iron (3), soft iron column-major (9), field strength, fit error.
+/// Accelerometer: bias (3), correction column-major (9), fit error. Gyroscope: bias (3),
+/// standard error. A record that is too short, has another magic, version or kind, a bad CRC,
+/// an unknown model or a non-finite parameter is rejected with a [`RecordError`].
 pub const RECORD_LEN: usize = 72;
 const MAGIC: [u8; 4] = *b"ECAL";
 const VERSION: u8 = 1;
@@ -174,7 +172,7 @@ fn mat(values: &[f32]) -> Mat3 {
 }
 
 impl MagCalibration {
-    /// The calibration as a [`RECORD_LEN`]-byte record (see the [`record`](self) format).
+    /// The calibration as a [`RECORD_LEN`]-byte record (format: [`RECORD_LEN`]).
     pub fn to_bytes(&self) -> [u8; RECORD_LEN] {
         let mut v = [0f32; PAYLOAD];
         v[0..3].copy_from_slice(&self.hard_iron.to_array());

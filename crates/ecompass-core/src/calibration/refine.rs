@@ -11,8 +11,8 @@
 //! algebraic fit on partial coverage, or with 5 % outliers) into the right basin; up to three
 //! robust rounds then re-estimate `c` from the improved fit.
 //!
-//! The loss is redescending: a sample 10 σ off the ellipsoid has about 5 % of the weight of a
-//! good one, and one 20 σ off about 1 %, so a passing magnet does not drag the fit.
+//! The loss is redescending: with the default `c = 4 σ` a sample 10 σ off the ellipsoid has 14 %
+//! of the weight of a good one and one 30 σ off 2 %, so a passing magnet does not drag the fit.
 //!
 //! The per-sample loops use glam and plain arrays (they run thousands of times per solve and
 //! must stay fast in unoptimised test builds too); nalgebra solves the 9×9 system.
