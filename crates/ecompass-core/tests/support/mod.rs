@@ -5,7 +5,6 @@ use ecompass_core::calibration::MagCalibration;
 use ecompass_core::conventions::EarthField;
 use ecompass_core::sim::device::{orientation_sequence, Draws};
 use ecompass_core::sim::{euler_ned, field_vector_ned, AccErrors, MagErrors, SimConfig};
-use ecompass_core::tilt::tilt_compensated_heading;
 use glam::{DQuat, DVec3, Vec3};
 
 /// Devices per acceptance case.
@@ -42,18 +41,28 @@ pub fn heading_error(cal: &MagCalibration, truth: &MagErrors, poses: &[DQuat]) -
     for &q in poses {
         let b = q.inverse() * field_ned;
         let raw = truth.soft_iron * b + truth.hard_iron;
-        let mag = cal.apply(raw.as_vec3());
-        let acc = (q.inverse() * DVec3::new(0.0, 0.0, -9.80665)).as_vec3();
+        let mag = cal.apply(raw.as_vec3()).as_dvec3();
+        let down = q.inverse() * DVec3::Z;
         let (_, _, true_heading) = euler_ned(q);
-        let Some(h) = tilt_compensated_heading(acc, mag) else {
+        let Some(h) = heading(down, mag) else {
             return f64::INFINITY;
         };
-        let e = (h as f64 - true_heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        let e = (h - true_heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
             - std::f64::consts::PI;
         errors.push(e.to_degrees());
     }
     let mean = errors.iter().sum::<f64>() / errors.len() as f64;
     (errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / errors.len() as f64).sqrt()
+}
+
+/// Tilt-compensated heading of the body x axis (rad) from the true down direction and a
+/// field vector, both in the body frame (east = down × field, north = east × down). Kept here,
+/// independent of the library's `tilt` module, so the metric does not depend on the code under
+/// test.
+pub fn heading(down: DVec3, field: DVec3) -> Option<f64> {
+    let east = down.cross(field).try_normalize()?;
+    let north = east.cross(down);
+    Some(east.x.atan2(north.x))
 }
 
 /// Test poses: roll and pitch within ±`max_tilt_deg`, headings all around.
