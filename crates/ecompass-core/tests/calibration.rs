@@ -16,10 +16,26 @@ fn run_case(
     seed: u64,
     count: usize,
     sigma: f64,
+    orientations: impl FnMut(&mut Draws) -> DQuat,
+    corrupt: impl FnMut(&mut Draws, &mut Vec<Vec3>),
+) -> Vec<f64> {
+    run_case_with(
+        name,
+        (seed, count, sigma),
+        orientations,
+        corrupt,
+        &CalibrationSettings::default(),
+    )
+}
+
+/// [`run_case`] with other settings; `(seed, samples, noise σ)`.
+fn run_case_with(
+    name: &str,
+    (seed, count, sigma): (u64, usize, f64),
     mut orientations: impl FnMut(&mut Draws) -> DQuat,
     mut corrupt: impl FnMut(&mut Draws, &mut Vec<Vec3>),
+    settings: &CalibrationSettings,
 ) -> Vec<f64> {
-    let settings = &CalibrationSettings::default();
     let poses = &tilted_test_poses();
     let mut errors = Vec::new();
     let mut models = Vec::new();
@@ -110,6 +126,20 @@ fn hand_held_300_samples() {
     assert!(median <= 0.30, "median {median}°");
 }
 
+/// 5 % of the samples (distinct ones) get +N(0, 20 µT) per axis.
+fn spoil_5_percent(d: &mut Draws, samples: &mut [Vec3]) {
+    let mut spoiled = vec![false; samples.len()];
+    let mut count = 0;
+    while count < samples.len() / 20 {
+        let i = (d.uniform(0.0, samples.len() as f64) as usize).min(samples.len() - 1);
+        if !spoiled[i] {
+            spoiled[i] = true;
+            samples[i] += (d.normal3() * 20.0).as_vec3();
+            count += 1;
+        }
+    }
+}
+
 #[test]
 fn full_sphere_with_5_percent_outliers() {
     let errors = run_case(
@@ -118,22 +148,28 @@ fn full_sphere_with_5_percent_outliers() {
         500,
         0.3,
         |d| d.orientation(),
-        |d, samples| {
-            // 5 % of the samples (25 distinct ones) get +N(0, 20 µT) per axis.
-            let mut spoiled = vec![false; samples.len()];
-            let mut count = 0;
-            while count < samples.len() / 20 {
-                let i = (d.uniform(0.0, samples.len() as f64) as usize).min(samples.len() - 1);
-                if !spoiled[i] {
-                    spoiled[i] = true;
-                    samples[i] += (d.normal3() * 20.0).as_vec3();
-                    count += 1;
-                }
-            }
-        },
+        |d, samples| spoil_5_percent(d, samples),
     );
     let (median, _) = report("full sphere + 5 % outliers, 500 samples, σ 0.3 µT", &errors);
     assert!(median <= 0.15, "median {median}°");
+    // The robust loss is what rejects them: the same fit in plain least squares (a Cauchy
+    // scale far beyond every residual) is several times worse.
+    let least_squares = CalibrationSettings {
+        outlier_scale: 1e6,
+        ..CalibrationSettings::default()
+    };
+    let plain = run_case_with(
+        "same, plain least squares",
+        (5, 500, 0.3),
+        |d| d.orientation(),
+        |d, samples| spoil_5_percent(d, samples),
+        &least_squares,
+    );
+    let (plain_median, _) = report(
+        "full sphere + 5 % outliers, least squares (no robust loss)",
+        &plain,
+    );
+    assert!(plain_median > 3.0 * median, "{plain_median}° vs {median}°");
 }
 
 #[test]
