@@ -72,7 +72,8 @@ fn every_single_bit_flip_is_rejected() {
         corrupted[bit / 8] ^= 1 << (bit % 8);
         let result = MagCalibration::from_bytes(&corrupted);
         assert!(result.is_err(), "bit {bit} flipped and accepted");
-        if bit >= 32 {
+        // Past magic (0..4), version (4) and kind (5) it is the CRC that catches it.
+        if bit >= 48 {
             assert!(
                 matches!(result, Err(RecordError::BadChecksum { .. })),
                 "bit {bit}: {result:?}"

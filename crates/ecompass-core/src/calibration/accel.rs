@@ -27,6 +27,7 @@
 use super::batch::{fit_3d, to_physical};
 use super::convert::mat_from_na;
 use super::quadric::Shape;
+use super::samples::spread;
 use super::{CalibrationError, CalibrationSettings, MagModel};
 use crate::conventions::STANDARD_GRAVITY;
 use glam::{Mat3, Vec3};
@@ -124,10 +125,13 @@ pub fn calibrate_accel(
         outlier_scale: settings.outlier_scale,
         ..CalibrationSettings::default()
     };
-    let fit = fit_3d(poses, shape, &fit_settings, 1)?.ok_or(CalibrationError::Planar {
-        thickness: 0.0,
-        min: settings.min_thickness,
-    })?;
+    let Some(fit) = fit_3d(poses, shape, &fit_settings, 1)? else {
+        // Only reached for planar poses (all with one axis horizontal, say).
+        return Err(CalibrationError::Planar {
+            thickness: spread(poses).map_or(0.0, |s| s.thickness()),
+            min: settings.min_thickness,
+        });
+    };
     let (bias, w, radius) = to_physical(&fit.ellipsoid, &fit.spread)?;
     let model = match fit.shape {
         Shape::HardIron => MagModel::HardIron,

@@ -132,6 +132,13 @@ fn decode(bytes: &[u8], kind: u8) -> Result<(u8, [f32; PAYLOAD]), RecordError> {
     if record[0..4] != MAGIC {
         return Err(RecordError::BadMagic);
     }
+    // The version first: another version may lay out (and checksum) its record differently.
+    if record[4] != VERSION {
+        return Err(RecordError::UnsupportedVersion {
+            found: record[4],
+            supported: VERSION,
+        });
+    }
     let stored = u32::from_le_bytes([
         record[CRC_AT],
         record[CRC_AT + 1],
@@ -141,12 +148,6 @@ fn decode(bytes: &[u8], kind: u8) -> Result<(u8, [f32; PAYLOAD]), RecordError> {
     let computed = CRC32.checksum(&record[..CRC_AT]);
     if stored != computed {
         return Err(RecordError::BadChecksum { stored, computed });
-    }
-    if record[4] != VERSION {
-        return Err(RecordError::UnsupportedVersion {
-            found: record[4],
-            supported: VERSION,
-        });
     }
     if record[5] != kind {
         return Err(RecordError::WrongKind {
