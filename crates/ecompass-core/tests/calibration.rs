@@ -246,3 +246,43 @@ fn f32_holds_with_a_large_offset() {
     );
     assert!(median <= 0.10, "median {median}°");
 }
+
+/// `Auto` picks the simplest model that is not significantly worse: hard iron only for a board
+/// without soft iron, axis-aligned for soft iron along the sensor axes, full otherwise (the
+/// other cases above: 24 of 24 full).
+#[test]
+fn auto_picks_the_simplest_adequate_model() {
+    let poses = tilted_test_poses();
+    for (name, expected) in [
+        ("hard iron only", MagModel::HardIron),
+        ("axis-aligned soft iron", MagModel::AxisAligned),
+    ] {
+        let mut chosen = Vec::new();
+        let mut errors = Vec::new();
+        for device in 0..DEVICES as u64 {
+            let mut draws = Draws::new(12_000 + device);
+            let mut mag = draws.mag_errors(0.3);
+            mag.soft_iron = match expected {
+                MagModel::HardIron => glam::DMat3::IDENTITY,
+                _ => glam::DMat3::from_diagonal(glam::DVec3::new(
+                    draws.uniform(0.75, 1.35),
+                    draws.uniform(0.75, 1.35),
+                    draws.uniform(0.75, 1.35),
+                )),
+            };
+            let q: Vec<DQuat> = (0..500).map(|_| draws.orientation()).collect();
+            let samples = readings(mag, q, 12_000 + device);
+            let cal = calibrate(&samples, MagModel::Auto, &CalibrationSettings::default()).unwrap();
+            chosen.push(cal.model);
+            errors.push(heading_error(&cal, &mag, &poses));
+        }
+        let hits = chosen.iter().filter(|&&m| m == expected).count();
+        println!(
+            "{name}: Auto chose {expected:?} for {hits} of {}: {chosen:?}",
+            chosen.len()
+        );
+        report(&format!("{name}, Auto"), &errors);
+        // The F-test is at about the 99 % level: an occasional richer choice is expected.
+        assert!(hits >= DEVICES * 9 / 10, "{name}: {chosen:?}");
+    }
+}
