@@ -180,6 +180,7 @@ fn level_turntable_with_known_field() {
     };
     let level = level_poses(360);
     let mut errors = Vec::new();
+    let mut fit_errors = Vec::new();
     for device in 0..DEVICES as u64 {
         let seed = 6000 + device;
         let mut draws = Draws::new(seed);
@@ -197,6 +198,7 @@ fn level_turntable_with_known_field() {
         }
         let cal = calibrate(&samples, MagModel::Auto, &settings).unwrap();
         assert_eq!(cal.model, MagModel::Planar);
+        fit_errors.push(cal.fit_error as f64);
         // With the known field the corrected level readings have the known intensity.
         let level_raw = readings(
             ecompass_core::sim::MagErrors {
@@ -212,6 +214,11 @@ fn level_turntable_with_known_field() {
         }
         errors.push(heading_error(&cal, &mag, &level));
     }
+    println!(
+        "turntable planar fit error: median {:.2} %, max {:.2} %",
+        percentile(&fit_errors, 50.0),
+        percentile(&fit_errors, 100.0)
+    );
     let (median, _) = report(
         "level turntable (tilt ±3°), known field, 300 samples, σ 0.3 µT, level test poses",
         &errors,

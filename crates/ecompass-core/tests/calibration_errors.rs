@@ -177,8 +177,11 @@ fn a_hyperboloid_is_not_accepted_as_an_ellipsoid() {
             Vec3::new(r * a.cos(), r * a.sin(), z)
         })
         .collect();
-    let result = calibrate(&samples, MagModel::Full, &settings());
-    assert!(result.is_err(), "{result:?}");
+    for model in [MagModel::Full, MagModel::Auto] {
+        let result = calibrate(&samples, model, &settings());
+        println!("hyperboloid, {model:?}: {result:?}");
+        assert!(result.is_err(), "{result:?}");
+    }
 }
 
 #[test]
@@ -201,6 +204,10 @@ fn every_error_explains_itself() {
             needed: 0.35,
         },
         CalibrationError::NotAnEllipsoid,
+        CalibrationError::PoorFit {
+            fit_error: 16.0,
+            max: 5.0,
+        },
         CalibrationError::FieldOutOfRange {
             field_strength: 300.0,
             min: 15.0,
@@ -211,5 +218,24 @@ fn every_error_explains_itself() {
     for e in errors {
         let text = e.to_string();
         assert!(text.len() > 30, "{e:?}: {text}");
+    }
+}
+
+#[test]
+fn a_magnet_moved_halfway_through_is_refused() {
+    // Half of the calibration with a magnet's +15 µT offset on the board, half without: no
+    // single ellipsoid explains the data.
+    let mut samples = fib_sphere(500, 50.0, Vec3::new(20.0, -10.0, 5.0));
+    for (i, m) in samples.iter_mut().enumerate() {
+        if i % 2 == 0 {
+            *m += Vec3::new(15.0, 0.0, 0.0);
+        }
+    }
+    for model in [MagModel::Auto, MagModel::Full] {
+        let e = calibrate(&samples, model, &settings()).unwrap_err();
+        assert!(
+            matches!(e, CalibrationError::PoorFit { fit_error, max } if fit_error > max),
+            "{model:?}: {e:?}"
+        );
     }
 }

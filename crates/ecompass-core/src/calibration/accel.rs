@@ -122,6 +122,8 @@ pub fn calibrate_accel(
         // A handful of poses cannot cover many regions; the thickness check guards the fit.
         min_coverage: 0.0,
         min_coverage_full: 0.0,
+        // Static poses fit to ~0.01 %; 2 % means a moving or disturbed pose.
+        max_fit_error: 2.0,
         outlier_scale: settings.outlier_scale,
         ..CalibrationSettings::default()
     };

@@ -197,13 +197,15 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
         previous = Some(refined);
         simpler[index] = Some(refined);
         if wanted {
-            let valid = to_physical(&refined.ellipsoid, &spread).and_then(|(_, _, field)| {
-                check_range(
-                    field,
-                    settings.min_field_strength,
-                    settings.max_field_strength,
-                )
-            });
+            let valid = to_physical(&refined.ellipsoid, &spread)
+                .and_then(|(_, _, field)| {
+                    check_range(
+                        field,
+                        settings.min_field_strength,
+                        settings.max_field_strength,
+                    )
+                })
+                .and_then(|()| check_fit(refined.sigma_fraction, settings.max_fit_error));
             match valid {
                 Ok(()) => *slot = Some(Candidate { shape: s, refined }),
                 Err(e) => {
@@ -245,6 +247,16 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
         sigma: chosen.refined.sigma_fraction,
         shape: chosen.shape,
     }))
+}
+
+/// Refuses a fit whose error (`sigma_fraction`, a fraction) exceeds `max` percent.
+pub(crate) fn check_fit(sigma_fraction: f32, max: f32) -> Result<(), CalibrationError> {
+    let fit_error = 100.0 * sigma_fraction;
+    if fit_error <= max {
+        Ok(())
+    } else {
+        Err(CalibrationError::PoorFit { fit_error, max })
+    }
 }
 
 pub(crate) fn check_range(field: f32, min: f32, max: f32) -> Result<(), CalibrationError> {

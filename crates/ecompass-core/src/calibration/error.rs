@@ -49,6 +49,15 @@ pub enum CalibrationError {
     /// The fitted quadric is not an ellipsoid (an eigenvalue of its matrix is not positive): the
     /// data is too noisy, too sparse or disturbed.
     NotAnEllipsoid,
+    /// The samples do not lie on an ellipsoid well enough: the robust fit error exceeds the
+    /// limit (a magnet or iron moved relative to the sensor, or the field changed during the
+    /// calibration).
+    PoorFit {
+        /// The fit error, % of the field strength.
+        fit_error: f32,
+        /// The largest accepted, %.
+        max: f32,
+    },
     /// The fitted field strength is outside the plausible range.
     FieldOutOfRange {
         /// The fitted field strength, µT (m/s² for an accelerometer).
@@ -98,6 +107,10 @@ impl fmt::Display for CalibrationError {
             Self::NotAnEllipsoid => write!(
                 f,
                 "the fit is not an ellipsoid; the data is too noisy, too sparse or magnetically disturbed: move away from magnets and iron and repeat"
+            ),
+            Self::PoorFit { fit_error, max } => write!(
+                f,
+                "the samples fit no ellipsoid well (fit error {fit_error:.1} % > {max:.1} %): a magnet or iron moved relative to the sensor or the field changed; move away from disturbances and repeat"
             ),
             Self::FieldOutOfRange {
                 field_strength,

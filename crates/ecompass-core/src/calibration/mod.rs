@@ -182,6 +182,14 @@ pub struct CalibrationSettings {
     /// Coverage the planar model needs: fraction of the twelve 30° sectors of the horizontal
     /// circle that hold a sample (default 0.75).
     pub min_planar_coverage: f32,
+    /// Largest accepted fit error (see [`MagCalibration::fit_error`]), % of the field strength
+    /// (default 5: about 2.5 µT RMS at 50 µT, several times a MEMS magnetometer's noise; a
+    /// disturbed or non-ellipsoidal data set is refused with [`CalibrationError::PoorFit`]).
+    pub max_fit_error: f32,
+    /// Largest accepted fit error of the planar model, % of the horizontal intensity (default
+    /// 15: a tilt wobble of θ mixes `tan(dip) · θ` of the vertical field into the horizontal
+    /// circle, about 7 % RMS for ±3° at a 66° dip and 12 % for ±5°).
+    pub max_planar_fit_error: f32,
     /// Scale of the Cauchy loss in units of the robust residual σ (default 4: 98 % efficiency
     /// on Gaussian noise; a sample 10 σ off the ellipsoid keeps 14 % of the weight of a good
     /// one, 30 σ off 2 %).
@@ -203,6 +211,8 @@ impl Default for CalibrationSettings {
             min_coverage: 0.2,
             min_coverage_full: 0.35,
             min_planar_coverage: 0.75,
+            max_fit_error: 5.0,
+            max_planar_fit_error: 15.0,
             outlier_scale: 4.0,
             known_field: None,
             frame: Frame::Ned,

@@ -16,7 +16,7 @@
 //! component; `|apply(m)|` then reads the known intensity. Without it, `hard_iron.z` is 0, the z
 //! gain is 1 and `field_strength` is the horizontal intensity seen: use such a calibration for
 //! level headings only.
-use super::batch::check_range;
+use super::batch::{check_fit, check_range};
 use super::convert::mat_from_na;
 use super::quadric::{algebraic_fit, scatter, Shape};
 use super::refine::refine;
@@ -66,6 +66,7 @@ pub(crate) fn fit<S: SampleSet + ?Sized>(
         Shape::Planar,
         settings.outlier_scale,
     );
+    check_fit(refined.sigma_fraction, settings.max_planar_fit_error)?;
     let e = refined.ellipsoid;
     let w2 = Matrix2::new(e.w[(0, 0)], e.w[(0, 1)], e.w[(1, 0)], e.w[(1, 1)]) / sp.scale;
     let det2 = w2.determinant();
