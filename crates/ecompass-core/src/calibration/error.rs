@@ -49,9 +49,9 @@ pub enum CalibrationError {
     /// The fitted quadric is not an ellipsoid (an eigenvalue of its matrix is not positive): the
     /// data is too noisy, too sparse or disturbed.
     NotAnEllipsoid,
-    /// The samples do not lie on an ellipsoid well enough: the robust fit error exceeds the
-    /// limit (a magnet or iron moved relative to the sensor, or the field changed during the
-    /// calibration).
+    /// The samples do not lie on an ellipsoid (planar model: a horizontal ellipse) well enough:
+    /// the robust fit error exceeds the limit (a magnet or iron moved relative to the sensor,
+    /// the field changed during the calibration, or a "level" rotation tilted a lot).
     PoorFit {
         /// The fit error, % of the field strength.
         fit_error: f32,
@@ -110,7 +110,7 @@ impl fmt::Display for CalibrationError {
             ),
             Self::PoorFit { fit_error, max } => write!(
                 f,
-                "the samples fit no ellipsoid well (fit error {fit_error:.1} % > {max:.1} %): a magnet or iron moved relative to the sensor or the field changed; move away from disturbances and repeat"
+                "the samples fit no ellipsoid well (fit error {fit_error:.1} % > {max:.1} %): a magnet or iron moved relative to the sensor, the field changed, or a level rotation was not level; move away from disturbances and repeat"
             ),
             Self::FieldOutOfRange {
                 field_strength,

@@ -187,8 +187,9 @@ pub struct CalibrationSettings {
     /// disturbed or non-ellipsoidal data set is refused with [`CalibrationError::PoorFit`]).
     pub max_fit_error: f32,
     /// Largest accepted fit error of the planar model, % of the horizontal intensity (default
-    /// 15: a tilt wobble of θ mixes `tan(dip) · θ` of the vertical field into the horizontal
-    /// circle, about 7 % RMS for ±3° at a 66° dip and 12 % for ±5°).
+    /// 35: a tilt wobble mixes the vertical field into the horizontal circle, about
+    /// `tan(dip) · θ_rms` — 7 % for a ±3° wobble at a 66° dip, 26 % for ±8° — which spreads the
+    /// residuals but hardly biases a level heading).
     pub max_planar_fit_error: f32,
     /// Scale of the Cauchy loss in units of the robust residual σ (default 4: 98 % efficiency
     /// on Gaussian noise; a sample 10 σ off the ellipsoid keeps 14 % of the weight of a good
@@ -212,7 +213,7 @@ impl Default for CalibrationSettings {
             min_coverage_full: 0.35,
             min_planar_coverage: 0.75,
             max_fit_error: 5.0,
-            max_planar_fit_error: 15.0,
+            max_planar_fit_error: 35.0,
             outlier_scale: 4.0,
             known_field: None,
             frame: Frame::Ned,

@@ -1,6 +1,7 @@
 //! The streaming magnetometer calibrator for firmware: samples one at a time, fixed memory.
 //!
-//! **Memory budget: under 4 KiB** (`size_of::<MagCalibrator>()`, asserted by a test), of which
+//! **Memory budget: under 4 KiB** (`size_of::<MagCalibrator>()` is 4020 bytes; the budget is
+//! asserted at compile time for every target, the MCU's included, and by a test), of which
 //! 3780 bytes are the sample store: [`STORE_CAPACITY`] = 540 samples of three `i16` at
 //! 1/16 µT (±2047 µT per axis; the quantisation adds 0.018 µT RMS, far below any sensor's noise)
 //! plus one region tag each.
@@ -158,6 +159,9 @@ pub struct Quality {
     /// RMS of `|apply(m)| − field_strength` over the stored samples, µT (outliers included).
     pub residual_rms: f32,
 }
+
+// The 4 KiB budget, checked for whatever target this is compiled for.
+const _: () = assert!(core::mem::size_of::<MagCalibrator>() <= 4096);
 
 /// The streaming calibrator (see the module docs). 4 KiB, no heap.
 #[derive(Clone, Debug)]
