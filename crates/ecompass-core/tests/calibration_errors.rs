@@ -239,3 +239,14 @@ fn a_magnet_moved_halfway_through_is_refused() {
         );
     }
 }
+
+#[test]
+fn absurdly_large_samples_are_refused_without_hanging() {
+    for radius in [1e18f32, 1e30, f32::MAX / 4.0] {
+        let samples = fib_sphere(100, radius, Vec3::ZERO);
+        for model in ALL {
+            let result = calibrate(&samples, model, &settings());
+            assert!(result.is_err(), "{radius} {model:?}: {result:?}");
+        }
+    }
+}

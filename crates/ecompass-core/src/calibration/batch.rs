@@ -1,12 +1,13 @@
 //! The batch magnetometer calibration: checks, algebraic start, robust refinement, model choice.
 use super::convert::{mat_from_na, vec_from_na};
+use super::eigen::eigen3;
 use super::quadric::{algebraic_fit, scatter, Ellipsoid, Shape};
 use super::refine::{loss_of, refine, sample_residual, Refined};
 use super::regions::RegionSet;
 use super::samples::{spread, SampleSet, Spread};
 use super::{planar, CalibrationError, CalibrationSettings, MagCalibration, MagModel};
 use glam::Vec3;
-use nalgebra::{SymmetricEigen, Vector3};
+use nalgebra::Vector3;
 
 /// How much worse (in clipped residual sum of squares per extra parameter, relative to the
 /// better model's residual variance) a simpler model may be and still be chosen: an F-test at
@@ -27,7 +28,7 @@ pub(crate) fn to_physical(
     e: &Ellipsoid,
     spread: &Spread,
 ) -> Result<(Vec3, nalgebra::Matrix3<f32>, f32), CalibrationError> {
-    let eigen = SymmetricEigen::new(e.w);
+    let eigen = eigen3(&e.w).ok_or(CalibrationError::Singular)?;
     if !(eigen.eigenvalues.min() > 0.0) {
         return Err(CalibrationError::NotAnEllipsoid);
     }

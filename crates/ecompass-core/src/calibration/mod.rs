@@ -61,6 +61,7 @@
 mod accel;
 mod batch;
 mod convert;
+mod eigen;
 mod error;
 mod gyro_bias;
 mod planar;

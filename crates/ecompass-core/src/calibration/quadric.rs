@@ -12,9 +12,10 @@
 //! `(x − v)ᵀ (A/k) (x − v) = 1`, so `W = (A/k)^½` (symmetric square root by eigen-decomposition)
 //! maps it onto the unit sphere. It is an ellipsoid only if all three eigenvalues of `A` are
 //! positive and `k > 0`; the determinant alone would accept a two-sheet hyperboloid.
+use super::eigen::{eigen3, eigen9};
 use super::samples::{SampleSet, Spread};
 use super::CalibrationError;
-use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// The shapes of correction the fits know (the public models map onto them).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -145,7 +146,7 @@ pub(crate) fn algebraic_fit(
             normal[(k, k)] = 1.0;
         }
     }
-    let eigen = SymmetricEigen::new(normal);
+    let eigen = eigen9(&normal).ok_or(CalibrationError::Singular)?;
     let (lo, hi) = eigen
         .eigenvalues
         .iter()
@@ -174,7 +175,7 @@ pub(crate) fn ellipsoid_from_quadric(
     linear: &Vector3<f32>,
     d: f32,
 ) -> Result<Ellipsoid, CalibrationError> {
-    let eigen = SymmetricEigen::new(*a);
+    let eigen = eigen3(a).ok_or(CalibrationError::NotAnEllipsoid)?;
     let max = eigen.eigenvalues.max();
     if !(eigen.eigenvalues.min() > MIN_CONDITION * max) {
         return Err(CalibrationError::NotAnEllipsoid);

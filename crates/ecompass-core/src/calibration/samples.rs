@@ -5,9 +5,10 @@
 //! f32 keeps about seven significant digits for them (in raw µT with a 60 µT offset, the
 //! 10-coefficient normal matrix spans some 10 orders of magnitude and f32 fails).
 use super::convert::vec_to_na;
+use super::eigen::eigen3;
 use super::CalibrationError;
 use glam::Vec3;
-use nalgebra::{Matrix3, SymmetricEigen};
+use nalgebra::Matrix3;
 
 /// Random access to a set of samples without owning them (a slice, or the streaming store).
 pub(crate) trait SampleSet {
@@ -93,7 +94,8 @@ pub(crate) fn spread<S: SampleSet + ?Sized>(set: &S) -> Result<Spread, Calibrati
     if !(libm::sqrtf(trace) > DEGENERATE * magnitude) {
         return Err(CalibrationError::Degenerate { dimensions: 0 });
     }
-    let eigen = SymmetricEigen::new(cov);
+    // Samples so large that their squares overflow f32 (|m| > 1e19 µT) cannot be calibrated.
+    let eigen = eigen3(&cov).ok_or(CalibrationError::Singular)?;
     let mut ev = [
         libm::sqrtf(eigen.eigenvalues[0].max(0.0)),
         libm::sqrtf(eigen.eigenvalues[1].max(0.0)),
