@@ -49,10 +49,11 @@
 //!
 //! How the batch fit works: the samples are centred and scaled (so that f32 suffices), the
 //! corrected general quadric is fitted by algebraic least squares (with the trace constraint
-//! `a + b + c = 3`), then refined by robust Levenberg–Marquardt on the geometric residual
-//! `|W (m − v)| − B` (a Cauchy loss, so outliers do not drag it). Before any of this the data
-//! must be finite, spread in 3-D (not a point, line or plane) and cover enough of the sphere
-//! for the model; after it, `W` must be positive definite and the field strength plausible.
+//! `a + b + c = 3`), then refined by robust Levenberg–Marquardt on the distance of the samples
+//! from the ellipsoid `|W (m − v)| = B` (a Cauchy loss, so outliers do not drag it). Before any
+//! of this the data must be finite, spread in 3-D (not a point, line or plane) and cover enough
+//! of the sphere for the model; after it, `W` must be positive definite, the field strength
+//! plausible and the fit error below the limit.
 //! Every failure is a [`CalibrationError`] saying why.
 // `!(x > y)` is used on purpose throughout: unlike `x <= y` it is also true when `x` is NaN,
 // so a NaN can never pass a validity check.
@@ -134,8 +135,9 @@ pub struct MagCalibration {
     pub soft_iron: Mat3,
     /// The field strength `B` the corrected readings have, µT: `|W (m − v)| ≈ B`.
     pub field_strength: f32,
-    /// Fit error: robust RMS-equivalent (1.4826 × median absolute) of the geometric residual
-    /// `|W (m − v)| − B`, in **percent** of `B`. About `100 · σ_noise / B` for a good fit.
+    /// Fit error: robust RMS-equivalent (1.4826 × median absolute) of the samples' distance
+    /// from the fitted ellipsoid (≈ `|W (m − v)| − B`), in **percent** of `B`. About
+    /// `100 · σ_noise / B` for a good fit (planar model: percent of the horizontal intensity).
     pub fit_error: f32,
     /// The model that was fitted (never `Auto`).
     pub model: MagModel,
