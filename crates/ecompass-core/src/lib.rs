@@ -6,10 +6,11 @@
 //! | module | stage |
 //! |---|---|
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
+//! | [`calibration`] | magnetometer hard/soft iron (batch, streaming, planar), accelerometer, gyro bias, flash records |
 //! | [`tilt`] | roll, pitch and tilt-compensated heading from accelerometer + magnetometer |
-//! | [`ecompass`] | the eCompass estimator: Kalman-filtered (IMM) heading and tilt, σ, flags |
-//! | `geomagnetic` (feature `wmm`) | World Magnetic Model: declination, inclination, intensity, true heading |
 //! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
+//! | [`ecompass`] | the eCompass estimator: adaptive Kalman-filtered heading and tilt, σ, flags |
+//! | `geomagnetic` (feature `wmm`) | World Magnetic Model: declination, inclination, intensity, true heading |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
 //! Public geometric types are [`glam`]'s (`Vec3`, `Quat`, f32); the linear algebra inside uses
@@ -34,6 +35,7 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod calibration;
 pub mod conventions;
 pub mod ecompass;
 pub mod gating;
