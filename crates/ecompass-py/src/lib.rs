@@ -3,6 +3,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod calibration;
 mod compass;
 mod geomagnetic;
 mod orientation;
@@ -20,6 +21,9 @@ fn _ecompass(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(orientation::heading, m)?)?;
     m.add_function(wrap_pyfunction!(orientation::tilt_heading, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(calibration::calibrate, m)?)?;
+    m.add_class::<calibration::PyMagCalibration>()?;
+    m.add_class::<calibration::PyMagCalibrator>()?;
     m.add_class::<compass::PyECompass>()?;
     m.add_class::<geomagnetic::PyMagneticField>()?;
     m.add_function(wrap_pyfunction!(geomagnetic::magnetic_field, m)?)?;

@@ -16,8 +16,11 @@ True
 from ._ecompass import (
     STANDARD_GRAVITY,
     ECompass,
+    MagCalibration,
+    MagCalibrator,
     MagneticField,
     __version__,
+    calibrate,
     heading,
     magnetic_field,
     simulate,
@@ -27,8 +30,11 @@ from ._ecompass import (
 __all__ = [
     "STANDARD_GRAVITY",
     "ECompass",
+    "MagCalibration",
+    "MagCalibrator",
     "MagneticField",
     "__version__",
+    "calibrate",
     "heading",
     "magnetic_field",
     "simulate",

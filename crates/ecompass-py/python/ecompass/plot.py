@@ -64,7 +64,7 @@ def calibration(mag: npt.ArrayLike, calib: Any, title: Optional[str] = None) -> 
             ax.set_ylabel(f"{b} [µT]")
             ax.grid(True, alpha=0.3)
     axes[1, 0].legend(loc="upper right", fontsize="small")
-    fig.suptitle(title or f"magnetometer calibration ({getattr(calib, 'model', '')}, fit error {100 * float(getattr(calib, 'fit_error', 0.0)):.2f} %)")
+    fig.suptitle(title or f"magnetometer calibration ({getattr(calib, 'model', '')}, fit error {float(getattr(calib, 'fit_error', 0.0)):.2f} %)")
     fig.tight_layout()
     return fig
 
