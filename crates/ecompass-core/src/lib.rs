@@ -7,6 +7,7 @@
 //! |---|---|
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
 //! | [`tilt`] | tilt-compensated heading from accelerometer + magnetometer |
+//! | [`fusion`] | gyro-aided orientation: error-state EKF and USQUE UKF with gyro-bias estimation, rest detection, disturbance rejection |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
 //! Public geometric types are [`glam`]'s (`Vec3`, `Quat`, f32); the linear algebra inside uses
@@ -32,6 +33,7 @@
 extern crate std;
 
 pub mod conventions;
+pub mod fusion;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod tilt;

@@ -1,0 +1,120 @@
+//! Runs the fusion EKF or UKF over one BROAD trial for `scripts/broad_eval.py`.
+//!
+//! `cargo run --release -p ecompass-core --example broad -- SAMPLES.f32 RATE --filter ekf|ukf
+//!  --out QUATS.f32 [--param name=value ...]`
+//!
+//! `SAMPLES.f32` holds little-endian f32 rows `gyr_xyz (rad/s), acc_xyz (m/s²), mag_xyz (µT)`
+//! (the script decompresses the gzip CSV, so no gzip crate is needed here). The filter runs in
+//! ENU (BROAD's reference is IMU → ENU) with the default settings unless `--param` overrides
+//! one (SI units, names as in `FusionSettings`); it writes `[w, x, y, z]` f32 rows to `--out` and
+//! prints the time spent in the update loop, in seconds.
+use ecompass_core::conventions::Frame;
+use ecompass_core::fusion::{Ekf, FusionSettings, Ukf};
+use glam::Vec3;
+use std::time::Instant;
+
+fn set(s: &mut FusionSettings, name: &str, v: f32) {
+    let field = match name {
+        "gyro_noise_density" => &mut s.gyro_noise_density,
+        "gyro_scale_error" => &mut s.gyro_scale_error,
+        "gyro_bias_random_walk" => &mut s.gyro_bias_random_walk,
+        "gyro_bias_sigma" => &mut s.gyro_bias_sigma,
+        "acc_noise" => &mut s.acc_noise,
+        "linear_acceleration_allowance" => &mut s.linear_acceleration_allowance,
+        "acc_rejection" => &mut s.acc_rejection,
+        "mag_noise" => &mut s.mag_noise,
+        "mag_disturbance_allowance" => &mut s.mag_disturbance_allowance,
+        "disturbance_time" => &mut s.disturbance_time,
+        "field_norm_tolerance" => &mut s.field_norm_tolerance,
+        "dip_tolerance" => &mut s.dip_tolerance,
+        "new_field_time" => &mut s.new_field_time,
+        "heading_gate" => &mut s.heading_gate,
+        "rest_gyro_threshold" => &mut s.rest_gyro_threshold,
+        "rest_acc_threshold" => &mut s.rest_acc_threshold,
+        "rest_time" => &mut s.rest_time,
+        "rest_rate_allowance" => &mut s.rest_rate_allowance,
+        "initial_tilt_sigma" => &mut s.initial_tilt_sigma,
+        "initial_heading_sigma" => &mut s.initial_heading_sigma,
+        _ => panic!("unknown setting {name}"),
+    };
+    *field = v;
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let usage = "usage: broad SAMPLES.f32 RATE --filter ekf|ukf --out QUATS.f32 [--param name=value]";
+    let input = args.first().expect(usage);
+    let rate: f32 = args.get(1).expect(usage).parse().expect("RATE must be a number");
+    let mut settings = FusionSettings::new(rate, Frame::Enu);
+    let (mut filter, mut out, mut diag) = (String::from("ekf"), None, None::<String>);
+    let mut i = 2;
+    while i < args.len() {
+        let value = args.get(i + 1).expect(usage);
+        match args[i].as_str() {
+            "--filter" => filter = value.clone(),
+            "--out" => out = Some(value.clone()),
+            "--diag" => diag = Some(value.clone()),
+            "--param" => {
+                let (k, v) = value.split_once('=').expect("--param name=value");
+                set(&mut settings, k, v.parse().expect("setting value must be a number"));
+            }
+            _ => panic!("{usage}"),
+        }
+        i += 2;
+    }
+    assert!(settings.is_valid(), "invalid settings");
+    let bytes = std::fs::read(input).expect("cannot read samples");
+    let values: Vec<f32> = bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    let rows: Vec<[Vec3; 3]> = values
+        .chunks_exact(9)
+        .map(|r| {
+            [
+                Vec3::new(r[0], r[1], r[2]),
+                Vec3::new(r[3], r[4], r[5]),
+                Vec3::new(r[6], r[7], r[8]),
+            ]
+        })
+        .collect();
+    let mut quats = vec![[1.0f32, 0.0, 0.0, 0.0]; rows.len()];
+    let mut diags = vec![[0.0f32; 8]; rows.len()];
+    let mut ekf = Ekf::new(settings);
+    let mut ukf = Ukf::new(settings);
+    let start = Instant::now();
+    for ((row, q_out), d_out) in rows.iter().zip(quats.iter_mut()).zip(diags.iter_mut()) {
+        let [gyr, acc, mag] = *row;
+        let result = match filter.as_str() {
+            "ekf" => ekf.update(gyr, acc, Some(mag)),
+            "ukf" => ukf.update(gyr, acc, Some(mag)),
+            other => panic!("unknown filter {other}"),
+        };
+        // A rejected sample keeps the previous orientation (the state is unchanged).
+        let q = match result {
+            Ok(e) => {
+                if diag.is_some() {
+                    let b = e.gyro_bias;
+                    let flag = |f: bool| if f { 1.0 } else { 0.0 };
+                    *d_out = [e.heading_sigma, e.inclination_sigma, b.x, b.y, b.z,
+                        flag(e.rest), flag(e.mag_disturbed), flag(e.accelerating)];
+                }
+                e.quaternion
+            }
+            Err(_) if filter == "ekf" => ekf.quaternion(),
+            Err(_) => ukf.quaternion(),
+        };
+        *q_out = [q.w, q.x, q.y, q.z];
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    println!("{seconds:.6}");
+    if let Some(path) = out {
+        let bytes: Vec<u8> = quats.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(path, bytes).expect("cannot write quaternions");
+    }
+    if let Some(path) = diag {
+        // Diagnostics: heading σ, inclination σ (rad), bias xyz (rad/s), rest, mag-disturbed, accelerating.
+        let bytes: Vec<u8> = diags.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(path, bytes).expect("cannot write diagnostics");
+    }
+}

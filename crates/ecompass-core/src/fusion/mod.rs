@@ -1,0 +1,232 @@
+//! Gyro-aided orientation: an error-state EKF and a USQUE-style UKF that estimate the orientation
+//! and the gyroscope bias from gyroscope, accelerometer and (optionally) magnetometer.
+//!
+//! Both filters share one process model and one set of measurement models and policies
+//! ([`models`]): gyro integration; the accelerometer as a measurement of the gravity direction,
+//! down-weighted by the deviation of `|a|` from g and skipped under strong linear acceleration; the
+//! magnetometer as a *heading-only* measurement (its gain on roll and pitch is zero, so a magnet
+//! cannot tilt the estimate), gated by field norm and dip ([`mag_gate`]) with a recovery policy;
+//! rest detection ([`rest`]) that turns "the device is still" into a measurement of the gyro bias;
+//! initialisation from accelerometer and magnetometer; a 6-D mode when no magnetometer sample
+//! is given; NED and ENU.
+//!
+//! The state is the orientation `q` (body → earth) and the gyro bias `b` (body frame, rad/s). The
+//! 6-state error is `[δθ, δb]` with `q_true = exp(δθ) ⊗ q` (the attitude error in the **earth**
+//! frame): its vertical component is the heading error and its horizontal components the
+//! inclination error, so the reported σ come straight from the covariance.
+//!
+//! ```
+//! use ecompass_core::conventions::{specific_force_at_rest, EarthField, EulerAngles, Frame};
+//! use ecompass_core::fusion::{Ekf, FusionSettings};
+//! use glam::Vec3;
+//!
+//! let frame = Frame::Ned;
+//! let mut ekf = Ekf::new(FusionSettings::new(100.0, frame));
+//! // A resting device, heading 30°, whose gyroscope has a 0.5 °/s bias on z.
+//! let q = EulerAngles { roll: 0.0, pitch: 0.0, yaw: 30f32.to_radians() }.to_quat(frame);
+//! let acc = specific_force_at_rest(q, frame);
+//! let mag = q.inverse() * EarthField::default().vector(frame);
+//! let gyr = Vec3::new(0.0, 0.0, 0.5f32.to_radians());
+//! for _ in 0..1000 {
+//!     ekf.update(gyr, acc, Some(mag)).unwrap();
+//! }
+//! let estimate = ekf.estimate();
+//! assert!(estimate.rest);
+//! assert!((estimate.euler.yaw.to_degrees() - 30.0).abs() < 0.5);
+//! assert!((estimate.gyro_bias.z.to_degrees() - 0.5).abs() < 0.05);
+//! // A non-finite sample is rejected and changes nothing.
+//! assert!(ekf.update(Vec3::NAN, acc, Some(mag)).is_err());
+//! assert_eq!(ekf.estimate(), estimate);
+//! ```
+use crate::conventions::{EulerAngles, Frame};
+use glam::{Quat, Vec3};
+
+pub mod ekf;
+pub mod mag_gate;
+pub mod models;
+pub mod rest;
+pub mod ukf;
+
+pub use ekf::Ekf;
+pub use ukf::Ukf;
+
+const DEG: f32 = core::f32::consts::PI / 180.0;
+
+/// Settings of both filters. Every field is a physical quantity of the sensors or of the motion;
+/// [`FusionSettings::new`] gives defaults for a consumer-grade MEMS IMU.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FusionSettings {
+    /// Sample rate of the fused samples, Hz.
+    pub sample_rate: f32,
+    /// Earth and body frame of inputs and outputs.
+    pub frame: Frame,
+    /// Gyroscope angle random walk (white-noise density), rad/s/√Hz. MEMS gyros: 0.004–0.015 °/s/√Hz.
+    pub gyro_noise_density: f32,
+    /// Gyroscope rate error that grows with the turn rate (scale factor, misalignment and
+    /// g-sensitivity together), dimensionless fraction of `|ω|`. Modelled as extra attitude
+    /// process noise while the device turns, correlated over
+    /// [`disturbance_time`](Self::disturbance_time).
+    pub gyro_scale_error: f32,
+    /// Gyroscope bias random walk (bias stability), rad/s/√s.
+    pub gyro_bias_random_walk: f32,
+    /// Standard deviation of the gyroscope bias before anything is learnt, rad/s.
+    pub gyro_bias_sigma: f32,
+    /// Accelerometer white noise, standard deviation of one sample, m/s².
+    pub acc_noise: f32,
+    /// Typical linear acceleration of the moving device, m/s² (RMS): extra measurement noise of
+    /// the gravity direction, correlated over [`disturbance_time`](Self::disturbance_time), so
+    /// that the accelerometer corrects the tilt slowly.
+    pub linear_acceleration_allowance: f32,
+    /// Deviation of `|a|` from g, m/s², above which the accelerometer sample is not used at all.
+    pub acc_rejection: f32,
+    /// Magnetometer white noise, standard deviation of one sample, µT.
+    pub mag_noise: f32,
+    /// Typical residual magnetic error after calibration (small anomalies, soft iron left over),
+    /// µT (RMS): extra measurement noise of the heading, correlated over
+    /// [`disturbance_time`](Self::disturbance_time).
+    pub mag_disturbance_allowance: f32,
+    /// Correlation time of the disturbances, s: how long a linear acceleration, a magnetic anomaly
+    /// or a gyro scale error keeps its direction. A disturbance of RMS σ and correlation time τ
+    /// weighs like white noise of density `σ·√(2τ)`, so `N` samples within τ do not count as `N`
+    /// independent measurements (and the filter behaves the same at any sample rate).
+    pub disturbance_time: f32,
+    /// Magnetic declination, rad, east positive: with it the heading is true, without it magnetic.
+    pub declination: f32,
+    /// Relative deviation of the field strength from its reference above which the magnetometer
+    /// is considered disturbed (0.1 = 10 %).
+    pub field_norm_tolerance: f32,
+    /// Deviation of the field's dip angle from its reference above which the magnetometer is
+    /// considered disturbed, rad.
+    pub dip_tolerance: f32,
+    /// Time a new, steady field (norm and dip) must persist before it is accepted as the new
+    /// reference, s. Recovery after a long disturbance, e.g. a magnet that stays.
+    pub new_field_time: f32,
+    /// Heading innovation, in standard deviations of its prediction, above which a magnetometer
+    /// sample is treated as disturbed even if its norm and dip look right.
+    pub heading_gate: f32,
+    /// Gyroscope deviation from its recent mean below which the device may be at rest, rad/s.
+    pub rest_gyro_threshold: f32,
+    /// Accelerometer deviation from its recent mean below which the device may be at rest, m/s².
+    pub rest_acc_threshold: f32,
+    /// Time both deviations must stay below their thresholds before the device counts as at rest, s.
+    pub rest_time: f32,
+    /// Standard deviation of the angular rate of a device "at rest" (tremor, vibration of the
+    /// table), rad/s, per sample: the noise of the zero-rate measurement of the gyro bias on top of
+    /// the gyro's own noise.
+    pub rest_rate_allowance: f32,
+    /// Standard deviation of roll and pitch right after initialisation from one sample, rad.
+    pub initial_tilt_sigma: f32,
+    /// Standard deviation of the heading right after initialisation from one sample, rad.
+    pub initial_heading_sigma: f32,
+}
+
+impl FusionSettings {
+    /// Defaults for a consumer MEMS IMU sampled at `sample_rate` Hz in `frame`.
+    pub fn new(sample_rate: f32, frame: Frame) -> Self {
+        Self {
+            sample_rate,
+            frame,
+            gyro_noise_density: 0.01 * DEG,
+            gyro_scale_error: 0.01,
+            gyro_bias_random_walk: 0.001 * DEG,
+            gyro_bias_sigma: 1.0 * DEG,
+            acc_noise: 0.05,
+            linear_acceleration_allowance: 0.5,
+            acc_rejection: 3.0,
+            mag_noise: 0.5,
+            mag_disturbance_allowance: 1.0,
+            disturbance_time: 1.0,
+            declination: 0.0,
+            field_norm_tolerance: 0.1,
+            dip_tolerance: 10.0 * DEG,
+            new_field_time: 20.0,
+            heading_gate: 4.0,
+            rest_gyro_threshold: 2.0 * DEG,
+            rest_acc_threshold: 0.5,
+            rest_time: 1.5,
+            rest_rate_allowance: 0.02 * DEG,
+            initial_tilt_sigma: 5.0 * DEG,
+            initial_heading_sigma: 15.0 * DEG,
+        }
+    }
+
+    /// Sample period, s.
+    pub fn dt(&self) -> f32 {
+        1.0 / self.sample_rate
+    }
+
+    /// Whether every field is finite and every noise is non-negative (the rate positive).
+    pub fn is_valid(&self) -> bool {
+        let values = [
+            self.gyro_noise_density,
+            self.gyro_scale_error,
+            self.gyro_bias_random_walk,
+            self.gyro_bias_sigma,
+            self.acc_noise,
+            self.linear_acceleration_allowance,
+            self.acc_rejection,
+            self.mag_noise,
+            self.mag_disturbance_allowance,
+            self.disturbance_time,
+            self.field_norm_tolerance,
+            self.dip_tolerance,
+            self.new_field_time,
+            self.heading_gate,
+            self.rest_gyro_threshold,
+            self.rest_acc_threshold,
+            self.rest_time,
+            self.rest_rate_allowance,
+            self.initial_tilt_sigma,
+            self.initial_heading_sigma,
+        ];
+        self.sample_rate.is_finite()
+            && self.sample_rate > 0.0
+            && self.declination.is_finite()
+            && values.iter().all(|v| v.is_finite() && *v >= 0.0)
+            && self.acc_noise + self.linear_acceleration_allowance > 0.0
+            && self.mag_noise + self.mag_disturbance_allowance > 0.0
+    }
+}
+
+/// Why a sample was not used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FusionError {
+    /// A gyroscope, accelerometer or magnetometer component is NaN or infinite. Nothing changed.
+    NonFiniteInput,
+    /// The filter is not yet initialised and this accelerometer sample (near zero, free fall)
+    /// cannot give the gravity direction. Nothing changed.
+    CannotInitialise,
+}
+
+impl core::fmt::Display for FusionError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            FusionError::NonFiniteInput => f.write_str("non-finite sensor sample (state unchanged)"),
+            FusionError::CannotInitialise => {
+                f.write_str("accelerometer sample too small to initialise the orientation")
+            }
+        }
+    }
+}
+
+/// What the filter knows after a sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// Orientation, rotating body vectors into the earth frame of the settings.
+    pub quaternion: Quat,
+    /// Roll, pitch and heading (`yaw`), rad.
+    pub euler: EulerAngles,
+    /// Standard deviation of the heading, rad.
+    pub heading_sigma: f32,
+    /// Standard deviation of the inclination (the tilt error's magnitude: `√(σ_x² + σ_y²)` of
+    /// the horizontal attitude error), rad.
+    pub inclination_sigma: f32,
+    /// Estimated gyroscope bias, body frame, rad/s (subtracted from the readings).
+    pub gyro_bias: Vec3,
+    /// The device is at rest (the gyro bias is being learnt from the zero rate).
+    pub rest: bool,
+    /// The last magnetometer sample was rejected as disturbed (or there was none).
+    pub mag_disturbed: bool,
+    /// The last accelerometer sample was rejected as dominated by linear acceleration.
+    pub accelerating: bool,
+}

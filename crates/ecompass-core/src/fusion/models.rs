@@ -1,0 +1,357 @@
+//! The process and measurement models and the policies both filters share, written once.
+//!
+//! Error state `δx = [δθ, δb]` (6): `q_true = exp(δθ) ⊗ q`, `b_true = b + δb`, `δθ` in the earth
+//! frame. Every measurement is written as a **residual** `r(x)` of the state, with `r(x̂) ≈ δx_j`
+//! for the error components `j` it observes (a one-hot measurement matrix, so the EKF updates are
+//! scalar and closed-form):
+//!
+//! | measurement | residual | observes |
+//! |---|---|---|
+//! | accelerometer (gravity direction) | [`tilt_residual`]: the rotation that carries `R(q)·â` onto "up" | `δθ_x, δθ_y` |
+//! | magnetometer (heading only) | [`heading_residual`]: the rotation about the vertical that carries the horizontal field onto magnetic north | `δθ_z` |
+//! | rest (zero rate) | `ω − b` | `δb` |
+//!
+//! The UKF evaluates the same residuals at its sigma points. Policies: [`Policy`] decides per
+//! sample which measurements are used and with what variance (accelerometer trust from `|a|`,
+//! magnetometer gating by norm, dip and innovation, rest detection).
+//!
+//! ```
+//! use ecompass_core::conventions::{specific_force_at_rest, EarthField, EulerAngles, Frame};
+//! use ecompass_core::fusion::models::{heading_residual, initial_orientation, tilt_residual};
+//!
+//! let frame = Frame::Enu;
+//! let truth = EulerAngles { roll: 0.3, pitch: -0.2, yaw: 2.0 }.to_quat(frame);
+//! let acc = specific_force_at_rest(truth, frame);
+//! let mag = truth.inverse() * EarthField::default().vector(frame);
+//! let q = initial_orientation(acc, Some(mag), frame).unwrap();
+//! assert!(q.angle_between(truth) < 1e-3);
+//! // At the truth both residuals vanish.
+//! let [rx, ry] = tilt_residual(truth, acc, frame).unwrap();
+//! assert!(rx.abs() < 1e-5 && ry.abs() < 1e-5);
+//! assert!(heading_residual(truth, mag, frame, 0.0).unwrap().0.abs() < 1e-5);
+//! ```
+use super::{mag_gate::MagGate, rest::RestDetector, Estimate, FusionSettings};
+use crate::conventions::{wrap_pi, EulerAngles, Frame, STANDARD_GRAVITY};
+use glam::{Mat3, Quat, Vec3};
+use nalgebra::{Matrix3, Matrix6, Vector6};
+
+/// Covariance of the 6-state error `[δθ (rad), δb (rad/s)]`.
+pub type Covariance = Matrix6<f32>;
+
+/// glam → nalgebra (the one place where the two meet).
+pub fn to_na(m: Mat3) -> Matrix3<f32> {
+    Matrix3::from_column_slice(&m.to_cols_array())
+}
+
+/// `exp` of a rotation vector (rad) as a unit quaternion.
+pub fn exp(v: Vec3) -> Quat {
+    let angle = v.length();
+    if angle < 1e-12 {
+        return Quat::from_xyzw(0.5 * v.x, 0.5 * v.y, 0.5 * v.z, 1.0).normalize();
+    }
+    Quat::from_axis_angle(v / angle, angle)
+}
+
+/// `log` of a unit quaternion as a rotation vector (rad, angle in `[0, π]`). Uses `atan2`, not
+/// `acos(w)`, which loses all precision for small angles in f32.
+pub fn log(q: Quat) -> Vec3 {
+    let q = if q.w < 0.0 { -q } else { q };
+    let v = Vec3::new(q.x, q.y, q.z);
+    let s = v.length();
+    if s < 1e-12 {
+        return 2.0 * v;
+    }
+    v * (2.0 * libm::atan2f(s, q.w) / s)
+}
+
+/// Gyro integration over one sample: `q ⊗ exp(ω·dt)`, ω the bias-corrected body rate.
+pub fn integrate(q: Quat, omega: Vec3, dt: f32) -> Quat {
+    (q * exp(omega * dt)).normalize()
+}
+
+/// The orientation (body → earth in `frame`) from one accelerometer sample and, if given, one
+/// magnetometer sample (magnetic north; heading 0 without one). `None` if `acc` is too small.
+pub fn initial_orientation(acc: Vec3, mag: Option<Vec3>, frame: Frame) -> Option<Quat> {
+    let up = acc.try_normalize()?;
+    // A horizontal reference in the body: the field's horizontal part, or body x, or body y.
+    let horizontal = |v: Vec3| (v - up * v.dot(up)).try_normalize();
+    let north = mag
+        .and_then(horizontal)
+        .or_else(|| horizontal(Vec3::X))
+        .or_else(|| horizontal(Vec3::Y))?;
+    let east = north.cross(up);
+    // Columns of the earth → body matrix are the earth axes in the body; transpose for body → earth.
+    let earth_to_body = match frame {
+        Frame::Ned => Mat3::from_cols(north, east, -up),
+        Frame::Enu => Mat3::from_cols(east, north, up),
+    };
+    Some(Quat::from_mat3(&earth_to_body.transpose()).normalize())
+}
+
+/// The rotation vector (earth frame, horizontal) that carries the measured gravity direction
+/// `R(q)·â` onto "up": `≈ (δθ_x, δθ_y)`. `None` if `acc` is zero.
+pub fn tilt_residual(q: Quat, acc: Vec3, frame: Frame) -> Option<[f32; 2]> {
+    let u = q * acc.try_normalize()?;
+    let up = frame.up();
+    let axis = u.cross(up);
+    let s = axis.length();
+    let angle = libm::atan2f(s, u.dot(up));
+    let scale = if s > 1e-9 { angle / s } else { 1.0 };
+    Some([axis.x * scale, axis.y * scale])
+}
+
+/// The rotation about the earth z axis (rad) that carries the horizontal part of the measured
+/// field `R(q)·m` onto magnetic north (`declination` east of true north): `≈ δθ_z`. Also returns
+/// the horizontal field strength (µT). `None` if the field has no horizontal part.
+pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> Option<(f32, f32)> {
+    let m = q * mag;
+    let north = frame.north();
+    let left = Vec3::Z.cross(north); // 90° counter-clockwise about +z from north
+    let (mn, ml) = (m.dot(north), m.dot(left));
+    let horizontal = libm::sqrtf(mn * mn + ml * ml);
+    if !(horizontal > 1e-6 * m.length()) || horizontal <= 0.0 {
+        return None;
+    }
+    let phi = libm::atan2f(ml, mn);
+    // Declination is clockwise from above: about +z that is −D in ENU (z up), +D in NED.
+    let phi_ref = -frame.up().z * declination;
+    Some((wrap_pi(phi_ref - phi), horizontal))
+}
+
+/// Dip of the measured field below the horizon (rad) for orientation `q`.
+pub fn dip(q: Quat, mag: Vec3, frame: Frame) -> f32 {
+    let m = q * mag;
+    let n = m.length();
+    if n > 0.0 {
+        libm::asinf((m.dot(frame.down()) / n).clamp(-1.0, 1.0))
+    } else {
+        0.0
+    }
+}
+
+/// Whether every component is finite.
+pub fn finite(v: Vec3) -> bool {
+    v.is_finite()
+}
+
+/// The covariance right after initialisation.
+pub fn initial_covariance(settings: &FusionSettings, with_mag: bool) -> Covariance {
+    let tilt = settings.initial_tilt_sigma * settings.initial_tilt_sigma;
+    // Without a magnetometer the heading is arbitrary: say so (1 rad), rather than pretend.
+    let heading = if with_mag {
+        settings.initial_heading_sigma * settings.initial_heading_sigma
+    } else {
+        1.0
+    };
+    let bias = settings.gyro_bias_sigma * settings.gyro_bias_sigma;
+    Covariance::from_diagonal(&Vector6::new(tilt, tilt, heading, bias, bias, bias))
+}
+
+/// Attitude and bias process noise variances over one sample for body rate `omega` (rad/s).
+pub fn process_noise(settings: &FusionSettings, omega: Vec3) -> (f32, f32) {
+    let dt = settings.dt();
+    let scale = settings.gyro_scale_error * omega.length();
+    // The scale error is not white: a rate error that persists for the correlation time τ has
+    // the weight of a white rate noise of density² `(k·|ω|)²·2τ`.
+    let angle = (settings.gyro_noise_density * settings.gyro_noise_density
+        + scale * scale * correlation(settings) * dt)
+        * dt;
+    let bias = settings.gyro_bias_random_walk * settings.gyro_bias_random_walk * dt;
+    (angle, bias)
+}
+
+/// `2τ·f`: the factor by which the per-sample variance of a disturbance of correlation time τ is
+/// inflated so that the samples within τ count as one measurement, not as `τ·f` independent ones.
+pub fn correlation(settings: &FusionSettings) -> f32 {
+    (2.0 * settings.disturbance_time * settings.sample_rate).max(1.0)
+}
+
+/// A scalar measurement update with a (possibly restricted) gain, in Joseph-equivalent form so
+/// the covariance stays right for a gain that is not the optimal one.
+///
+/// `p` is the cross-covariance of the error state with the predicted measurement (`P·Hᵀ`), `s`
+/// the innovation variance, `gain_mask` which error components this measurement may change.
+/// The correction is accumulated into `dx`.
+pub fn scalar_update(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    p: &Vector6<f32>,
+    s: f32,
+    innovation: f32,
+    gain_mask: [bool; 6],
+) {
+    if !(s > 0.0) {
+        return;
+    }
+    let mut k = *p / s;
+    for (i, allowed) in gain_mask.iter().enumerate() {
+        if !allowed {
+            k[i] = 0.0;
+        }
+    }
+    *dx += k * innovation;
+    // P − K pᵀ − p Kᵀ + s K Kᵀ (equals P − p pᵀ / s for the optimal gain).
+    let kp = k * p.transpose();
+    *cov += -kp - kp.transpose() + k * k.transpose() * s;
+}
+
+/// Keeps the covariance symmetric with a non-negative diagonal (f32 round-off).
+pub fn condition(cov: &mut Covariance) {
+    let sym = (*cov + cov.transpose()) * 0.5;
+    *cov = sym;
+    for i in 0..6 {
+        let floor = if i < 3 { 1e-12 } else { 1e-16 };
+        if !(cov[(i, i)] > floor) {
+            cov[(i, i)] = floor;
+        }
+    }
+}
+
+/// Gain masks: the accelerometer must not turn the heading, the magnetometer must not tilt.
+pub const TILT_MASK: [bool; 6] = [true, true, false, true, true, true];
+/// See [`TILT_MASK`].
+pub const HEADING_MASK: [bool; 6] = [false, false, true, true, true, true];
+/// The rest measurement may correct everything.
+pub const FULL_MASK: [bool; 6] = [true; 6];
+
+/// Which measurements one sample provides, and their variances.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plan {
+    /// Variance of each component of the zero-rate residual `ω − b`, (rad/s)², when at rest.
+    pub rest: Option<f32>,
+    /// Variance of each tilt residual component, rad², unless rejected.
+    pub acc: Option<f32>,
+    /// Variance of the heading residual, rad², unless the field is disturbed (norm, dip).
+    pub mag: Option<f32>,
+}
+
+/// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Policy {
+    rest: RestDetector,
+    gate: MagGate,
+    /// Time the heading has been rejected by the innovation gate, s.
+    heading_rejected_time: f32,
+    /// Flags of the last sample.
+    pub flags: Flags,
+}
+
+/// Rest and disturbance flags of the last sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Flags {
+    /// At rest.
+    pub rest: bool,
+    /// Magnetometer not used (disturbed or absent).
+    pub mag_disturbed: bool,
+    /// Accelerometer not used (linear acceleration).
+    pub accelerating: bool,
+}
+
+impl Policy {
+    /// Decides which measurements this sample gives (state `q`, `bias` before the update).
+    pub fn plan(
+        &mut self,
+        settings: &FusionSettings,
+        q: Quat,
+        bias: Vec3,
+        gyr: Vec3,
+        acc: Vec3,
+        mag: Option<Vec3>,
+    ) -> Plan {
+        let rest = self.rest.update(gyr, acc, bias, settings);
+        let rest_var = rest.then(|| {
+            let white = settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
+            white + settings.rest_rate_allowance * settings.rest_rate_allowance
+        });
+
+        let deviation = libm::fabsf(acc.length() - STANDARD_GRAVITY);
+        let acc_var = (deviation <= settings.acc_rejection && acc.length() > 0.0).then(|| {
+            let allowance = settings.linear_acceleration_allowance;
+            let sigma2 = settings.acc_noise * settings.acc_noise
+                + (allowance * allowance + deviation * deviation) * correlation(settings);
+            sigma2 / (STANDARD_GRAVITY * STANDARD_GRAVITY)
+        });
+
+        let mag_var = mag.and_then(|m| {
+            let norm = m.length();
+            if !(norm > 0.0) {
+                return None;
+            }
+            let usable = self.gate.check(norm, dip(q, m, settings.frame), settings);
+            if !usable {
+                return None;
+            }
+            let (_, horizontal) = heading_residual(q, m, settings.frame, settings.declination)?;
+            let allowance = settings.mag_disturbance_allowance;
+            let sigma2 = settings.mag_noise * settings.mag_noise
+                + allowance * allowance * correlation(settings);
+            Some(sigma2 / (horizontal * horizontal))
+        });
+
+        self.flags = Flags {
+            rest,
+            mag_disturbed: mag_var.is_none(),
+            accelerating: acc_var.is_none(),
+        };
+        Plan {
+            rest: rest_var,
+            acc: acc_var,
+            mag: mag_var,
+        }
+    }
+
+    /// The innovation gate of the heading: whether a heading innovation `nu` (rad) with predicted
+    /// variance `s` (rad²) is used. A heading that stays rejected for `new_field_time` is used
+    /// again (the filter's heading σ has grown by then, so it converges to the magnetometer).
+    pub fn accept_heading(&mut self, settings: &FusionSettings, nu: f32, s: f32) -> bool {
+        let gate = settings.heading_gate;
+        if nu * nu <= gate * gate * s {
+            self.heading_rejected_time = 0.0;
+            true
+        } else if self.heading_rejected_time >= settings.new_field_time {
+            // Rejected for long: trust the magnetometer again until its innovations are normal.
+            true
+        } else {
+            self.heading_rejected_time += settings.dt();
+            self.flags.mag_disturbed = true;
+            false
+        }
+    }
+
+    /// Seeds the magnetometer reference from the initialising sample.
+    pub fn initialise(&mut self, settings: &FusionSettings, q: Quat, mag: Option<Vec3>) {
+        if let Some(m) = mag {
+            let norm = m.length();
+            if norm > 0.0 {
+                self.gate.check(norm, dip(q, m, settings.frame), settings);
+            }
+        }
+        self.flags = Flags {
+            rest: false,
+            mag_disturbed: mag.is_none(),
+            accelerating: false,
+        };
+    }
+}
+
+/// Applies an error-state correction `dx` to orientation and bias.
+pub fn apply_correction(q: Quat, bias: Vec3, dx: &Vector6<f32>) -> (Quat, Vec3) {
+    let dtheta = Vec3::new(dx[0], dx[1], dx[2]);
+    let db = Vec3::new(dx[3], dx[4], dx[5]);
+    ((exp(dtheta) * q).normalize(), bias + db)
+}
+
+/// The public estimate from the state.
+pub fn estimate(settings: &FusionSettings, q: Quat, bias: Vec3, cov: &Covariance, flags: Flags) -> Estimate {
+    let sqrt = |v: f32| libm::sqrtf(v.max(0.0));
+    Estimate {
+        quaternion: q,
+        euler: EulerAngles::from_quat(q, settings.frame),
+        heading_sigma: sqrt(cov[(2, 2)]),
+        inclination_sigma: sqrt(cov[(0, 0)] + cov[(1, 1)]),
+        gyro_bias: bias,
+        rest: flags.rest,
+        mag_disturbed: flags.mag_disturbed,
+        accelerating: flags.accelerating,
+    }
+}

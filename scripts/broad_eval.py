@@ -1,0 +1,190 @@
+#!/usr/bin/env python3
+"""BROAD evaluation: ecompass EKF and UKF against VQF and x-io Fusion, in one run.
+
+Usage (from the repository root):
+
+    pip install numpy vqf imufusion
+    python3 scripts/broad_eval.py [--data DIR] [--no-build] [--param key=value ...]
+
+For each trial in DIR (default ../shared/data/broad relative to the repository, or
+/work/shared/data/broad) the script decompresses the gzip CSV, runs the Rust example
+`crates/ecompass-core/examples/broad.rs` (EKF and UKF, default settings unless --param is given),
+runs VQF 2.1.2 (defaults, 9-D) and imufusion's Ahrs (settings below) on the same samples, and
+prints total / heading / inclination RMSE (degrees) per trial and the mean, plus time per sample.
+
+Metrics (BROAD paper): q_err = q_est * q_ref^-1, total = 2 acos|w|, heading = 2 atan|z/w|,
+inclination = 2 acos sqrt(w^2 + z^2); RMSE over movement samples with a finite reference.
+Every estimator is causal and starts from the first sample.
+"""
+import argparse
+import gzip
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RATE = 2000.0 / 7.0
+
+
+def find_data():
+    for d in (os.path.join(ROOT, "..", "shared", "data", "broad"), "/work/shared/data/broad"):
+        if os.path.isdir(d):
+            return os.path.abspath(d)
+    sys.exit("BROAD data not found; pass --data DIR")
+
+
+def load(path):
+    with gzip.open(path, "rt") as f:
+        data = np.genfromtxt(f, delimiter=",", names=True)
+    cols = lambda *n: np.column_stack([data[c] for c in n]).astype(np.float64)
+    return {
+        "gyr": cols("gyr_x", "gyr_y", "gyr_z"),
+        "acc": cols("acc_x", "acc_y", "acc_z"),
+        "mag": cols("mag_x", "mag_y", "mag_z"),
+        "quat": cols("quat_w", "quat_x", "quat_y", "quat_z"),
+        "movement": data["movement"] == 1,
+    }
+
+
+def qmul(a, b):
+    w1, x1, y1, z1 = a.T
+    w2, x2, y2, z2 = b.T
+    return np.column_stack([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])
+
+
+def errors(q_est, trial):
+    q_ref = trial["quat"]
+    ok = trial["movement"] & np.all(np.isfinite(q_ref), axis=1)
+    q_ref_inv = q_ref[ok] * np.array([1.0, -1.0, -1.0, -1.0])
+    e = qmul(q_est[ok], q_ref_inv)
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    w, z = np.abs(e[:, 0]), e[:, 3]
+    total = 2.0 * np.arccos(np.clip(w, 0.0, 1.0))
+    heading = 2.0 * np.arctan(np.abs(z / np.maximum(w, 1e-12)))
+    incl = 2.0 * np.arccos(np.clip(np.sqrt(w ** 2 + z ** 2), 0.0, 1.0))
+    rmse = lambda x: float(np.degrees(np.sqrt(np.mean(x ** 2))))
+    return rmse(total), rmse(heading), rmse(incl)
+
+
+def run_vqf(trial):
+    from vqf import VQF
+    t0 = time.perf_counter()
+    v = VQF(1.0 / RATE)
+    out = v.updateBatch(np.ascontiguousarray(trial["gyr"]), np.ascontiguousarray(trial["acc"]),
+                        np.ascontiguousarray(trial["mag"]))
+    dt = time.perf_counter() - t0
+    return out["quat9D"], dt
+
+
+def run_fusion(trial):
+    # x-io Fusion (imufusion 1.3.3) at the trial's rate with the settings of Fusion's own
+    # examples: ENU, gain 0.5, gyroscope range 2000 °/s (the aktos-t's full scale), acceleration
+    # and magnetic rejection 10°, rejection timeout 5 s; Fusion's gyroscope bias algorithm
+    # (stationary threshold 3 °/s, period 3 s: its defaults) runs first. Units: °/s, g, µT.
+    import imufusion
+    n = len(trial["gyr"])
+    gyr = np.degrees(trial["gyr"])
+    acc = trial["acc"] / 9.80665
+    mag = trial["mag"]
+    t0 = time.perf_counter()
+    bias_settings = imufusion.BiasSettings()
+    bias_settings.sample_rate = RATE
+    bias = imufusion.Bias()
+    bias.set_settings(bias_settings)
+    # Set attribute by attribute: imufusion 1.3.3's AhrsSettings(...) constructor silently ignores
+    # its `convention` keyword (checked: it stays NWU, a 90° heading offset in ENU).
+    settings = imufusion.AhrsSettings()
+    settings.sample_rate = RATE
+    settings.convention = imufusion.CONVENTION_ENU
+    settings.gain = 0.5
+    settings.gyroscope_range = 2000.0
+    settings.acceleration_rejection = 10.0
+    settings.magnetic_rejection = 10.0
+    settings.rejection_timeout = 5.0
+    assert settings.convention == imufusion.CONVENTION_ENU
+    ahrs = imufusion.Ahrs()
+    ahrs.set_settings(settings)
+    out = np.empty((n, 4))
+    for i in range(n):
+        g = bias.update(gyr[i])
+        ahrs.update(g, acc[i], mag[i])
+        out[i] = ahrs.get_quaternion()
+    dt = time.perf_counter() - t0
+    return out, dt
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default=None)
+    ap.add_argument("--no-build", action="store_true", help="use the already built example")
+    ap.add_argument("--param", action="append", default=[], help="override a setting: key=value")
+    ap.add_argument("--only", default="ekf,ukf,vqf,fusion", help="comma list of estimators")
+    args = ap.parse_args()
+    data_dir = args.data or find_data()
+    only = args.only.split(",")
+    trials = sorted(f for f in os.listdir(data_dir) if f.endswith(".csv.gz"))
+
+    exe = os.path.join(ROOT, "target", "release", "examples", "broad")
+    if not args.no_build:
+        subprocess.run(["cargo", "build", "--release", "-q", "-p", "ecompass-core", "--example", "broad"],
+                       cwd=ROOT, check=True)
+
+    results = {}  # name -> list of (total, heading, incl)
+    times = {}  # name -> (seconds, samples)
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in trials:
+            trial = load(os.path.join(data_dir, name))
+            short = name.split(".")[0]
+            n = len(trial["gyr"])
+            ests = {}
+            if "ekf" in only or "ukf" in only:
+                raw = os.path.join(tmp, short + ".f32")
+                np.column_stack([trial["gyr"], trial["acc"], trial["mag"]]).astype("<f4").tofile(raw)
+                cmd = [exe, raw, str(RATE)] + [a for p in args.param for a in ("--param", p)]
+                for f in ("ekf", "ukf"):
+                    if f not in only:
+                        continue
+                    outp = os.path.join(tmp, f"{short}_{f}.out")
+                    res = subprocess.run(cmd + ["--filter", f, "--out", outp], check=True,
+                                         capture_output=True, text=True)
+                    secs = float(res.stdout.split()[0])
+                    q = np.fromfile(outp, dtype="<f4").reshape(-1, 4).astype(np.float64)
+                    ests[f.upper()] = (q, secs)
+            if "vqf" in only:
+                ests["VQF"] = run_vqf(trial)
+            if "fusion" in only:
+                ests["Fusion"] = run_fusion(trial)
+            for k, (q, secs) in ests.items():
+                results.setdefault(k, []).append(errors(q, trial))
+                s, c = times.get(k, (0.0, 0))
+                times[k] = (s + secs, c + n)
+            print(short, "  ".join(f"{k}: {results[k][-1][0]:.2f}" for k in ests), file=sys.stderr)
+
+    names = list(results)
+    short_names = [t.split(".")[0] for t in trials]
+    print("\nRMSE in degrees: total / heading / inclination\n")
+    print("| trial | " + " | ".join(names) + " |")
+    print("|---|" + "---|" * len(names))
+    for i, t in enumerate(short_names):
+        cells = [f"{results[k][i][0]:.2f} / {results[k][i][1]:.2f} / {results[k][i][2]:.2f}" for k in names]
+        print(f"| {t} | " + " | ".join(cells) + " |")
+    means = {k: np.mean(np.array(results[k]), axis=0) for k in names}
+    print("| **mean** | " + " | ".join(f"**{m[0]:.2f} / {m[1]:.2f} / {m[2]:.2f}**" for m in means.values()) + " |")
+    print("| time per sample | " + " | ".join(f"{1e9 * times[k][0] / times[k][1]:.0f} ns" for k in names) + " |")
+    if "VQF" in means:
+        for k in ("EKF", "UKF"):
+            if k in means:
+                print(f"\n{k} mean total / VQF mean total = {means[k][0] / means['VQF'][0]:.3f}")
+
+
+if __name__ == "__main__":
+    main()
