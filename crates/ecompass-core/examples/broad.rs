@@ -22,6 +22,7 @@ fn set(s: &mut FusionSettings, name: &str, v: f32) {
         "acc_noise" => &mut s.acc_noise,
         "linear_acceleration_allowance" => &mut s.linear_acceleration_allowance,
         "acc_rejection" => &mut s.acc_rejection,
+        "acc_filter_time" => &mut s.acc_filter_time,
         "mag_noise" => &mut s.mag_noise,
         "mag_disturbance_allowance" => &mut s.mag_disturbance_allowance,
         "disturbance_time" => &mut s.disturbance_time,

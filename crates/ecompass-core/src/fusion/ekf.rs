@@ -127,7 +127,7 @@ impl Ekf {
             }
         }
         if let Some(var) = plan.acc {
-            if let Some([rx, ry]) = tilt_residual(self.q, acc, s.frame) {
+            if let Some([rx, ry]) = tilt_residual(self.q, plan.gravity, s.frame) {
                 update(&mut self.cov, &mut dx, 0, rx, var, TILT_MASK);
                 update(&mut self.cov, &mut dx, 1, ry, var, TILT_MASK);
             }

@@ -73,11 +73,14 @@ pub struct FusionSettings {
     pub gyro_bias_sigma: f32,
     /// Accelerometer white noise, standard deviation of one sample, m/s².
     pub acc_noise: f32,
-    /// Typical linear acceleration of the moving device, m/s² (RMS): extra measurement noise of
-    /// the gravity direction, correlated over [`disturbance_time`](Self::disturbance_time), so
-    /// that the accelerometer corrects the tilt slowly.
+    /// Linear acceleration left after the low-pass filter (a velocity change over the filter
+    /// time), m/s² (RMS): extra measurement noise of the gravity direction, correlated over
+    /// [`acc_filter_time`](Self::acc_filter_time).
     pub linear_acceleration_allowance: f32,
-    /// Deviation of `|a|` from g, m/s², above which the accelerometer sample is not used at all.
+    /// Time constant of the low-pass filter of the specific force in a quasi-inertial frame, s
+    /// (see [`models::GravityFilter`]): linear accelerations shorter than this average out.
+    pub acc_filter_time: f32,
+    /// Deviation of the filtered `|a|` from g, m/s², above which the accelerometer sample is not used at all.
     pub acc_rejection: f32,
     /// Magnetometer white noise, standard deviation of one sample, µT.
     pub mag_noise: f32,
@@ -127,18 +130,19 @@ impl FusionSettings {
             sample_rate,
             frame,
             gyro_noise_density: 0.01 * DEG,
-            gyro_scale_error: 0.01,
+            gyro_scale_error: 0.005,
             gyro_bias_random_walk: 0.001 * DEG,
             gyro_bias_sigma: 1.0 * DEG,
             acc_noise: 0.05,
             linear_acceleration_allowance: 0.5,
+            acc_filter_time: 3.0,
             acc_rejection: 3.0,
             mag_noise: 0.5,
-            mag_disturbance_allowance: 1.0,
+            mag_disturbance_allowance: 3.0,
             disturbance_time: 1.0,
             declination: 0.0,
-            field_norm_tolerance: 0.1,
-            dip_tolerance: 10.0 * DEG,
+            field_norm_tolerance: 0.05,
+            dip_tolerance: 5.0 * DEG,
             new_field_time: 20.0,
             heading_gate: 4.0,
             rest_gyro_threshold: 2.0 * DEG,
@@ -164,6 +168,7 @@ impl FusionSettings {
             self.gyro_bias_sigma,
             self.acc_noise,
             self.linear_acceleration_allowance,
+            self.acc_filter_time,
             self.acc_rejection,
             self.mag_noise,
             self.mag_disturbance_allowance,

@@ -214,6 +214,41 @@ pub const HEADING_MASK: [bool; 6] = [false, false, true, true, true, true];
 /// The rest measurement may correct everything.
 pub const FULL_MASK: [bool; 6] = [true; 6];
 
+/// Low-pass filter of the specific force in a quasi-inertial frame (the idea of VQF, Laidig &
+/// Seel 2023): rotated by the gyro-only orientation `q_I`, the accelerometer reads gravity plus a
+/// linear acceleration whose mean over a time `T` is only `Δv / T`; filtering there removes the
+/// linear acceleration without delaying the gravity direction. The filtered vector, rotated back
+/// into the current body frame, is the accelerometer measurement of both filters.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GravityFilter {
+    q_inertial: Quat,
+    stage1: Vec3,
+    stage2: Vec3,
+    primed: bool,
+}
+
+impl GravityFilter {
+    /// Feeds one sample (bias-corrected rate, rad/s; specific force, m/s²); returns the filtered
+    /// specific force in the current body frame, m/s².
+    pub fn update(&mut self, settings: &FusionSettings, omega: Vec3, acc: Vec3) -> Vec3 {
+        if !self.primed {
+            self.q_inertial = Quat::IDENTITY;
+            self.stage1 = acc;
+            self.stage2 = acc;
+            self.primed = true;
+            return acc;
+        }
+        let dt = settings.dt();
+        self.q_inertial = integrate(self.q_inertial, omega, dt);
+        let a_inertial = self.q_inertial * acc;
+        // Two first-order stages of τ/2 each: a critically damped second-order low-pass.
+        let alpha = (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0);
+        self.stage1 += (a_inertial - self.stage1) * alpha;
+        self.stage2 += (self.stage1 - self.stage2) * alpha;
+        self.q_inertial.inverse() * self.stage2
+    }
+}
+
 /// Which measurements one sample provides, and their variances.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plan {
@@ -221,6 +256,8 @@ pub struct Plan {
     pub rest: Option<f32>,
     /// Variance of each tilt residual component, rad², unless rejected.
     pub acc: Option<f32>,
+    /// The accelerometer measurement: the filtered specific force in the body frame, m/s².
+    pub gravity: Vec3,
     /// Variance of the heading residual, rad², unless the field is disturbed (norm, dip).
     pub mag: Option<f32>,
 }
@@ -229,6 +266,7 @@ pub struct Plan {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Policy {
     rest: RestDetector,
+    gravity: GravityFilter,
     gate: MagGate,
     /// Time the heading has been rejected by the innovation gate, s.
     heading_rejected_time: f32,
@@ -259,16 +297,21 @@ impl Policy {
         mag: Option<Vec3>,
     ) -> Plan {
         let rest = self.rest.update(gyr, acc, bias, settings);
+        let filtered = self.gravity.update(settings, gyr - bias, acc);
         let rest_var = rest.then(|| {
             let white = settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
             white + settings.rest_rate_allowance * settings.rest_rate_allowance
         });
 
-        let deviation = libm::fabsf(acc.length() - STANDARD_GRAVITY);
-        let acc_var = (deviation <= settings.acc_rejection && acc.length() > 0.0).then(|| {
+        let deviation = libm::fabsf(filtered.length() - STANDARD_GRAVITY);
+        let acc_var = (deviation <= settings.acc_rejection && filtered.length() > 0.0).then(|| {
+            // The filtered vector's errors are correlated over the filter time.
+            let inflation = (2.0 * settings.acc_filter_time * settings.sample_rate).max(1.0);
             let allowance = settings.linear_acceleration_allowance;
-            let sigma2 = settings.acc_noise * settings.acc_noise
-                + (allowance * allowance + deviation * deviation) * correlation(settings);
+            let sigma2 = (settings.acc_noise * settings.acc_noise
+                + allowance * allowance
+                + deviation * deviation)
+                * inflation;
             sigma2 / (STANDARD_GRAVITY * STANDARD_GRAVITY)
         });
 
@@ -296,6 +339,7 @@ impl Policy {
         Plan {
             rest: rest_var,
             acc: acc_var,
+            gravity: filtered,
             mag: mag_var,
         }
     }

@@ -225,7 +225,7 @@ impl Ukf {
             self.unscented_update::<2>(
                 var,
                 TILT_MASK,
-                |q, _| tilt_residual(q, acc, s.frame).map(SVector::<f32, 2>::from),
+                |q, _| tilt_residual(q, plan.gravity, s.frame).map(SVector::<f32, 2>::from),
                 false,
                 |_, _, _| true,
             );
