@@ -68,12 +68,10 @@ impl Ekf {
     /// Fuses one sample: gyroscope (rad/s), accelerometer (m/s², specific force) and, for 9-D,
     /// magnetometer (µT, calibrated), all in the body frame of the settings' frame.
     ///
-    /// A non-finite component returns [`FusionError::NonFiniteInput`] and leaves the state as it
-    /// was.
+    /// A non-finite component returns [`FusionError::NonFiniteInput`], an absurd one
+    /// [`FusionError::OutOfRange`]; either leaves the state exactly as it was.
     pub fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
-        if !(models::finite(gyr) && models::finite(acc) && mag.is_none_or(models::finite)) {
-            return Err(FusionError::NonFiniteInput);
-        }
+        models::check_sample(gyr, acc, mag)?;
         if !self.initialised {
             let q = initial_orientation(acc, mag, self.settings.frame).ok_or(FusionError::CannotInitialise)?;
             self.q = q;
@@ -84,8 +82,13 @@ impl Ekf {
             self.initialised = true;
             return Ok(self.estimate());
         }
+        let backup = self.clone();
         self.predict(gyr);
         self.correct(gyr, acc, mag);
+        if !models::state_finite(self.q, self.bias, &self.cov) {
+            *self = backup;
+            return Err(FusionError::NumericalFailure);
+        }
         Ok(self.estimate())
     }
 
@@ -135,8 +138,7 @@ impl Ekf {
         if let (Some(var), Some(m)) = (plan.mag, mag) {
             if let Some((r, _)) = heading_residual(self.q, m, s.frame, s.declination) {
                 let nu = r - dx[2];
-                let sj = self.cov[(2, 2)] + var;
-                if self.policy.accept_heading(&s, nu, sj) {
+                if self.policy.accept_heading(&s, nu, self.cov[(2, 2)]) {
                     update(&mut self.cov, &mut dx, 2, r, var, HEADING_MASK);
                 }
             }

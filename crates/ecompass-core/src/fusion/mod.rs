@@ -104,8 +104,9 @@ pub struct FusionSettings {
     /// Time a new, steady field (norm and dip) must persist before it is accepted as the new
     /// reference, s. Recovery after a long disturbance, e.g. a magnet that stays.
     pub new_field_time: f32,
-    /// Heading innovation, in standard deviations of its prediction, above which a magnetometer
-    /// sample is treated as disturbed even if its norm and dip look right.
+    /// Heading innovation, in standard deviations of its real spread (heading σ, magnetometer noise
+    /// and disturbance allowance), above which a magnetometer sample is treated as disturbed
+    /// even if its norm and dip look right.
     pub heading_gate: f32,
     /// Gyroscope deviation from its recent mean below which the device may be at rest, rad/s.
     pub rest_gyro_threshold: f32,
@@ -144,7 +145,7 @@ impl FusionSettings {
             field_norm_tolerance: 0.05,
             dip_tolerance: 5.0 * DEG,
             new_field_time: 20.0,
-            heading_gate: 4.0,
+            heading_gate: 3.0,
             rest_gyro_threshold: 2.0 * DEG,
             rest_acc_threshold: 0.5,
             rest_time: 1.5,
@@ -198,6 +199,11 @@ impl FusionSettings {
 pub enum FusionError {
     /// A gyroscope, accelerometer or magnetometer component is NaN or infinite. Nothing changed.
     NonFiniteInput,
+    /// A reading is finite but beyond any physical range (|ω| > 10⁴ rad/s, |a| > 10⁵ m/s²,
+    /// |m| > 10⁶ µT). Nothing changed.
+    OutOfRange,
+    /// The arithmetic of this sample did not stay finite; the sample was undone. Nothing changed.
+    NumericalFailure,
     /// The filter is not yet initialised and this accelerometer sample (near zero, free fall)
     /// cannot give the gravity direction. Nothing changed.
     CannotInitialise,
@@ -207,6 +213,8 @@ impl core::fmt::Display for FusionError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             FusionError::NonFiniteInput => f.write_str("non-finite sensor sample (state unchanged)"),
+            FusionError::OutOfRange => f.write_str("sensor sample beyond any physical range (state unchanged)"),
+            FusionError::NumericalFailure => f.write_str("non-finite arithmetic, sample undone (state unchanged)"),
             FusionError::CannotInitialise => {
                 f.write_str("accelerometer sample too small to initialise the orientation")
             }

@@ -30,7 +30,7 @@
 //! assert!(rx.abs() < 1e-5 && ry.abs() < 1e-5);
 //! assert!(heading_residual(truth, mag, frame, 0.0).unwrap().0.abs() < 1e-5);
 //! ```
-use super::{mag_gate::MagGate, rest::RestDetector, Estimate, FusionSettings};
+use super::{mag_gate::MagGate, rest::RestDetector, Estimate, FusionError, FusionSettings};
 use crate::conventions::{wrap_pi, EulerAngles, Frame, STANDARD_GRAVITY};
 use glam::{Mat3, Quat, Vec3};
 use nalgebra::{Matrix3, Matrix6, Vector6};
@@ -129,9 +129,25 @@ pub fn dip(q: Quat, mag: Vec3, frame: Frame) -> f32 {
     }
 }
 
-/// Whether every component is finite.
-pub fn finite(v: Vec3) -> bool {
-    v.is_finite()
+/// Checks one sample: finite and within physical range (the limits keep every intermediate
+/// product, e.g. `|a|²`, far from f32 overflow).
+pub fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<(), FusionError> {
+    let finite = gyr.is_finite() && acc.is_finite() && mag.is_none_or(|m| m.is_finite());
+    if !finite {
+        return Err(FusionError::NonFiniteInput);
+    }
+    let in_range = gyr.abs().max_element() <= 1e4
+        && acc.abs().max_element() <= 1e5
+        && mag.is_none_or(|m| m.abs().max_element() <= 1e6);
+    if !in_range {
+        return Err(FusionError::OutOfRange);
+    }
+    Ok(())
+}
+
+/// Whether a state is finite (the last line of defence: a sample that breaks it is undone).
+pub fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
+    q.is_finite() && bias.is_finite() && cov.iter().all(|v| v.is_finite())
 }
 
 /// The covariance right after initialisation.
@@ -270,6 +286,12 @@ pub struct Policy {
     gate: MagGate,
     /// Time the heading has been rejected by the innovation gate, s.
     heading_rejected_time: f32,
+    /// Duration of the current or last magnetic disturbance, s.
+    disturbed_time: f32,
+    /// Time since the magnetometer was last found disturbed, s.
+    since_disturbed: f32,
+    /// Spread of the heading residual without the correlation inflation, rad² (for the gate).
+    heading_spread: f32,
     /// Flags of the last sample.
     pub flags: Flags,
 }
@@ -322,13 +344,28 @@ impl Policy {
             }
             let usable = self.gate.check(norm, dip(q, m, settings.frame), settings);
             if !usable {
+                if self.since_disturbed > 0.0 {
+                    self.disturbed_time = 0.0;
+                }
+                self.disturbed_time += settings.dt();
+                self.since_disturbed = 0.0;
+                return None;
+            }
+            // A lasting disturbance (longer than its correlation time: a magnet, not a field
+            // flickering at the tolerance) also fades out over that time: wait as long before
+            // trusting the field again, so that its tail (within tolerance) does not leak in.
+            self.since_disturbed += settings.dt();
+            if self.disturbed_time >= settings.disturbance_time
+                && self.since_disturbed < settings.disturbance_time
+            {
                 return None;
             }
             let (_, horizontal) = heading_residual(q, m, settings.frame, settings.declination)?;
             let allowance = settings.mag_disturbance_allowance;
-            let sigma2 = settings.mag_noise * settings.mag_noise
-                + allowance * allowance * correlation(settings);
-            Some(sigma2 / (horizontal * horizontal))
+            let noise2 = settings.mag_noise * settings.mag_noise;
+            let h2 = horizontal * horizontal;
+            self.heading_spread = (noise2 + allowance * allowance) / h2;
+            Some((noise2 + allowance * allowance * correlation(settings)) / h2)
         });
 
         self.flags = Flags {
@@ -344,12 +381,14 @@ impl Policy {
         }
     }
 
-    /// The innovation gate of the heading: whether a heading innovation `nu` (rad) with predicted
-    /// variance `s` (rad²) is used. A heading that stays rejected for `new_field_time` is used
-    /// again (the filter's heading σ has grown by then, so it converges to the magnetometer).
-    pub fn accept_heading(&mut self, settings: &FusionSettings, nu: f32, s: f32) -> bool {
+    /// The innovation gate of the heading: whether a heading innovation `nu` (rad) is used, given
+    /// the predicted heading variance `p_heading` (rad²). The gate compares `nu` with the spread
+    /// one sample really has (heading variance + magnetometer noise + disturbance allowance, not
+    /// the correlation-inflated weight). A heading that stays rejected for `new_field_time` is
+    /// used again (the filter's heading σ has grown by then, so it converges to the magnetometer).
+    pub fn accept_heading(&mut self, settings: &FusionSettings, nu: f32, p_heading: f32) -> bool {
         let gate = settings.heading_gate;
-        if nu * nu <= gate * gate * s {
+        if nu * nu <= gate * gate * (p_heading + self.heading_spread) {
             self.heading_rejected_time = 0.0;
             true
         } else if self.heading_rejected_time >= settings.new_field_time {
@@ -370,6 +409,7 @@ impl Policy {
                 self.gate.check(norm, dip(q, m, settings.frame), settings);
             }
         }
+        self.since_disturbed = settings.disturbance_time;
         self.flags = Flags {
             rest: false,
             mag_disturbed: mag.is_none(),

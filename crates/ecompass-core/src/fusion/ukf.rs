@@ -98,9 +98,7 @@ impl Ukf {
 
     /// Fuses one sample; see [`Ekf::update`](super::Ekf::update) for units and errors.
     pub fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
-        if !(models::finite(gyr) && models::finite(acc) && mag.is_none_or(models::finite)) {
-            return Err(FusionError::NonFiniteInput);
-        }
+        models::check_sample(gyr, acc, mag)?;
         if !self.initialised {
             let q = initial_orientation(acc, mag, self.settings.frame).ok_or(FusionError::CannotInitialise)?;
             self.q = q;
@@ -111,8 +109,13 @@ impl Ukf {
             self.initialised = true;
             return Ok(self.estimate());
         }
+        let backup = self.clone();
         self.predict(gyr);
         self.correct(gyr, acc, mag);
+        if !models::state_finite(self.q, self.bias, &self.cov) {
+            *self = backup;
+            return Err(FusionError::NumericalFailure);
+        }
         Ok(self.estimate())
     }
 
@@ -236,7 +239,7 @@ impl Ukf {
                 HEADING_MASK,
                 |q, _| heading_residual(q, m, s.frame, s.declination).map(|(r, _)| SVector::<f32, 1>::new(r)),
                 true,
-                |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[(0, 0)]),
+                |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[(0, 0)] - var),
             );
         }
     }
