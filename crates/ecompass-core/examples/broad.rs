@@ -43,9 +43,14 @@ fn set(s: &mut FusionSettings, name: &str, v: f32) {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: broad SAMPLES.f32 RATE --filter ekf|ukf --out QUATS.f32 [--param name=value]";
+    let usage =
+        "usage: broad SAMPLES.f32 RATE --filter ekf|ukf --out QUATS.f32 [--param name=value]";
     let input = args.first().expect(usage);
-    let rate: f32 = args.get(1).expect(usage).parse().expect("RATE must be a number");
+    let rate: f32 = args
+        .get(1)
+        .expect(usage)
+        .parse()
+        .expect("RATE must be a number");
     let mut settings = FusionSettings::new(rate, Frame::Enu);
     let (mut filter, mut out, mut diag) = (String::from("ekf"), None, None::<String>);
     let mut i = 2;
@@ -57,7 +62,11 @@ fn main() {
             "--diag" => diag = Some(value.clone()),
             "--param" => {
                 let (k, v) = value.split_once('=').expect("--param name=value");
-                set(&mut settings, k, v.parse().expect("setting value must be a number"));
+                set(
+                    &mut settings,
+                    k,
+                    v.parse().expect("setting value must be a number"),
+                );
             }
             _ => panic!("{usage}"),
         }
@@ -97,8 +106,16 @@ fn main() {
                 if diag.is_some() {
                     let b = e.gyro_bias;
                     let flag = |f: bool| if f { 1.0 } else { 0.0 };
-                    *d_out = [e.heading_sigma, e.inclination_sigma, b.x, b.y, b.z,
-                        flag(e.rest), flag(e.mag_disturbed), flag(e.accelerating)];
+                    *d_out = [
+                        e.heading_sigma,
+                        e.inclination_sigma,
+                        b.x,
+                        b.y,
+                        b.z,
+                        flag(e.rest),
+                        flag(e.mag_disturbed),
+                        flag(e.accelerating),
+                    ];
                 }
                 e.quaternion
             }
@@ -110,12 +127,20 @@ fn main() {
     let seconds = start.elapsed().as_secs_f64();
     println!("{seconds:.6}");
     if let Some(path) = out {
-        let bytes: Vec<u8> = quats.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        let bytes: Vec<u8> = quats
+            .iter()
+            .flatten()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         std::fs::write(path, bytes).expect("cannot write quaternions");
     }
     if let Some(path) = diag {
         // Diagnostics: heading σ, inclination σ (rad), bias xyz (rad/s), rest, mag-disturbed, accelerating.
-        let bytes: Vec<u8> = diags.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        let bytes: Vec<u8> = diags
+            .iter()
+            .flatten()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         std::fs::write(path, bytes).expect("cannot write diagnostics");
     }
 }

@@ -81,9 +81,15 @@ fn rest_and_poses(frame: Frame) -> SimConfig {
             hold: 4.0,
             transition: 2.0,
         },
-        mag: MagErrors { noise_sigma: 0.3, ..MagErrors::IDEAL },
+        mag: MagErrors {
+            noise_sigma: 0.3,
+            ..MagErrors::IDEAL
+        },
         acc: AccErrors::default(),
-        gyr: GyroErrors { bias: DVec3::splat(1f64.to_radians()), ..GyroErrors::default() },
+        gyr: GyroErrors {
+            bias: DVec3::splat(1f64.to_radians()),
+            ..GyroErrors::default()
+        },
         ..SimConfig::default()
     }
 }
@@ -95,7 +101,10 @@ fn bias_learnt<F: Filter>(frame: Frame) {
     assert!(estimate.rest, "the run ends at rest");
     let error = (estimate.gyro_bias.as_dvec3() - sample.truth.gyro_bias).abs();
     let worst = error.max_element().to_degrees();
-    println!("{frame:?}: bias error after 30 s = {:.4} °/s (worst axis)", worst);
+    println!(
+        "{frame:?}: bias error after 30 s = {:.4} °/s (worst axis)",
+        worst
+    );
     assert!(worst < 0.05, "bias error {worst} °/s");
 }
 
@@ -124,11 +133,18 @@ fn magnet_during_motion<F: Filter>(frame: Frame) {
             pitch: 0.0,
             wobble: 8f64.to_radians(),
         },
-        mag: MagErrors { noise_sigma: 0.3, ..MagErrors::IDEAL },
+        mag: MagErrors {
+            noise_sigma: 0.3,
+            ..MagErrors::IDEAL
+        },
         acc: AccErrors::default(),
         gyr: GyroErrors::default(),
         disturbances: vec![Disturbance::Magnet {
-            envelope: Envelope { start: 30.0, duration: 10.0, ramp: 0.5 },
+            envelope: Envelope {
+                start: 30.0,
+                duration: 10.0,
+                ramp: 0.5,
+            },
             field: DVec3::new(20.0, 0.0, 0.0),
             frame: AnomalyFrame::Earth,
         }],
@@ -141,7 +157,10 @@ fn magnet_during_motion<F: Filter>(frame: Frame) {
         .map(|(s, e)| errors(e.quaternion, s.orientation()).0.to_degrees())
         .fold(0.0f32, f32::max);
     let disturbed = out.iter().filter(|(s, _)| s.truth.mag_disturbed).count();
-    let flagged = out.iter().filter(|(s, e)| s.truth.mag_disturbed && e.mag_disturbed).count();
+    let flagged = out
+        .iter()
+        .filter(|(s, e)| s.truth.mag_disturbed && e.mag_disturbed)
+        .count();
     println!("{frame:?}: worst heading error 20–60 s = {worst:.3}°, disturbance flagged on {flagged}/{disturbed} samples");
     assert!(disturbed > 900);
     assert!(worst < 2.0, "heading error {worst}°");
@@ -162,8 +181,16 @@ fn ukf_heading_stays_within_2_deg_through_a_20_ut_10_s_magnet_during_motion() {
 fn acceleration_bursts<F: Filter>(frame: Frame) {
     let bursts = (0..6)
         .map(|i| Disturbance::AccelerationBurst {
-            envelope: Envelope { start: 5.0 + 6.0 * i as f64, duration: 3.0, ramp: 0.2 },
-            acceleration: if i % 2 == 0 { DVec3::new(1.0, 0.0, 0.0) } else { DVec3::new(0.0, -1.0, 0.0) },
+            envelope: Envelope {
+                start: 5.0 + 6.0 * i as f64,
+                duration: 3.0,
+                ramp: 0.2,
+            },
+            acceleration: if i % 2 == 0 {
+                DVec3::new(1.0, 0.0, 0.0)
+            } else {
+                DVec3::new(0.0, -1.0, 0.0)
+            },
         })
         .collect();
     let config = SimConfig {
@@ -178,7 +205,10 @@ fn acceleration_bursts<F: Filter>(frame: Frame) {
             pitch: -10f64.to_radians(),
             wobble: 5f64.to_radians(),
         },
-        mag: MagErrors { noise_sigma: 0.3, ..MagErrors::IDEAL },
+        mag: MagErrors {
+            noise_sigma: 0.3,
+            ..MagErrors::IDEAL
+        },
         acc: AccErrors::default(),
         gyr: GyroErrors::default(),
         disturbances: bursts,
@@ -221,9 +251,15 @@ fn sigma_honest<F: Filter>(motion: Motion, frame: Frame) {
         duration: 60.0,
         frame,
         motion,
-        mag: MagErrors { noise_sigma: 0.3, ..MagErrors::IDEAL },
+        mag: MagErrors {
+            noise_sigma: 0.3,
+            ..MagErrors::IDEAL
+        },
         acc: AccErrors::default(),
-        gyr: GyroErrors { bias: DVec3::new(0.4, -0.3, 0.5) * 1f64.to_radians(), ..GyroErrors::default() },
+        gyr: GyroErrors {
+            bias: DVec3::new(0.4, -0.3, 0.5) * 1f64.to_radians(),
+            ..GyroErrors::default()
+        },
         ..SimConfig::default()
     };
     let out = run::<F>(&config, settings_for(&config));
@@ -235,8 +271,15 @@ fn sigma_honest<F: Filter>(motion: Motion, frame: Frame) {
         i_ok += (i <= 2.0 * e.inclination_sigma) as usize;
     }
     let (h_frac, i_frac) = (h_ok as f32 / n, i_ok as f32 / n);
-    println!("{frame:?}: within 2σ: heading {:.1} %, inclination {:.1} %", 100.0 * h_frac, 100.0 * i_frac);
-    assert!(h_frac >= 0.9 && i_frac >= 0.9, "heading {h_frac}, inclination {i_frac}");
+    println!(
+        "{frame:?}: within 2σ: heading {:.1} %, inclination {:.1} %",
+        100.0 * h_frac,
+        100.0 * i_frac
+    );
+    assert!(
+        h_frac >= 0.9 && i_frac >= 0.9,
+        "heading {h_frac}, inclination {i_frac}"
+    );
 }
 
 #[test]
@@ -252,17 +295,28 @@ fn ukf_sigma_is_honest() {
 }
 
 fn non_finite_leaves_state_unchanged<F: Filter>() {
-    let config = SimConfig { duration: 3.0, motion: Motion::tumble(), ..rest_and_poses(Frame::Ned) };
+    let config = SimConfig {
+        duration: 3.0,
+        motion: Motion::tumble(),
+        ..rest_and_poses(Frame::Ned)
+    };
     let mut f = F::make(settings_for(&config));
     // Before initialisation, too.
     let fresh = f.clone();
-    assert_eq!(f.step(Vec3::NAN, Vec3::Z, None), Err(FusionError::NonFiniteInput));
+    assert_eq!(
+        f.step(Vec3::NAN, Vec3::Z, None),
+        Err(FusionError::NonFiniteInput)
+    );
     assert_eq!(f, fresh);
     for s in config.simulate() {
         f.step(s.gyr, s.acc, Some(s.mag)).unwrap();
     }
     let before = f.clone();
-    let good = (Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.0, -9.8), Vec3::new(20.0, 0.0, 40.0));
+    let good = (
+        Vec3::new(0.1, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -9.8),
+        Vec3::new(20.0, 0.0, 40.0),
+    );
     for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
         for axis in 0..3 {
             let mut v = Vec3::ZERO;
@@ -272,7 +326,10 @@ fn non_finite_leaves_state_unchanged<F: Filter>() {
                 (good.0, good.1 + v, good.2),
                 (good.0, good.1, good.2 + v),
             ] {
-                assert_eq!(f.step(gyr, acc, Some(mag)), Err(FusionError::NonFiniteInput));
+                assert_eq!(
+                    f.step(gyr, acc, Some(mag)),
+                    Err(FusionError::NonFiniteInput)
+                );
                 assert_eq!(f, before, "state changed by a non-finite sample");
             }
         }
@@ -303,8 +360,13 @@ fn finite(e: &Estimate) -> bool {
 
 fn never_nan<F: Filter>() {
     let mut f = F::make(FusionSettings::new(100.0, Frame::Ned));
-    assert_eq!(f.step(Vec3::ZERO, Vec3::ZERO, None), Err(FusionError::CannotInitialise));
-    let nasty = [0.0, 1e-30, -1e-38, 1e-7, 1.0, -9.81, 50.0, 1e4, 9e4, -1e15, 3e38];
+    assert_eq!(
+        f.step(Vec3::ZERO, Vec3::ZERO, None),
+        Err(FusionError::CannotInitialise)
+    );
+    let nasty = [
+        0.0, 1e-30, -1e-38, 1e-7, 1.0, -9.81, 50.0, 1e4, 9e4, -1e15, 3e38,
+    ];
     let mut outputs = 0;
     for (i, a) in nasty.iter().enumerate() {
         for (j, b) in nasty.iter().enumerate() {
@@ -316,7 +378,10 @@ fn never_nan<F: Filter>() {
                 let before = f.clone();
                 match f.step(gyr, acc, mag) {
                     Ok(e) => {
-                        assert!(finite(&e), "non-finite output {e:?} for {gyr} {acc} {mag:?}");
+                        assert!(
+                            finite(&e),
+                            "non-finite output {e:?} for {gyr} {acc} {mag:?}"
+                        );
                         outputs += 1;
                     }
                     Err(_) => assert_eq!(f, before, "a rejected sample changed the state"),
@@ -328,7 +393,9 @@ fn never_nan<F: Filter>() {
     // Sane samples after the garbage are accepted and stay finite.
     let acc = Vec3::new(0.0, 0.0, -9.81);
     for _ in 0..500 {
-        let e = f.step(Vec3::ZERO, acc, Some(Vec3::new(20.0, 0.0, 45.0))).unwrap();
+        let e = f
+            .step(Vec3::ZERO, acc, Some(Vec3::new(20.0, 0.0, 45.0)))
+            .unwrap();
         assert!(finite(&e));
     }
 }
@@ -358,7 +425,11 @@ fn six_d_mode<F: Filter>() {
     }
     let e = last.unwrap();
     assert!(e.mag_disturbed, "no magnetometer is flagged");
-    assert!(e.heading_sigma > 0.5, "the heading is unknown without a magnetometer: σ {}", e.heading_sigma);
+    assert!(
+        e.heading_sigma > 0.5,
+        "the heading is unknown without a magnetometer: σ {}",
+        e.heading_sigma
+    );
     assert!(worst_tilt < 3.0, "tilt error {worst_tilt}°");
 }
 
@@ -391,9 +462,19 @@ fn the_magnetometer_never_tilts_the_estimate() {
             ekf.update(Vec3::ZERO, acc, Some(turned * field)).unwrap();
         }
         let e = ekf.estimate();
-        assert!((e.euler.yaw - tilt_before.yaw).abs() > 0.3, "the heading follows the field");
-        assert!((e.euler.roll - tilt_before.roll).abs() < 1e-3, "roll moved: {:?}", e.euler);
-        assert!((e.euler.pitch - tilt_before.pitch).abs() < 1e-3, "pitch moved: {:?}", e.euler);
+        assert!(
+            (e.euler.yaw - tilt_before.yaw).abs() > 0.3,
+            "the heading follows the field"
+        );
+        assert!(
+            (e.euler.roll - tilt_before.roll).abs() < 1e-3,
+            "roll moved: {:?}",
+            e.euler
+        );
+        assert!(
+            (e.euler.pitch - tilt_before.pitch).abs() < 1e-3,
+            "pitch moved: {:?}",
+            e.euler
+        );
     }
 }
-

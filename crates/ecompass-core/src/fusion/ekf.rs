@@ -2,7 +2,7 @@
 //!
 //! Prediction integrates the bias-corrected gyro and propagates the covariance in closed form
 //! (`F = [[I, −R·dt], [0, I]]` for the earth-frame attitude error). Every measurement of
-//! [`models`](super::models) has a one-hot measurement matrix, so each update is a sequence of
+//! [`models`] has a one-hot measurement matrix, so each update is a sequence of
 //! scalar updates (no matrix inverse); the gain masks keep the magnetometer off roll and pitch and
 //! the accelerometer off the heading.
 //!
@@ -70,10 +70,16 @@ impl Ekf {
     ///
     /// A non-finite component returns [`FusionError::NonFiniteInput`], an absurd one
     /// [`FusionError::OutOfRange`]; either leaves the state exactly as it was.
-    pub fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+    pub fn update(
+        &mut self,
+        gyr: Vec3,
+        acc: Vec3,
+        mag: Option<Vec3>,
+    ) -> Result<Estimate, FusionError> {
         models::check_sample(gyr, acc, mag)?;
         if !self.initialised {
-            let q = initial_orientation(acc, mag, self.settings.frame).ok_or(FusionError::CannotInitialise)?;
+            let q = initial_orientation(acc, mag, self.settings.frame)
+                .ok_or(FusionError::CannotInitialise)?;
             self.q = q;
             self.bias = Vec3::ZERO;
             self.cov = initial_covariance(&self.settings, mag.is_some());
@@ -109,7 +115,9 @@ impl Ekf {
         let c_new = c + Matrix3::identity() * q_bias;
         self.cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&a_new);
         self.cov.fixed_view_mut::<3, 3>(0, 3).copy_from(&b_new);
-        self.cov.fixed_view_mut::<3, 3>(3, 0).copy_from(&b_new.transpose());
+        self.cov
+            .fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&b_new.transpose());
         self.cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&c_new);
         self.q = integrate(self.q, omega, dt);
     }
@@ -118,11 +126,12 @@ impl Ekf {
         let s = self.settings;
         let plan = self.policy.plan(&s, self.q, self.bias, gyr, acc, mag);
         let mut dx = Vector6::zeros();
-        let update = |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
-            let p: Vector6<f32> = cov.column(j).into_owned();
-            let sj = p[j] + var;
-            scalar_update(cov, dx, &p, sj, r - dx[j], mask);
-        };
+        let update =
+            |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
+                let p: Vector6<f32> = cov.column(j).into_owned();
+                let sj = p[j] + var;
+                scalar_update(cov, dx, &p, sj, r - dx[j], mask);
+            };
         if let Some(var) = plan.rest {
             let r = gyr - self.bias;
             for (i, ri) in r.to_array().into_iter().enumerate() {
@@ -151,7 +160,13 @@ impl Ekf {
 
     /// The current estimate.
     pub fn estimate(&self) -> Estimate {
-        models::estimate(&self.settings, self.q, self.bias, &self.cov, self.policy.flags)
+        models::estimate(
+            &self.settings,
+            self.q,
+            self.bias,
+            &self.cov,
+            self.policy.flags,
+        )
     }
 
     /// The current orientation (body → earth).

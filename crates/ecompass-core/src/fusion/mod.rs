@@ -212,9 +212,15 @@ pub enum FusionError {
 impl core::fmt::Display for FusionError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            FusionError::NonFiniteInput => f.write_str("non-finite sensor sample (state unchanged)"),
-            FusionError::OutOfRange => f.write_str("sensor sample beyond any physical range (state unchanged)"),
-            FusionError::NumericalFailure => f.write_str("non-finite arithmetic, sample undone (state unchanged)"),
+            FusionError::NonFiniteInput => {
+                f.write_str("non-finite sensor sample (state unchanged)")
+            }
+            FusionError::OutOfRange => {
+                f.write_str("sensor sample beyond any physical range (state unchanged)")
+            }
+            FusionError::NumericalFailure => {
+                f.write_str("non-finite arithmetic, sample undone (state unchanged)")
+            }
             FusionError::CannotInitialise => {
                 f.write_str("accelerometer sample too small to initialise the orientation")
             }

@@ -109,7 +109,7 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
     let left = Vec3::Z.cross(north); // 90° counter-clockwise about +z from north
     let (mn, ml) = (m.dot(north), m.dot(left));
     let horizontal = libm::sqrtf(mn * mn + ml * ml);
-    if !(horizontal > 1e-6 * m.length()) || horizontal <= 0.0 {
+    if horizontal.is_nan() || horizontal <= 1e-6 * m.length() || horizontal <= 0.0 {
         return None;
     }
     let phi = libm::atan2f(ml, mn);
@@ -196,7 +196,7 @@ pub fn scalar_update(
     innovation: f32,
     gain_mask: [bool; 6],
 ) {
-    if !(s > 0.0) {
+    if s.is_nan() || s <= 0.0 {
         return;
     }
     let mut k = *p / s;
@@ -217,7 +217,7 @@ pub fn condition(cov: &mut Covariance) {
     *cov = sym;
     for i in 0..6 {
         let floor = if i < 3 { 1e-12 } else { 1e-16 };
-        if !(cov[(i, i)] > floor) {
+        if cov[(i, i)].is_nan() || cov[(i, i)] <= floor {
             cov[(i, i)] = floor;
         }
     }
@@ -321,7 +321,8 @@ impl Policy {
         let rest = self.rest.update(gyr, acc, bias, settings);
         let filtered = self.gravity.update(settings, gyr - bias, acc);
         let rest_var = rest.then(|| {
-            let white = settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
+            let white =
+                settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
             white + settings.rest_rate_allowance * settings.rest_rate_allowance
         });
 
@@ -339,7 +340,7 @@ impl Policy {
 
         let mag_var = mag.and_then(|m| {
             let norm = m.length();
-            if !(norm > 0.0) {
+            if norm.is_nan() || norm <= 0.0 {
                 return None;
             }
             let usable = self.gate.check(norm, dip(q, m, settings.frame), settings);
@@ -426,7 +427,13 @@ pub fn apply_correction(q: Quat, bias: Vec3, dx: &Vector6<f32>) -> (Quat, Vec3) 
 }
 
 /// The public estimate from the state.
-pub fn estimate(settings: &FusionSettings, q: Quat, bias: Vec3, cov: &Covariance, flags: Flags) -> Estimate {
+pub fn estimate(
+    settings: &FusionSettings,
+    q: Quat,
+    bias: Vec3,
+    cov: &Covariance,
+    flags: Flags,
+) -> Estimate {
     let sqrt = |v: f32| libm::sqrtf(v.max(0.0));
     Estimate {
         quaternion: q,

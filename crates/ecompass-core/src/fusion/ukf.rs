@@ -22,9 +22,9 @@
 //! assert!(ukf.quaternion().angle_between(q).to_degrees() < 0.5);
 //! ```
 use super::models::{
-    self, apply_correction, condition, exp, heading_residual, initial_covariance, initial_orientation,
-    integrate, log, process_noise, tilt_residual, Covariance, Policy, FULL_MASK, HEADING_MASK,
-    TILT_MASK,
+    self, apply_correction, condition, exp, heading_residual, initial_covariance,
+    initial_orientation, integrate, log, process_noise, tilt_residual, Covariance, Policy,
+    FULL_MASK, HEADING_MASK, TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
 use crate::conventions::wrap_pi;
@@ -97,10 +97,16 @@ impl Ukf {
     }
 
     /// Fuses one sample; see [`Ekf::update`](super::Ekf::update) for units and errors.
-    pub fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+    pub fn update(
+        &mut self,
+        gyr: Vec3,
+        acc: Vec3,
+        mag: Option<Vec3>,
+    ) -> Result<Estimate, FusionError> {
         models::check_sample(gyr, acc, mag)?;
         if !self.initialised {
-            let q = initial_orientation(acc, mag, self.settings.frame).ok_or(FusionError::CannotInitialise)?;
+            let q = initial_orientation(acc, mag, self.settings.frame)
+                .ok_or(FusionError::CannotInitialise)?;
             self.q = q;
             self.bias = Vec3::ZERO;
             self.cov = initial_covariance(&self.settings, mag.is_some());
@@ -237,7 +243,10 @@ impl Ukf {
             self.unscented_update::<1>(
                 var,
                 HEADING_MASK,
-                |q, _| heading_residual(q, m, s.frame, s.declination).map(|(r, _)| SVector::<f32, 1>::new(r)),
+                |q, _| {
+                    heading_residual(q, m, s.frame, s.declination)
+                        .map(|(r, _)| SVector::<f32, 1>::new(r))
+                },
                 true,
                 |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[(0, 0)] - var),
             );
@@ -246,7 +255,13 @@ impl Ukf {
 
     /// The current estimate.
     pub fn estimate(&self) -> Estimate {
-        models::estimate(&self.settings, self.q, self.bias, &self.cov, self.policy.flags)
+        models::estimate(
+            &self.settings,
+            self.q,
+            self.bias,
+            &self.cov,
+            self.policy.flags,
+        )
     }
 
     /// The current orientation (body → earth).
