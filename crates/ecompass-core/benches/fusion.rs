@@ -18,12 +18,19 @@ fn samples() -> Vec<(Vec3, Vec3, Vec3)> {
         duration: 20.0,
         frame: Frame::Ned,
         motion: Motion::hand_held_walk(40.0),
-        mag: MagErrors { noise_sigma: 0.3, ..MagErrors::IDEAL },
+        mag: MagErrors {
+            noise_sigma: 0.3,
+            ..MagErrors::IDEAL
+        },
         acc: AccErrors::default(),
         gyr: GyroErrors::default(),
         ..SimConfig::default()
     };
-    config.simulate().iter().map(|s| (s.gyr, s.acc, s.mag)).collect()
+    config
+        .simulate()
+        .iter()
+        .map(|s| (s.gyr, s.acc, s.mag))
+        .collect()
 }
 
 fn bench(c: &mut Criterion) {

@@ -18,9 +18,9 @@
 //! assert!(e.mag_disturbed);
 //! ```
 use super::models::{
-    self, apply_correction, condition, heading_residual, initial_covariance, initial_orientation,
-    integrate, process_noise, scalar_update, tilt_residual, Covariance, Policy, FULL_MASK,
-    HEADING_MASK, TILT_MASK,
+    self, apply_correction, condition, increment, initial_covariance, initial_orientation,
+    process_noise, scalar_update, tilt_residual, Covariance, Policy, FULL_MASK, HEADING_MASK,
+    TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
 use glam::{Mat3, Quat, Vec3};
@@ -89,8 +89,8 @@ impl Ekf {
             return Ok(self.estimate());
         }
         let backup = self.clone();
-        self.predict(gyr);
-        self.correct(gyr, acc, mag);
+        let increment = self.predict(gyr);
+        self.correct(increment, gyr, acc, mag);
         if !models::state_finite(self.q, self.bias, &self.cov) {
             *self = backup;
             return Err(FusionError::NumericalFailure);
@@ -98,7 +98,7 @@ impl Ekf {
         Ok(self.estimate())
     }
 
-    fn predict(&mut self, gyr: Vec3) {
+    fn predict(&mut self, gyr: Vec3) -> Quat {
         let s = &self.settings;
         let dt = s.dt();
         let omega = gyr - self.bias;
@@ -119,12 +119,16 @@ impl Ekf {
             .fixed_view_mut::<3, 3>(3, 0)
             .copy_from(&b_new.transpose());
         self.cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&c_new);
-        self.q = integrate(self.q, omega, dt);
+        let increment = increment(omega, dt);
+        self.q = (self.q * increment).normalize();
+        increment
     }
 
-    fn correct(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
+    fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
         let s = self.settings;
-        let plan = self.policy.plan(&s, self.q, self.bias, gyr, acc, mag);
+        let plan = self
+            .policy
+            .plan(&s, self.q, self.bias, increment, gyr, acc, mag);
         let mut dx = Vector6::zeros();
         let update =
             |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
@@ -144,12 +148,10 @@ impl Ekf {
                 update(&mut self.cov, &mut dx, 1, ry, var, TILT_MASK);
             }
         }
-        if let (Some(var), Some(m)) = (plan.mag, mag) {
-            if let Some((r, _)) = heading_residual(self.q, m, s.frame, s.declination) {
-                let nu = r - dx[2];
-                if self.policy.accept_heading(&s, nu, self.cov[(2, 2)]) {
-                    update(&mut self.cov, &mut dx, 2, r, var, HEADING_MASK);
-                }
+        if let Some(var) = plan.mag {
+            let r = plan.heading;
+            if self.policy.accept_heading(&s, r - dx[2], self.cov[(2, 2)]) {
+                update(&mut self.cov, &mut dx, 2, r, var, HEADING_MASK);
             }
         }
         condition(&mut self.cov);

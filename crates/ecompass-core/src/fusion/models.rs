@@ -45,10 +45,16 @@ pub fn to_na(m: Mat3) -> Matrix3<f32> {
 
 /// `exp` of a rotation vector (rad) as a unit quaternion.
 pub fn exp(v: Vec3) -> Quat {
-    let angle = v.length();
-    if angle < 1e-12 {
-        return Quat::from_xyzw(0.5 * v.x, 0.5 * v.y, 0.5 * v.z, 1.0).normalize();
+    let angle2 = v.length_squared();
+    if angle2 < 0.04 {
+        // |v| < 0.2 rad (every gyro step and correction): Taylor series of cos(|v|/2) and
+        // sin(|v|/2)/|v|, exact to f32 precision there and far cheaper than sin/cos.
+        let h2 = 0.25 * angle2;
+        let c = 1.0 - h2 * (0.5 - h2 * (1.0 / 24.0 - h2 / 720.0));
+        let s = 0.5 * (1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0 - h2 / 5040.0)));
+        return Quat::from_xyzw(s * v.x, s * v.y, s * v.z, c).normalize();
     }
+    let angle = libm::sqrtf(angle2);
     Quat::from_axis_angle(v / angle, angle)
 }
 
@@ -67,6 +73,11 @@ pub fn log(q: Quat) -> Vec3 {
 /// Gyro integration over one sample: `q ⊗ exp(ω·dt)`, ω the bias-corrected body rate.
 pub fn integrate(q: Quat, omega: Vec3, dt: f32) -> Quat {
     (q * exp(omega * dt)).normalize()
+}
+
+/// The body rotation over one sample, `exp(ω·dt)`, to be applied as `q ⊗ increment`.
+pub fn increment(omega: Vec3, dt: f32) -> Quat {
+    exp(omega * dt)
 }
 
 /// The orientation (body → earth in `frame`) from one accelerometer sample and, if given, one
@@ -206,15 +217,31 @@ pub fn scalar_update(
         }
     }
     *dx += k * innovation;
-    // P − K pᵀ − p Kᵀ + s K Kᵀ (equals P − p pᵀ / s for the optimal gain).
-    let kp = k * p.transpose();
-    *cov += -kp - kp.transpose() + k * k.transpose() * s;
+    // P − K pᵀ − p Kᵀ + s K Kᵀ (equals P − p pᵀ / s for the optimal gain), on the upper
+    // triangle and mirrored: 21 entries, the result exactly symmetric.
+    for a in 0..6 {
+        for b in a..6 {
+            let d = k[a] * (s * k[b] - p[b]) - p[a] * k[b];
+            let v = cov[(a, b)] + d;
+            cov[(a, b)] = v;
+            cov[(b, a)] = v;
+        }
+    }
 }
 
-/// Keeps the covariance symmetric with a non-negative diagonal (f32 round-off).
+/// Makes the covariance exactly symmetric (after sums of outer products in f32).
+pub fn symmetrize(cov: &mut Covariance) {
+    for a in 0..6 {
+        for b in a + 1..6 {
+            let v = 0.5 * (cov[(a, b)] + cov[(b, a)]);
+            cov[(a, b)] = v;
+            cov[(b, a)] = v;
+        }
+    }
+}
+
+/// Keeps the covariance's diagonal positive (f32 round-off).
 pub fn condition(cov: &mut Covariance) {
-    let sym = (*cov + cov.transpose()) * 0.5;
-    *cov = sym;
     for i in 0..6 {
         let floor = if i < 3 { 1e-12 } else { 1e-16 };
         if cov[(i, i)].is_nan() || cov[(i, i)] <= floor {
@@ -244,9 +271,9 @@ pub struct GravityFilter {
 }
 
 impl GravityFilter {
-    /// Feeds one sample (bias-corrected rate, rad/s; specific force, m/s²); returns the filtered
-    /// specific force in the current body frame, m/s².
-    pub fn update(&mut self, settings: &FusionSettings, omega: Vec3, acc: Vec3) -> Vec3 {
+    /// Feeds one sample (the body rotation over the sample, [`increment`]; specific force,
+    /// m/s²); returns the filtered specific force in the current body frame, m/s².
+    pub fn update(&mut self, settings: &FusionSettings, increment: Quat, acc: Vec3) -> Vec3 {
         if !self.primed {
             self.q_inertial = Quat::IDENTITY;
             self.stage1 = acc;
@@ -255,7 +282,7 @@ impl GravityFilter {
             return acc;
         }
         let dt = settings.dt();
-        self.q_inertial = integrate(self.q_inertial, omega, dt);
+        self.q_inertial = (self.q_inertial * increment).normalize();
         let a_inertial = self.q_inertial * acc;
         // Two first-order stages of τ/2 each: a critically damped second-order low-pass.
         let alpha = (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0);
@@ -276,6 +303,8 @@ pub struct Plan {
     pub gravity: Vec3,
     /// Variance of the heading residual, rad², unless the field is disturbed (norm, dip).
     pub mag: Option<f32>,
+    /// The heading residual at the planning state, rad (when `mag` is `Some`).
+    pub heading: f32,
 }
 
 /// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating.
@@ -308,18 +337,21 @@ pub struct Flags {
 }
 
 impl Policy {
-    /// Decides which measurements this sample gives (state `q`, `bias` before the update).
+    /// Decides which measurements this sample gives (state `q`, `bias` after the prediction;
+    /// `increment` the gyro rotation of this sample, [`increment`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn plan(
         &mut self,
         settings: &FusionSettings,
         q: Quat,
         bias: Vec3,
+        increment: Quat,
         gyr: Vec3,
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Plan {
         let rest = self.rest.update(gyr, acc, bias, settings);
-        let filtered = self.gravity.update(settings, gyr - bias, acc);
+        let filtered = self.gravity.update(settings, increment, acc);
         let rest_var = rest.then(|| {
             let white =
                 settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
@@ -338,6 +370,7 @@ impl Policy {
             sigma2 / (STANDARD_GRAVITY * STANDARD_GRAVITY)
         });
 
+        let mut heading = 0.0;
         let mag_var = mag.and_then(|m| {
             let norm = m.length();
             if norm.is_nan() || norm <= 0.0 {
@@ -361,7 +394,9 @@ impl Policy {
             {
                 return None;
             }
-            let (_, horizontal) = heading_residual(q, m, settings.frame, settings.declination)?;
+            let (residual, horizontal) =
+                heading_residual(q, m, settings.frame, settings.declination)?;
+            heading = residual;
             let allowance = settings.mag_disturbance_allowance;
             let noise2 = settings.mag_noise * settings.mag_noise;
             let h2 = horizontal * horizontal;
@@ -379,6 +414,7 @@ impl Policy {
             acc: acc_var,
             gravity: filtered,
             mag: mag_var,
+            heading,
         }
     }
 

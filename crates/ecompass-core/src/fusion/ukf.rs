@@ -22,9 +22,9 @@
 //! assert!(ukf.quaternion().angle_between(q).to_degrees() < 0.5);
 //! ```
 use super::models::{
-    self, apply_correction, condition, exp, heading_residual, initial_covariance,
-    initial_orientation, integrate, log, process_noise, tilt_residual, Covariance, Policy,
-    FULL_MASK, HEADING_MASK, TILT_MASK,
+    self, apply_correction, condition, exp, heading_residual, increment, initial_covariance,
+    initial_orientation, integrate, log, process_noise, symmetrize, tilt_residual, Covariance,
+    Policy, FULL_MASK, HEADING_MASK, TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
 use crate::conventions::wrap_pi;
@@ -116,8 +116,8 @@ impl Ukf {
             return Ok(self.estimate());
         }
         let backup = self.clone();
-        self.predict(gyr);
-        self.correct(gyr, acc, mag);
+        let increment = self.predict(gyr);
+        self.correct(increment, gyr, acc, mag);
         if !models::state_finite(self.q, self.bias, &self.cov) {
             *self = backup;
             return Err(FusionError::NumericalFailure);
@@ -125,9 +125,10 @@ impl Ukf {
         Ok(self.estimate())
     }
 
-    fn predict(&mut self, gyr: Vec3) {
+    fn predict(&mut self, gyr: Vec3) -> Quat {
         let dt = self.settings.dt();
-        let centre = integrate(self.q, gyr - self.bias, dt);
+        let increment = increment(gyr - self.bias, dt);
+        let centre = (self.q * increment).normalize();
         let centre_inv = centre.conjugate();
         let offsets = sigma_offsets(&self.cov);
         let mut propagated = [Vector6::zeros(); POINTS];
@@ -149,11 +150,13 @@ impl Ukf {
             cov[(i, i)] += q_angle;
             cov[(3 + i, 3 + i)] += q_bias;
         }
+        symmetrize(&mut cov);
         condition(&mut cov);
         self.cov = cov;
         let (q, bias) = apply_correction(centre, self.bias, &mean);
         self.q = q;
         self.bias = bias;
+        increment
     }
 
     /// One unscented update of an `M`-dimensional residual `r(q, b)` (with `r(x̂) ≈ δx` on the
@@ -207,6 +210,7 @@ impl Ukf {
         }
         let kp = k * pxz.transpose();
         self.cov += -kp - kp.transpose() + k * pzz * k.transpose();
+        symmetrize(&mut self.cov);
         condition(&mut self.cov);
         let dx = k * nu;
         let (q, bias) = apply_correction(self.q, self.bias, &dx);
@@ -215,9 +219,11 @@ impl Ukf {
         true
     }
 
-    fn correct(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
+    fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
         let s = self.settings;
-        let plan = self.policy.plan(&s, self.q, self.bias, gyr, acc, mag);
+        let plan = self
+            .policy
+            .plan(&s, self.q, self.bias, increment, gyr, acc, mag);
         if let Some(var) = plan.rest {
             self.unscented_update::<3>(
                 var,
