@@ -358,6 +358,7 @@ impl Policy {
             white + settings.rest_rate_allowance * settings.rest_rate_allowance
         });
 
+        // Evidence of linear acceleration left after the filter: its |a| differs from g.
         let deviation = libm::fabsf(filtered.length() - STANDARD_GRAVITY);
         let acc_var = (deviation <= settings.acc_rejection && filtered.length() > 0.0).then(|| {
             // The filtered vector's errors are correlated over the filter time.
