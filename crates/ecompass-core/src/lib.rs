@@ -7,6 +7,7 @@
 //! |---|---|
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
 //! | [`tilt`] | tilt-compensated heading from accelerometer + magnetometer |
+//! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
 //! | [`fusion`] | gyro-aided orientation: error-state EKF and USQUE UKF with gyro-bias estimation, rest detection, disturbance rejection |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
@@ -34,6 +35,7 @@ extern crate std;
 
 pub mod conventions;
 pub mod fusion;
+pub mod gating;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod tilt;

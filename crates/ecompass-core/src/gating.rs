@@ -1,0 +1,639 @@
+//! Disturbance gating: does the magnetometer see the Earth's field, does the accelerometer see
+//! gravity?
+//!
+//! Two small, independent gates that any estimator can use (the eCompass filter of
+//! [`crate::ecompass`] and the gyro-aided filters do):
+//!
+//! * [`MagneticGate`] compares each field sample with a [`MagneticReference`] — the field
+//!   strength |B| and the dip angle the site's undisturbed field has — either given (e.g. from the
+//!   World Magnetic Model) or learned over the first [`MagneticGateSettings::learning_time`]
+//!   seconds. A magnet, a steel desk or a motor changes |B| or the dip; while they disagree the gate
+//!   reports [`MagneticStatus::disturbed`] and a [`MagneticStatus::weight`] of 0, so that the
+//!   estimator holds (or down-weights) its heading. The flag clears after the field has agreed
+//!   again for [`MagneticGateSettings::recovery_time`]. If the field stays different but steady
+//!   for [`MagneticGateSettings::relearn_time`] (the device was carried into a building, mounted
+//!   in a car), the gate adopts it as the new reference: holding a heading forever on a gyro-less
+//!   compass is worse than using a slightly bent field.
+//! * [`AccelerationGate`] compares |a| with g. The accelerometer measures gravity only when the
+//!   device does not accelerate; the gate reports the deviation, a short-time RMS level of it, an
+//!   `accelerating` flag and the resulting uncertainty of the measured "down" direction
+//!   ([`AccelerationStatus::down_sigma`]), which an estimator uses as measurement noise.
+//!
+//! Neither gate knows anything about the estimator that uses it: they take plain body-frame
+//! vectors and a time step. The dip is measured against a "down" direction that the caller
+//! supplies (the raw accelerometer, or a filter's estimate of gravity) together with its
+//! uncertainty, which widens the dip tolerance while the caller itself is unsure where down is.
+//!
+//! ```
+//! use ecompass_core::conventions::{EarthField, Frame};
+//! use ecompass_core::gating::{MagneticGate, MagneticGateSettings, MagneticReference};
+//! use glam::Vec3;
+//!
+//! let site = EarthField::from_degrees(50.0, 66.0, 0.0);
+//! let mut gate = MagneticGate::with_reference(
+//!     MagneticGateSettings::default(),
+//!     MagneticReference::from_earth_field(&site),
+//! );
+//! let down = Frame::Ned.down(); // level device, NED body frame
+//! let dt = 0.02;
+//! // The undisturbed field passes...
+//! let ok = gate.update(dt, site.vector(Frame::Ned), down, 0.005).unwrap();
+//! assert!(!ok.disturbed && ok.weight == 1.0);
+//! // ...a magnet adding 20 µT does not.
+//! let bent = site.vector(Frame::Ned) + Vec3::new(0.0, 14.0, -14.0);
+//! let bad = gate.update(dt, bent, down, 0.005).unwrap();
+//! assert!(bad.disturbed && bad.weight == 0.0);
+//! ```
+use crate::conventions::{EarthField, STANDARD_GRAVITY};
+use core::fmt;
+use glam::Vec3;
+
+/// Why a gate rejected its input. A rejected call leaves the gate's state unchanged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum GateError {
+    /// A vector or scalar argument is NaN or infinite.
+    NotFinite,
+    /// A vector argument has zero length (no direction).
+    ZeroLength,
+    /// The time step is not positive.
+    InvalidTimeStep,
+}
+
+impl fmt::Display for GateError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            GateError::NotFinite => "input is not finite",
+            GateError::ZeroLength => "input vector has zero length",
+            GateError::InvalidTimeStep => "time step must be positive and finite",
+        })
+    }
+}
+
+impl core::error::Error for GateError {}
+
+/// The undisturbed field as a magnetometer can check it without knowing its heading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MagneticReference {
+    /// Field strength |B|, µT.
+    pub field_strength: f32,
+    /// Dip (inclination), rad: angle of the field below the horizontal, positive when it points
+    /// down (northern hemisphere).
+    pub dip: f32,
+}
+
+impl MagneticReference {
+    /// A reference from field strength (µT) and dip (rad).
+    pub const fn new(field_strength: f32, dip: f32) -> Self {
+        Self {
+            field_strength,
+            dip,
+        }
+    }
+
+    /// The reference of a site's field (e.g. from the World Magnetic Model).
+    pub fn from_earth_field(field: &EarthField) -> Self {
+        Self::new(field.intensity, field.inclination)
+    }
+}
+
+/// Measures |B| (µT) and the dip (rad) of `mag` relative to the unit vector `down`.
+fn strength_and_dip(mag: Vec3, down_unit: Vec3) -> (f32, f32) {
+    let strength = mag.length();
+    let sin_dip = (mag.dot(down_unit) / strength).clamp(-1.0, 1.0);
+    (strength, libm::asinf(sin_dip))
+}
+
+/// Settings of the [`MagneticGate`]. Every field has a physical unit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MagneticGateSettings {
+    /// Largest accepted difference between measured and reference |B|, µT. Default 2.5 µT
+    /// (5 % of a 50 µT field; ≈ 5σ of a 0.5 µT magnetometer).
+    pub field_strength_tolerance: f32,
+    /// Largest accepted difference between measured and reference dip, rad, when "down" is known
+    /// exactly. Default 3°. It is widened by 3 × the caller's `down_sigma`.
+    pub dip_tolerance: f32,
+    /// Time over which the reference is learned at start-up when none is given, s. Default 1 s.
+    pub learning_time: f32,
+    /// Time the field must agree with the reference again before the disturbance flag clears,
+    /// s. Default 0.5 s.
+    pub recovery_time: f32,
+    /// Time a disturbed but steady field must persist before it becomes the new reference, s.
+    /// Default 20 s; `f32::INFINITY` never re-learns (use that with a trusted WMM reference when
+    /// holding is better than following a bent field).
+    pub relearn_time: f32,
+}
+
+impl Default for MagneticGateSettings {
+    fn default() -> Self {
+        Self {
+            field_strength_tolerance: 2.5,
+            dip_tolerance: 3f32.to_radians(),
+            learning_time: 1.0,
+            recovery_time: 0.5,
+            relearn_time: 20.0,
+        }
+    }
+}
+
+/// What the [`MagneticGate`] concluded about one field sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MagneticStatus {
+    /// The field disagrees with the reference now, or did so less than `recovery_time` ago.
+    pub disturbed: bool,
+    /// Trust in this sample, 0 (ignore it) … 1 (full trust). 1 while the deviation is below half
+    /// the tolerance, falling linearly to 0 at the tolerance; 0 whenever `disturbed`. An
+    /// estimator divides its magnetometer measurement variance by it (skipping the update at 0).
+    pub weight: f32,
+    /// Still learning the reference (no reference yet): the sample is trusted.
+    pub learning: bool,
+    /// Measured |B|, µT.
+    pub field_strength: f32,
+    /// Measured dip, rad.
+    pub dip: f32,
+    /// Measured minus reference |B|, µT (0 while learning).
+    pub field_strength_error: f32,
+    /// Measured minus reference dip, rad (0 while learning).
+    pub dip_error: f32,
+}
+
+/// Incremental mean of field strength and dip (f32-safe: no large sums).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct FieldMean {
+    strength: f32,
+    dip: f32,
+    strength_count: u32,
+    dip_count: u32,
+    time: f32,
+}
+
+impl FieldMean {
+    fn add(&mut self, dt: f32, strength: f32, dip: Option<f32>) {
+        self.strength_count = self.strength_count.saturating_add(1);
+        self.strength += (strength - self.strength) / self.strength_count as f32;
+        if let Some(dip) = dip {
+            self.dip_count = self.dip_count.saturating_add(1);
+            self.dip += (dip - self.dip) / self.dip_count as f32;
+        }
+        self.time += dt;
+    }
+
+    fn reference(&self) -> Option<MagneticReference> {
+        (self.strength_count > 0 && self.dip_count > 0)
+            .then(|| MagneticReference::new(self.strength, self.dip))
+    }
+}
+
+/// Magnetic disturbance detection by field strength and dip, with hold and recovery.
+///
+/// Feed it every magnetometer sample with [`MagneticGate::update`]. See the
+/// [module documentation](self) for the policy.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MagneticGate {
+    settings: MagneticGateSettings,
+    reference: Option<MagneticReference>,
+    /// Start-up learning (used while `reference` is `None`).
+    learning: FieldMean,
+    disturbed: bool,
+    /// Time the field has agreed with the reference since the last disagreement, s.
+    agreeing_time: f32,
+    /// The steady field seen while disturbed: a candidate for a new reference.
+    candidate: FieldMean,
+}
+
+impl MagneticGate {
+    /// A gate that learns its reference over the first `settings.learning_time` seconds.
+    pub fn new(settings: MagneticGateSettings) -> Self {
+        Self {
+            settings,
+            reference: None,
+            learning: FieldMean::default(),
+            disturbed: false,
+            agreeing_time: 0.0,
+            candidate: FieldMean::default(),
+        }
+    }
+
+    /// A gate with a known reference (e.g. from the World Magnetic Model).
+    pub fn with_reference(settings: MagneticGateSettings, reference: MagneticReference) -> Self {
+        Self {
+            reference: Some(reference),
+            ..Self::new(settings)
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &MagneticGateSettings {
+        &self.settings
+    }
+
+    /// The current reference, `None` while still learning.
+    pub fn reference(&self) -> Option<MagneticReference> {
+        self.reference
+    }
+
+    /// Replaces the reference (e.g. once a position fix gives the WMM field) and clears the flag.
+    pub fn set_reference(&mut self, reference: MagneticReference) {
+        self.reference = Some(reference);
+        self.disturbed = false;
+        self.agreeing_time = 0.0;
+        self.candidate = FieldMean::default();
+    }
+
+    /// Whether the last sample was judged disturbed.
+    pub fn is_disturbed(&self) -> bool {
+        self.disturbed
+    }
+
+    /// Forgets the learned reference and the disturbance state (a given reference is also
+    /// forgotten: call [`MagneticGate::set_reference`] again).
+    pub fn reset(&mut self) {
+        *self = Self::new(self.settings);
+    }
+
+    /// Judges one field sample.
+    ///
+    /// * `dt`: time since the previous sample, s.
+    /// * `mag`: calibrated field, body frame, µT.
+    /// * `down`: direction of gravity in the body frame (any length; for a resting accelerometer
+    ///   it is `−acc`).
+    /// * `down_sigma`: 1σ uncertainty of that direction, rad (e.g.
+    ///   [`AccelerationStatus::down_sigma`]); it widens the dip tolerance.
+    ///
+    /// # Errors
+    /// Non-finite input, a zero `mag` or `down`, or a non-positive `dt`: the state is unchanged.
+    pub fn update(
+        &mut self,
+        dt: f32,
+        mag: Vec3,
+        down: Vec3,
+        down_sigma: f32,
+    ) -> Result<MagneticStatus, GateError> {
+        if !(mag.is_finite() && down.is_finite() && dt.is_finite() && down_sigma.is_finite()) {
+            return Err(GateError::NotFinite);
+        }
+        if dt <= 0.0 {
+            return Err(GateError::InvalidTimeStep);
+        }
+        let down_unit = down.try_normalize().ok_or(GateError::ZeroLength)?;
+        if mag.length_squared() <= f32::MIN_POSITIVE {
+            return Err(GateError::ZeroLength);
+        }
+        let (strength, dip) = strength_and_dip(mag, down_unit);
+        let s = &self.settings;
+        let down_sigma = down_sigma.abs();
+        let dip_tolerance =
+            libm::sqrtf(s.dip_tolerance * s.dip_tolerance + 9.0 * down_sigma * down_sigma);
+        // A dip measured against an uncertain "down" says little; learn it only from good ones.
+        let dip_usable = 3.0 * down_sigma <= s.dip_tolerance;
+
+        let Some(reference) = self.reference else {
+            self.learning.add(dt, strength, dip_usable.then_some(dip));
+            // Half a step of slack: summed f32 time steps fall just short of the nominal time.
+            if self.learning.time + 0.5 * dt >= s.learning_time {
+                self.reference = self.learning.reference();
+            }
+            return Ok(MagneticStatus {
+                disturbed: false,
+                weight: 1.0,
+                learning: true,
+                field_strength: strength,
+                dip,
+                field_strength_error: 0.0,
+                dip_error: 0.0,
+            });
+        };
+
+        let strength_error = strength - reference.field_strength;
+        let dip_error = dip - reference.dip;
+        // Normalised deviation: 1 at the tolerance.
+        let deviation = (strength_error.abs() / s.field_strength_tolerance.max(f32::MIN_POSITIVE))
+            .max(dip_error.abs() / dip_tolerance.max(f32::MIN_POSITIVE));
+
+        if deviation > 1.0 {
+            if !self.disturbed {
+                self.candidate = FieldMean::default();
+            }
+            self.disturbed = true;
+            self.agreeing_time = 0.0;
+            self.track_candidate(dt, strength, dip, dip_tolerance, dip_usable);
+        } else if self.disturbed {
+            self.agreeing_time += dt;
+            if self.agreeing_time + 0.5 * dt >= s.recovery_time {
+                self.disturbed = false;
+                self.candidate = FieldMean::default();
+            }
+        }
+
+        let weight = if self.disturbed {
+            0.0
+        } else {
+            (2.0 - 2.0 * deviation).clamp(0.0, 1.0)
+        };
+        Ok(MagneticStatus {
+            disturbed: self.disturbed,
+            weight,
+            learning: false,
+            field_strength: strength,
+            dip,
+            field_strength_error: strength_error,
+            dip_error,
+        })
+    }
+
+    /// While disturbed: follows the new field; if it stays steady for `relearn_time`, adopts it.
+    fn track_candidate(
+        &mut self,
+        dt: f32,
+        strength: f32,
+        dip: f32,
+        dip_tolerance: f32,
+        dip_usable: bool,
+    ) {
+        let s = self.settings;
+        let c = &self.candidate;
+        let steady = c.strength_count == 0
+            || ((strength - c.strength).abs() <= s.field_strength_tolerance
+                && (c.dip_count == 0 || (dip - c.dip).abs() <= dip_tolerance));
+        if !steady {
+            self.candidate = FieldMean::default();
+        }
+        self.candidate.add(dt, strength, dip_usable.then_some(dip));
+        if self.candidate.time + 0.5 * dt >= s.relearn_time {
+            if let Some(new_reference) = self.candidate.reference() {
+                self.reference = Some(new_reference);
+                self.disturbed = false;
+                self.agreeing_time = 0.0;
+                self.candidate = FieldMean::default();
+            }
+        }
+    }
+}
+
+/// Settings of the [`AccelerationGate`]. Every field has a physical unit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AccelerationGateSettings {
+    /// The magnitude a resting accelerometer reads, m/s². Default [`STANDARD_GRAVITY`].
+    pub gravity: f32,
+    /// Deviation of |a| from `gravity` above which the device counts as accelerating, m/s².
+    /// Default 0.5 m/s² (≈ 0.05 g, 10σ of a 0.05 m/s² accelerometer).
+    pub acceleration_tolerance: f32,
+    /// Time constant of the RMS level of the deviation, s. Default 0.5 s: long enough to span a
+    /// walking step, short enough to end soon after the motion.
+    pub time_constant: f32,
+}
+
+impl Default for AccelerationGateSettings {
+    fn default() -> Self {
+        Self {
+            gravity: STANDARD_GRAVITY,
+            acceleration_tolerance: 0.5,
+            time_constant: 0.5,
+        }
+    }
+}
+
+/// What the [`AccelerationGate`] concluded about one accelerometer sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AccelerationStatus {
+    /// |a| − g of this sample, m/s².
+    pub deviation: f32,
+    /// RMS of |a| − g over the last `time_constant` seconds, m/s² (a measure of the linear
+    /// acceleration; at rest it is the accelerometer's noise).
+    pub level: f32,
+    /// `max(|deviation|, level)` exceeds the tolerance: do not take the accelerometer for gravity.
+    pub accelerating: bool,
+    /// Trust in this sample as a gravity measurement, 0 … 1:
+    /// `min(1, (tolerance / max(|deviation|, level))²)`.
+    pub weight: f32,
+    /// The measured |a|, m/s².
+    pub magnitude: f32,
+}
+
+impl AccelerationStatus {
+    /// 1σ uncertainty of the "down" direction taken from this sample, rad per axis, for an
+    /// accelerometer with white noise `noise_sigma` (m/s² per axis): linear acceleration of the
+    /// size the gate sees bends the measured gravity direction by about that much over g.
+    pub fn down_sigma(&self, noise_sigma: f32, gravity: f32) -> f32 {
+        let a = noise_sigma.abs().max(self.level).max(self.deviation.abs());
+        a / gravity.max(f32::MIN_POSITIVE)
+    }
+}
+
+/// Accelerometer trust by | |a| − g |.
+///
+/// ```
+/// use ecompass_core::gating::{AccelerationGate, AccelerationGateSettings};
+/// use glam::Vec3;
+/// let mut gate = AccelerationGate::new(AccelerationGateSettings::default());
+/// let rest = gate.update(0.02, Vec3::new(0.0, 0.0, -9.81)).unwrap();
+/// assert!(!rest.accelerating);
+/// let bump = gate.update(0.02, Vec3::new(3.0, 0.0, -9.81)).unwrap();
+/// assert!(bump.accelerating && bump.weight < 0.1);
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct AccelerationGate {
+    settings: AccelerationGateSettings,
+    /// Exponential mean of (|a| − g)², (m/s²)²; `None` before the first sample.
+    mean_square: Option<f32>,
+}
+
+impl AccelerationGate {
+    /// A gate with these settings.
+    pub fn new(settings: AccelerationGateSettings) -> Self {
+        Self {
+            settings,
+            mean_square: None,
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &AccelerationGateSettings {
+        &self.settings
+    }
+
+    /// Forgets the history.
+    pub fn reset(&mut self) {
+        self.mean_square = None;
+    }
+
+    /// Judges one accelerometer sample `acc` (specific force, body frame, m/s²) taken `dt`
+    /// seconds after the previous one.
+    ///
+    /// # Errors
+    /// Non-finite input, a zero `acc` or a non-positive `dt`: the state is unchanged.
+    pub fn update(&mut self, dt: f32, acc: Vec3) -> Result<AccelerationStatus, GateError> {
+        if !(acc.is_finite() && dt.is_finite()) {
+            return Err(GateError::NotFinite);
+        }
+        if dt <= 0.0 {
+            return Err(GateError::InvalidTimeStep);
+        }
+        let magnitude = acc.length();
+        if magnitude <= f32::MIN_POSITIVE {
+            return Err(GateError::ZeroLength);
+        }
+        let s = &self.settings;
+        let deviation = magnitude - s.gravity;
+        let square = deviation * deviation;
+        let alpha = dt / (dt + s.time_constant.max(0.0));
+        let mean_square = match self.mean_square {
+            None => square,
+            Some(m) => m + alpha * (square - m),
+        };
+        self.mean_square = Some(mean_square);
+        let level = libm::sqrtf(mean_square);
+        let worst = deviation.abs().max(level);
+        let tolerance = s.acceleration_tolerance;
+        let weight = if worst <= tolerance {
+            1.0
+        } else {
+            let r = tolerance / worst;
+            r * r
+        };
+        Ok(AccelerationStatus {
+            deviation,
+            level,
+            accelerating: worst > tolerance,
+            weight,
+            magnitude,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conventions::Frame;
+
+    const DT: f32 = 0.02;
+
+    fn site() -> EarthField {
+        EarthField::from_degrees(50.0, 66.0, 0.0)
+    }
+
+    #[test]
+    fn learns_the_reference_then_flags_a_magnet_and_recovers() {
+        let mut gate = MagneticGate::new(MagneticGateSettings::default());
+        let b = site().vector(Frame::Ned);
+        let down = Frame::Ned.down();
+        for _ in 0..50 {
+            let st = gate.update(DT, b, down, 0.005).unwrap();
+            assert!(st.learning && !st.disturbed);
+        }
+        let r = gate.reference().expect("learned after 1 s");
+        assert!((r.field_strength - 50.0).abs() < 1e-3);
+        assert!((r.dip - 66f32.to_radians()).abs() < 1e-4);
+
+        let bent = b + Vec3::new(0.0, 14.0, -14.0);
+        assert!(gate.update(DT, bent, down, 0.005).unwrap().disturbed);
+        // Field back: still held until it has agreed for recovery_time (0.5 s = 25 samples).
+        for i in 0..24 {
+            let st = gate.update(DT, b, down, 0.005).unwrap();
+            assert!(st.disturbed, "cleared too early at {i}");
+            assert_eq!(st.weight, 0.0);
+        }
+        let st = gate.update(DT, b, down, 0.005).unwrap();
+        assert!(!st.disturbed && st.weight == 1.0);
+    }
+
+    #[test]
+    fn a_dip_change_alone_is_caught_and_an_uncertain_down_widens_the_tolerance() {
+        let reference = MagneticReference::from_earth_field(&site());
+        let mut gate = MagneticGate::with_reference(MagneticGateSettings::default(), reference);
+        // Same strength, dip 5° lower.
+        let tilted = EarthField::from_degrees(50.0, 61.0, 0.0).vector(Frame::Ned);
+        let down = Frame::Ned.down();
+        assert!(gate.update(DT, tilted, down, 0.0).unwrap().disturbed);
+        let mut gate = MagneticGate::with_reference(MagneticGateSettings::default(), reference);
+        // While down is only known to ±3° (1σ) a 5° dip change is not evidence of a magnet.
+        let st = gate.update(DT, tilted, down, 3f32.to_radians()).unwrap();
+        assert!(!st.disturbed);
+    }
+
+    #[test]
+    fn a_steady_new_field_becomes_the_reference_after_relearn_time() {
+        let settings = MagneticGateSettings {
+            relearn_time: 2.0,
+            ..MagneticGateSettings::default()
+        };
+        let mut gate =
+            MagneticGate::with_reference(settings, MagneticReference::from_earth_field(&site()));
+        let indoor = EarthField::from_degrees(42.0, 58.0, 0.0);
+        let down = Frame::Ned.down();
+        let mut cleared_at = None;
+        for i in 0..200 {
+            let st = gate
+                .update(DT, indoor.vector(Frame::Ned), down, 0.0)
+                .unwrap();
+            if !st.disturbed {
+                cleared_at = Some(i);
+                break;
+            }
+        }
+        let i = cleared_at.expect("re-learned");
+        assert!((99..=101).contains(&i), "after 2 s, got sample {i}");
+        let r = gate.reference().unwrap();
+        assert!((r.field_strength - 42.0).abs() < 1e-3);
+        assert!((r.dip - 58f32.to_radians()).abs() < 1e-4);
+    }
+
+    #[test]
+    fn bad_input_is_rejected_and_changes_nothing() {
+        let mut gate = MagneticGate::new(MagneticGateSettings::default());
+        let b = site().vector(Frame::Ned);
+        gate.update(DT, b, Frame::Ned.down(), 0.0).unwrap();
+        let before = gate.clone();
+        assert_eq!(
+            gate.update(DT, Vec3::new(f32::NAN, 0.0, 1.0), Vec3::Z, 0.0),
+            Err(GateError::NotFinite)
+        );
+        assert_eq!(
+            gate.update(DT, b, Vec3::ZERO, 0.0),
+            Err(GateError::ZeroLength)
+        );
+        assert_eq!(
+            gate.update(DT, Vec3::ZERO, Vec3::Z, 0.0),
+            Err(GateError::ZeroLength)
+        );
+        assert_eq!(
+            gate.update(0.0, b, Vec3::Z, 0.0),
+            Err(GateError::InvalidTimeStep)
+        );
+        assert_eq!(gate, before);
+
+        let mut acc = AccelerationGate::new(AccelerationGateSettings::default());
+        acc.update(DT, Vec3::new(0.0, 0.0, -9.8)).unwrap();
+        let before = acc.clone();
+        assert_eq!(acc.update(DT, Vec3::ZERO), Err(GateError::ZeroLength));
+        assert_eq!(
+            acc.update(DT, Vec3::splat(f32::INFINITY)),
+            Err(GateError::NotFinite)
+        );
+        assert_eq!(acc, before);
+    }
+
+    #[test]
+    fn acceleration_level_tracks_the_rms_deviation() {
+        let mut gate = AccelerationGate::new(AccelerationGateSettings::default());
+        // |a| oscillating ±1 m/s² around g at 2 Hz: RMS ≈ 0.71 m/s².
+        let mut last = None;
+        for i in 0..500 {
+            let t = i as f32 * DT;
+            let a = STANDARD_GRAVITY + libm::sinf(core::f32::consts::TAU * 2.0 * t);
+            last = Some(gate.update(DT, Vec3::new(0.0, 0.0, -a)).unwrap());
+        }
+        let st = last.unwrap();
+        assert!(
+            (st.level - core::f32::consts::FRAC_1_SQRT_2).abs() < 0.1,
+            "{}",
+            st.level
+        );
+        assert!(st.accelerating);
+        assert!(
+            (st.down_sigma(0.05, STANDARD_GRAVITY)
+                - st.level.max(st.deviation.abs()) / STANDARD_GRAVITY)
+                .abs()
+                < 1e-6
+        );
+    }
+}
