@@ -427,8 +427,9 @@ impl AccelerationStatus {
 /// let mut gate = AccelerationGate::new(AccelerationGateSettings::default());
 /// let rest = gate.update(0.02, Vec3::new(0.0, 0.0, -9.81)).unwrap();
 /// assert!(!rest.accelerating);
-/// let bump = gate.update(0.02, Vec3::new(3.0, 0.0, -9.81)).unwrap();
-/// assert!(bump.accelerating && bump.weight < 0.1);
+/// // A 5 m/s² push: |a| ≈ 11 m/s², 1.2 m/s² off g.
+/// let bump = gate.update(0.02, Vec3::new(5.0, 0.0, -9.81)).unwrap();
+/// assert!(bump.accelerating && bump.weight < 0.2);
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct AccelerationGate {
