@@ -471,7 +471,7 @@ fn the_magnetometer_never_tilts_the_estimate() {
     // The heading follows (slowly); roll and pitch must not move at all.
     for frame in [Frame::Ned, Frame::Enu] {
         let mut settings = FusionSettings::new(100.0, frame);
-        settings.new_field_time = 1.0; // accept the new field quickly
+        settings.mag_gate.relearn_time = 1.0; // accept the new field quickly
         let mut ekf = Ekf::new(settings);
         let acc = frame.up() * 9.80665;
         let field = ecompass_core::conventions::EarthField::default().vector(frame);

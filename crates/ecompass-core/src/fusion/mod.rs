@@ -5,7 +5,8 @@
 //! ([`models`]): gyro integration; the accelerometer as a measurement of the gravity direction,
 //! down-weighted by the deviation of `|a|` from g and skipped under strong linear acceleration; the
 //! magnetometer as a *heading-only* measurement (its gain on roll and pitch is zero, so a magnet
-//! cannot tilt the estimate), gated by field norm and dip ([`mag_gate`]) with a recovery policy;
+//! cannot tilt the estimate), gated by field strength and dip with hold, recovery and re-learning (the crate's shared
+//! [`gating::MagneticGate`](crate::gating::MagneticGate)) and by its heading innovation;
 //! rest detection ([`rest`]) that turns "the device is still" into a measurement of the gyro bias;
 //! initialisation from accelerometer and magnetometer; a 6-D mode when no magnetometer sample
 //! is given; NED and ENU.
@@ -39,10 +40,10 @@
 //! assert_eq!(ekf.estimate(), estimate);
 //! ```
 use crate::conventions::{EulerAngles, Frame};
+use crate::gating::MagneticGateSettings;
 use glam::{Quat, Vec3};
 
 pub mod ekf;
-pub mod mag_gate;
 pub mod models;
 pub mod rest;
 pub mod ukf;
@@ -95,15 +96,10 @@ pub struct FusionSettings {
     pub disturbance_time: f32,
     /// Magnetic declination, rad, east positive: with it the heading is true, without it magnetic.
     pub declination: f32,
-    /// Relative deviation of the field strength from its reference above which the magnetometer
-    /// is considered disturbed (0.1 = 10 %).
-    pub field_norm_tolerance: f32,
-    /// Deviation of the field's dip angle from its reference above which the magnetometer is
-    /// considered disturbed, rad.
-    pub dip_tolerance: f32,
-    /// Time a new, steady field (norm and dip) must persist before it is accepted as the new
-    /// reference, s. Recovery after a long disturbance, e.g. a magnet that stays.
-    pub new_field_time: f32,
+    /// Magnetic disturbance gate: field strength and dip tolerances, learning, recovery and
+    /// re-learning times (the shared [`MagneticGateSettings`]; its `relearn_time` also ends a
+    /// rejection by the heading innovation gate).
+    pub mag_gate: MagneticGateSettings,
     /// Heading innovation, in standard deviations of its real spread (heading σ, magnetometer noise
     /// and disturbance allowance), above which a magnetometer sample is treated as disturbed
     /// even if its norm and dip look right.
@@ -142,9 +138,13 @@ impl FusionSettings {
             mag_disturbance_allowance: 3.0,
             disturbance_time: 1.0,
             declination: 0.0,
-            field_norm_tolerance: 0.05,
-            dip_tolerance: 5.0 * DEG,
-            new_field_time: 20.0,
+            // 10 % of a 50 µT field: wider than the gyro-less eCompass's 2.5 µT, because here the
+            // gyro carries the heading, the disturbance allowance down-weights a bent field and
+            // the heading innovation gate catches what turns it.
+            mag_gate: MagneticGateSettings {
+                field_strength_tolerance: 5.0,
+                ..MagneticGateSettings::default()
+            },
             heading_gate: 3.0,
             rest_gyro_threshold: 2.0 * DEG,
             rest_acc_threshold: 0.5,
@@ -174,9 +174,10 @@ impl FusionSettings {
             self.mag_noise,
             self.mag_disturbance_allowance,
             self.disturbance_time,
-            self.field_norm_tolerance,
-            self.dip_tolerance,
-            self.new_field_time,
+            self.mag_gate.field_strength_tolerance,
+            self.mag_gate.dip_tolerance,
+            self.mag_gate.learning_time,
+            self.mag_gate.recovery_time,
             self.heading_gate,
             self.rest_gyro_threshold,
             self.rest_acc_threshold,

@@ -30,8 +30,9 @@
 //! assert!(rx.abs() < 1e-5 && ry.abs() < 1e-5);
 //! assert!(heading_residual(truth, mag, frame, 0.0).unwrap().0.abs() < 1e-5);
 //! ```
-use super::{mag_gate::MagGate, rest::RestDetector, Estimate, FusionError, FusionSettings};
+use super::{rest::RestDetector, Estimate, FusionError, FusionSettings};
 use crate::conventions::{wrap_pi, EulerAngles, Frame, STANDARD_GRAVITY};
+use crate::gating::{MagneticGate, MagneticReference};
 use glam::{Mat3, Quat, Vec3};
 use nalgebra::{Matrix3, Matrix6, Vector6};
 
@@ -127,17 +128,6 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
     // Declination is clockwise from above: about +z that is −D in ENU (z up), +D in NED.
     let phi_ref = -frame.up().z * declination;
     Some((wrap_pi(phi_ref - phi), horizontal))
-}
-
-/// Dip of the measured field below the horizon (rad) for orientation `q`.
-pub fn dip(q: Quat, mag: Vec3, frame: Frame) -> f32 {
-    let m = q * mag;
-    let n = m.length();
-    if n > 0.0 {
-        libm::asinf((m.dot(frame.down()) / n).clamp(-1.0, 1.0))
-    } else {
-        0.0
-    }
 }
 
 /// Checks one sample: finite and within physical range (the limits keep every intermediate
@@ -307,18 +297,16 @@ pub struct Plan {
     pub heading: f32,
 }
 
-/// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating
+/// (the crate's shared [`MagneticGate`]: field strength and dip against a learnt reference,
+/// hold, recovery and re-learning of a new steady field).
+#[derive(Clone, Debug, PartialEq)]
 pub struct Policy {
     rest: RestDetector,
     gravity: GravityFilter,
-    gate: MagGate,
+    gate: MagneticGate,
     /// Time the heading has been rejected by the innovation gate, s.
     heading_rejected_time: f32,
-    /// Duration of the current or last magnetic disturbance, s.
-    disturbed_time: f32,
-    /// Time since the magnetometer was last found disturbed, s.
-    since_disturbed: f32,
     /// Spread of the heading residual without the correlation inflation, rad² (for the gate).
     heading_spread: f32,
     /// Flags of the last sample.
@@ -337,14 +325,28 @@ pub struct Flags {
 }
 
 impl Policy {
-    /// Decides which measurements this sample gives (state `q`, `bias` after the prediction;
-    /// `increment` the gyro rotation of this sample, [`increment`]).
+    /// The policies in their initial state.
+    pub fn new(settings: &FusionSettings) -> Self {
+        Self {
+            rest: RestDetector::default(),
+            gravity: GravityFilter::default(),
+            gate: MagneticGate::new(settings.mag_gate),
+            heading_rejected_time: 0.0,
+            heading_spread: 0.0,
+            flags: Flags::default(),
+        }
+    }
+
+    /// Decides which measurements this sample gives (state `q`, `bias` after the prediction,
+    /// `tilt_sigma` the per-axis σ of its tilt, rad; `increment` the gyro rotation of this
+    /// sample, [`increment`]).
     #[allow(clippy::too_many_arguments)]
     pub fn plan(
         &mut self,
         settings: &FusionSettings,
         q: Quat,
         bias: Vec3,
+        tilt_sigma: f32,
         increment: Quat,
         gyr: Vec3,
         acc: Vec3,
@@ -373,26 +375,16 @@ impl Policy {
 
         let mut heading = 0.0;
         let mag_var = mag.and_then(|m| {
-            let norm = m.length();
-            if norm.is_nan() || norm <= 0.0 {
-                return None;
-            }
-            let usable = self.gate.check(norm, dip(q, m, settings.frame), settings);
-            if !usable {
-                if self.since_disturbed > 0.0 {
-                    self.disturbed_time = 0.0;
-                }
-                self.disturbed_time += settings.dt();
-                self.since_disturbed = 0.0;
-                return None;
-            }
-            // A lasting disturbance (longer than its correlation time: a magnet, not a field
-            // flickering at the tolerance) also fades out over that time: wait as long before
-            // trusting the field again, so that its tail (within tolerance) does not leak in.
-            self.since_disturbed += settings.dt();
-            if self.disturbed_time >= settings.disturbance_time
-                && self.since_disturbed < settings.disturbance_time
-            {
+            // The dip is measured against "down": at rest the accelerometer gives it to its noise;
+            // in motion the filter's own estimate does (not the raw accelerometer, which linear
+            // acceleration bends), its uncertainty widening the dip tolerance.
+            let (down, down_sigma) = if rest {
+                (-acc, settings.acc_noise / STANDARD_GRAVITY)
+            } else {
+                (q.inverse() * settings.frame.down(), tilt_sigma)
+            };
+            let status = self.gate.update(settings.dt(), m, down, down_sigma).ok()?;
+            if status.disturbed || status.weight <= 0.0 {
                 return None;
             }
             let (residual, horizontal) =
@@ -402,7 +394,7 @@ impl Policy {
             let noise2 = settings.mag_noise * settings.mag_noise;
             let h2 = horizontal * horizontal;
             self.heading_spread = (noise2 + allowance * allowance) / h2;
-            Some((noise2 + allowance * allowance * correlation(settings)) / h2)
+            Some((noise2 + allowance * allowance * correlation(settings)) / (h2 * status.weight))
         });
 
         self.flags = Flags {
@@ -422,14 +414,14 @@ impl Policy {
     /// The innovation gate of the heading: whether a heading innovation `nu` (rad) is used, given
     /// the predicted heading variance `p_heading` (rad²). The gate compares `nu` with the spread
     /// one sample really has (heading variance + magnetometer noise + disturbance allowance, not
-    /// the correlation-inflated weight). A heading that stays rejected for `new_field_time` is
+    /// the correlation-inflated weight). A heading that stays rejected for the gate's `relearn_time` is
     /// used again (the filter's heading σ has grown by then, so it converges to the magnetometer).
     pub fn accept_heading(&mut self, settings: &FusionSettings, nu: f32, p_heading: f32) -> bool {
         let gate = settings.heading_gate;
         if nu * nu <= gate * gate * (p_heading + self.heading_spread) {
             self.heading_rejected_time = 0.0;
             true
-        } else if self.heading_rejected_time >= settings.new_field_time {
+        } else if self.heading_rejected_time >= settings.mag_gate.relearn_time {
             // Rejected for long: trust the magnetometer again until its innovations are normal.
             true
         } else {
@@ -439,15 +431,20 @@ impl Policy {
         }
     }
 
-    /// Seeds the magnetometer reference from the initialising sample.
-    pub fn initialise(&mut self, settings: &FusionSettings, q: Quat, mag: Option<Vec3>) {
-        if let Some(m) = mag {
-            let norm = m.length();
-            if norm > 0.0 {
-                self.gate.check(norm, dip(q, m, settings.frame), settings);
+    /// Starts afresh from the initialising sample, which also seeds the magnetic reference: the
+    /// gate would otherwise learn the dip only once "down" is known to 1° (3σ within its 3°),
+    /// which a filter in continuous motion may take long to claim. A wrong seed (a magnet at
+    /// start-up) is replaced by the gate's re-learning of a steady field.
+    pub fn initialise(&mut self, settings: &FusionSettings, acc: Vec3, mag: Option<Vec3>) {
+        *self = Self::new(settings);
+        if let (Some(m), Some(down)) = (mag, (-acc).try_normalize()) {
+            let strength = m.length();
+            if strength > 0.0 {
+                let dip = libm::asinf((m.dot(down) / strength).clamp(-1.0, 1.0));
+                self.gate
+                    .set_reference(MagneticReference::new(strength, dip));
             }
         }
-        self.since_disturbed = settings.disturbance_time;
         self.flags = Flags {
             rest: false,
             mag_disturbed: mag.is_none(),

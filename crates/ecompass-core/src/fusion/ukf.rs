@@ -76,7 +76,7 @@ impl Ukf {
             q: Quat::IDENTITY,
             bias: Vec3::ZERO,
             cov: initial_covariance(&settings, true),
-            policy: Policy::default(),
+            policy: Policy::new(&settings),
             initialised: false,
         }
     }
@@ -110,8 +110,7 @@ impl Ukf {
             self.q = q;
             self.bias = Vec3::ZERO;
             self.cov = initial_covariance(&self.settings, mag.is_some());
-            self.policy = Policy::default();
-            self.policy.initialise(&self.settings, q, mag);
+            self.policy.initialise(&self.settings, acc, mag);
             self.initialised = true;
             return Ok(self.estimate());
         }
@@ -221,9 +220,10 @@ impl Ukf {
 
     fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
         let s = self.settings;
+        let tilt_sigma = libm::sqrtf(0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]));
         let plan = self
             .policy
-            .plan(&s, self.q, self.bias, increment, gyr, acc, mag);
+            .plan(&s, self.q, self.bias, tilt_sigma, increment, gyr, acc, mag);
         if let Some(var) = plan.rest {
             self.unscented_update::<3>(
                 var,
