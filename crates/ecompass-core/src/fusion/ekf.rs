@@ -12,10 +12,14 @@
 //! use glam::Vec3;
 //!
 //! let mut ekf = Ekf::new(FusionSettings::new(200.0, Frame::Enu));
-//! // Level, x pointing north-east, 6-D (no magnetometer): heading starts at 0.
-//! let e = ekf.update(Vec3::ZERO, Vec3::new(0.0, 0.0, 9.81), None).unwrap();
-//! assert!(e.quaternion.angle_between(glam::Quat::IDENTITY) < 1e-3 || e.euler.yaw.abs() < 1e-3);
-//! assert!(e.mag_disturbed);
+//! // 6-D (no magnetometer), pitched up 10°: the first sample initialises roll and pitch, the
+//! // heading starts at 0 and is flagged as unknown.
+//! let pitch = 10f32.to_radians();
+//! let acc = Vec3::new(pitch.sin(), 0.0, pitch.cos()) * 9.81; // +g on the axes that point up
+//! let e = ekf.update(Vec3::ZERO, acc, None).unwrap();
+//! assert!((e.euler.pitch - pitch).abs() < 1e-4 && e.euler.roll.abs() < 1e-4);
+//! assert!(e.euler.yaw.abs() < 1e-4 || (e.euler.yaw - core::f32::consts::TAU).abs() < 1e-4);
+//! assert!(e.mag_disturbed && e.heading_sigma > 0.5);
 //! ```
 use super::models::{
     self, apply_correction, condition, increment, initial_covariance, initial_orientation,

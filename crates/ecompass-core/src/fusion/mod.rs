@@ -2,14 +2,26 @@
 //! and the gyroscope bias from gyroscope, accelerometer and (optionally) magnetometer.
 //!
 //! Both filters share one process model and one set of measurement models and policies
-//! ([`models`]): gyro integration; the accelerometer as a measurement of the gravity direction,
-//! down-weighted by the deviation of `|a|` from g and skipped under strong linear acceleration; the
-//! magnetometer as a *heading-only* measurement (its gain on roll and pitch is zero, so a magnet
-//! cannot tilt the estimate), gated by field strength and dip with hold, recovery and re-learning (the crate's shared
-//! [`gating::MagneticGate`](crate::gating::MagneticGate)) and by its heading innovation;
-//! rest detection ([`rest`]) that turns "the device is still" into a measurement of the gyro bias;
-//! initialisation from accelerometer and magnetometer; a 6-D mode when no magnetometer sample
-//! is given; NED and ENU.
+//! ([`models`]), written once:
+//!
+//! * gyro integration, with a process noise from the gyro's noise density, its scale error times
+//!   the turn rate, and its bias random walk;
+//! * the accelerometer as a measurement of the gravity direction, after a low-pass filter in a
+//!   quasi-inertial frame ([`models::GravityFilter`], the idea of VQF) that averages linear
+//!   acceleration out; down-weighted by the deviation of its `|a|` from g, skipped beyond
+//!   [`FusionSettings::acc_rejection`]; it never turns the heading;
+//! * the magnetometer as a *heading-only* measurement (its gain on roll and pitch is zero, so a
+//!   magnet cannot tilt the estimate), gated by field strength and dip with hold, recovery and
+//!   re-learning (the crate's shared [`MagneticGate`](crate::gating::MagneticGate)) and by its
+//!   heading innovation;
+//! * rest detection ([`rest`]) that turns "the device is still" into a measurement of the bias;
+//! * initialisation from one accelerometer (+ magnetometer) sample; a 6-D mode when no
+//!   magnetometer sample is given (the heading σ then says the heading is unknown); NED and ENU.
+//!
+//! Disturbances (linear acceleration, magnetic anomalies, the scale error) are not white: the
+//! settings give their RMS and a correlation time, and the filters weigh `N` correlated samples
+//! as what they are worth ([`FusionSettings::disturbance_time`]). The behaviour therefore does
+//! not change with the sample rate.
 //!
 //! The state is the orientation `q` (body → earth) and the gyro bias `b` (body frame, rad/s). The
 //! 6-state error is `[δθ, δb]` with `q_true = exp(δθ) ⊗ q` (the attitude error in the **earth**
