@@ -32,7 +32,7 @@
 //! ```
 use super::{rest::RestDetector, Estimate, FusionError, FusionSettings};
 use crate::conventions::{wrap_pi, EulerAngles, Frame, STANDARD_GRAVITY};
-use crate::gating::{MagneticGate, MagneticReference};
+use crate::gating::MagneticGate;
 use glam::{Mat3, Quat, Vec3};
 use nalgebra::{Matrix3, Matrix6, Vector6};
 
@@ -376,9 +376,11 @@ impl Policy {
         let mut heading = 0.0;
         let mag_var = mag.and_then(|m| {
             // The dip is measured against "down": at rest the accelerometer gives it to its noise;
-            // in motion the filter's own estimate does (not the raw accelerometer, which linear
-            // acceleration bends), its uncertainty widening the dip tolerance.
-            let (down, down_sigma) = if rest {
+            // so it does, by assumption, while the gate learns the field right after start-up
+            // (as the initialisation trusts the first accelerometer sample); in motion the
+            // filter's own estimate does (not the raw accelerometer, which linear acceleration
+            // bends), its uncertainty widening the dip tolerance.
+            let (down, down_sigma) = if rest || self.gate.reference().is_none() {
                 (-acc, settings.acc_noise / STANDARD_GRAVITY)
             } else {
                 (q.inverse() * settings.frame.down(), tilt_sigma)
@@ -431,19 +433,14 @@ impl Policy {
         }
     }
 
-    /// Starts afresh from the initialising sample, which also seeds the magnetic reference: the
-    /// gate would otherwise learn the dip only once "down" is known to 1° (3σ within its 3°),
-    /// which a filter in continuous motion may take long to claim. A wrong seed (a magnet at
-    /// start-up) is replaced by the gate's re-learning of a steady field.
+    /// Starts afresh from the initialising sample, which is also the gate's first sample for
+    /// learning the field's strength and dip.
     pub fn initialise(&mut self, settings: &FusionSettings, acc: Vec3, mag: Option<Vec3>) {
         *self = Self::new(settings);
-        if let (Some(m), Some(down)) = (mag, (-acc).try_normalize()) {
-            let strength = m.length();
-            if strength > 0.0 {
-                let dip = libm::asinf((m.dot(down) / strength).clamp(-1.0, 1.0));
-                self.gate
-                    .set_reference(MagneticReference::new(strength, dip));
-            }
+        if let Some(m) = mag {
+            let down_sigma = settings.acc_noise / STANDARD_GRAVITY;
+            // A zero field or accelerometer is simply not learnt from.
+            let _ = self.gate.update(settings.dt(), m, -acc, down_sigma);
         }
         self.flags = Flags {
             rest: false,
