@@ -287,11 +287,20 @@ fn sigma_honest<F: Filter>(motion: Motion, frame: Frame) {
     let out = run::<F>(&config, settings_for(&config));
     let n = out.len() as f32;
     let (mut h_ok, mut i_ok) = (0usize, 0usize);
+    let (mut h_ratio, mut i_ratio) = (0.0f32, 0.0f32);
     for (s, e) in &out {
         let (h, i) = errors(e.quaternion, s.orientation());
         h_ok += (h <= 2.0 * e.heading_sigma) as usize;
         i_ok += (i <= 2.0 * e.inclination_sigma) as usize;
+        h_ratio += (h / e.heading_sigma).powi(2);
+        i_ratio += (i / e.inclination_sigma).powi(2);
     }
+    // How conservative σ is: RMS of error/σ (1 for a perfectly calibrated σ).
+    println!(
+        "{frame:?}: RMS error/σ: heading {:.2}, inclination {:.2}",
+        (h_ratio / n).sqrt(),
+        (i_ratio / n).sqrt()
+    );
     let (h_frac, i_frac) = (h_ok as f32 / n, i_ok as f32 / n);
     println!(
         "{frame:?}: within 2σ: heading {:.1} %, inclination {:.1} %",
