@@ -1,31 +1,27 @@
 //! Acceptance tests of the fusion EKF and UKF against the simulator's truth.
 use ecompass_core::conventions::Frame;
-use ecompass_core::fusion::{Ekf, Estimate, FusionError, FusionSettings, Ukf};
+use ecompass_core::fusion::{Ekf, Estimate, Fusion, FusionError, FusionSettings, Ukf};
 use ecompass_core::sim::{
     AccErrors, AnomalyFrame, Disturbance, Envelope, GyroErrors, MagErrors, Motion, Pose, Sample,
     SimConfig,
 };
 use glam::{DVec3, Quat, Vec3};
 
-/// Both filters behind one interface, so every test runs on each.
-trait Filter: Clone + PartialEq + core::fmt::Debug {
+/// Both filters behind one interface (the library's [`Fusion`] plus what the tests need).
+trait Filter: Fusion + Clone + PartialEq + core::fmt::Debug {
     fn make(settings: FusionSettings) -> Self;
-    fn step(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError>;
+    fn step(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+        Fusion::update(self, gyr, acc, mag)
+    }
 }
 impl Filter for Ekf {
     fn make(settings: FusionSettings) -> Self {
         Ekf::new(settings)
     }
-    fn step(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
-        self.update(gyr, acc, mag)
-    }
 }
 impl Filter for Ukf {
     fn make(settings: FusionSettings) -> Self {
         Ukf::new(settings)
-    }
-    fn step(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
-        self.update(gyr, acc, mag)
     }
 }
 
@@ -508,4 +504,40 @@ fn the_magnetometer_never_tilts_the_estimate() {
             e.euler
         );
     }
+}
+
+fn batch_matches_per_sample<F: Filter>() {
+    let config = rest_and_poses(Frame::Enu);
+    let samples = config.simulate();
+    let gyr: Vec<Vec3> = samples.iter().map(|s| s.gyr).collect();
+    let mut acc: Vec<Vec3> = samples.iter().map(|s| s.acc).collect();
+    let mag: Vec<Vec3> = samples.iter().map(|s| s.mag).collect();
+    acc[100] = Vec3::NAN; // one bad sample: rejected, the previous orientation repeated
+    let mut out = vec![Quat::IDENTITY; samples.len()];
+    let mut batch = F::make(settings_for(&config));
+    let mut single = batch.clone();
+    assert_eq!(
+        batch.update_batch(&gyr, &acc[..10], Some(&mag), &mut out),
+        Err(FusionError::LengthMismatch)
+    );
+    assert_eq!(batch, single, "a length mismatch changes nothing");
+    assert_eq!(batch.update_batch(&gyr, &acc, Some(&mag), &mut out), Ok(1));
+    for i in 0..samples.len() {
+        let q = match single.step(gyr[i], acc[i], Some(mag[i])) {
+            Ok(e) => e.quaternion,
+            Err(_) => single.quaternion(),
+        };
+        assert_eq!(out[i], q, "sample {i}");
+    }
+    assert_eq!(out[100], out[99]);
+}
+
+#[test]
+fn ekf_batch_equals_sample_by_sample() {
+    batch_matches_per_sample::<Ekf>();
+}
+
+#[test]
+fn ukf_batch_equals_sample_by_sample() {
+    batch_matches_per_sample::<Ukf>();
 }

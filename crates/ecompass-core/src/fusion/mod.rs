@@ -217,6 +217,8 @@ pub enum FusionError {
     OutOfRange,
     /// The arithmetic of this sample did not stay finite; the sample was undone. Nothing changed.
     NumericalFailure,
+    /// [`Fusion::update_batch`] got slices of different lengths. Nothing changed.
+    LengthMismatch,
     /// The filter is not yet initialised and this accelerometer sample (near zero, free fall)
     /// cannot give the gravity direction. Nothing changed.
     CannotInitialise,
@@ -234,6 +236,7 @@ impl core::fmt::Display for FusionError {
             FusionError::NumericalFailure => {
                 f.write_str("non-finite arithmetic, sample undone (state unchanged)")
             }
+            FusionError::LengthMismatch => f.write_str("batch slices of different lengths"),
             FusionError::CannotInitialise => {
                 f.write_str("accelerometer sample too small to initialise the orientation")
             }
@@ -261,4 +264,75 @@ pub struct Estimate {
     pub mag_disturbed: bool,
     /// The last accelerometer sample was rejected as dominated by linear acceleration.
     pub accelerating: bool,
+}
+
+/// What both filters do: one sample at a time, or a whole log.
+///
+/// ```
+/// use ecompass_core::conventions::Frame;
+/// use ecompass_core::fusion::{Fusion, FusionSettings, Ukf};
+/// use glam::{Quat, Vec3};
+///
+/// // A level device at rest, 6-D: heading 0 (x north), i.e. the identity in NED.
+/// let gyr = [Vec3::ZERO; 50];
+/// let acc = [Vec3::new(0.0, 0.0, -9.81); 50];
+/// let mut out = [Quat::IDENTITY; 50];
+/// let mut ukf = Ukf::new(FusionSettings::new(50.0, Frame::Ned));
+/// let rejected = ukf.update_batch(&gyr, &acc, None, &mut out).unwrap();
+/// assert_eq!(rejected, 0);
+/// assert!(out[49].angle_between(Quat::IDENTITY) < 1e-3);
+/// ```
+pub trait Fusion {
+    /// Fuses one sample; see [`Ekf::update`].
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError>;
+
+    /// The current orientation (body → earth).
+    fn quaternion(&self) -> Quat;
+
+    /// Fuses a log: `out[i]` is the orientation after sample `i` (for a rejected sample, the
+    /// unchanged previous one; identity before initialisation). Returns how many samples were
+    /// rejected. All slices must have the same length ([`FusionError::LengthMismatch`]
+    /// otherwise, before anything is fused).
+    fn update_batch(
+        &mut self,
+        gyr: &[Vec3],
+        acc: &[Vec3],
+        mag: Option<&[Vec3]>,
+        out: &mut [Quat],
+    ) -> Result<usize, FusionError> {
+        let n = gyr.len();
+        if acc.len() != n || out.len() != n || mag.is_some_and(|m| m.len() != n) {
+            return Err(FusionError::LengthMismatch);
+        }
+        let mut rejected = 0;
+        for i in 0..n {
+            let m = mag.map(|m| m[i]);
+            out[i] = match self.update(gyr[i], acc[i], m) {
+                Ok(e) => e.quaternion,
+                Err(_) => {
+                    rejected += 1;
+                    self.quaternion()
+                }
+            };
+        }
+        Ok(rejected)
+    }
+}
+
+impl Fusion for Ekf {
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+        Ekf::update(self, gyr, acc, mag)
+    }
+    fn quaternion(&self) -> Quat {
+        Ekf::quaternion(self)
+    }
+}
+
+impl Fusion for Ukf {
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+        Ukf::update(self, gyr, acc, mag)
+    }
+    fn quaternion(&self) -> Quat {
+        Ukf::quaternion(self)
+    }
 }
