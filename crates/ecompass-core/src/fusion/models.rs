@@ -148,7 +148,9 @@ pub fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<(), Fusio
 
 /// Whether a state is finite (the last line of defence: a sample that breaks it is undone).
 pub fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
-    q.is_finite() && bias.is_finite() && cov.iter().all(|v| v.is_finite())
+    // A NaN or infinity anywhere makes the sum non-finite (the range check on the inputs keeps
+    // finite entries far from overflow): one pass of additions instead of 36 tests.
+    q.is_finite() && bias.is_finite() && cov.sum().is_finite()
 }
 
 /// The covariance right after initialisation.
