@@ -75,6 +75,18 @@ def errors(q_est, trial):
     return rmse(total), rmse(heading), rmse(incl)
 
 
+def within_2sigma(q_est, diag, trial):
+    """Fractions of movement samples whose heading / inclination error is within ±2σ."""
+    q_ref = trial["quat"]
+    ok = trial["movement"] & np.all(np.isfinite(q_ref), axis=1)
+    e = qmul(q_est[ok], q_ref[ok] * np.array([1.0, -1.0, -1.0, -1.0]))
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    w, z = np.abs(e[:, 0]), e[:, 3]
+    heading = 2.0 * np.arctan(np.abs(z / np.maximum(w, 1e-12)))
+    incl = 2.0 * np.arccos(np.clip(np.sqrt(w ** 2 + z ** 2), 0.0, 1.0))
+    return float(np.mean(heading <= 2 * diag[ok, 0])), float(np.mean(incl <= 2 * diag[ok, 1]))
+
+
 def run_vqf(trial):
     from vqf import VQF
     t0 = time.perf_counter()
@@ -128,6 +140,8 @@ def main():
     ap.add_argument("--no-build", action="store_true", help="use the already built example")
     ap.add_argument("--param", action="append", default=[], help="override a setting: key=value")
     ap.add_argument("--only", default="ekf,ukf,vqf,fusion", help="comma list of estimators")
+    ap.add_argument("--sigma", action="store_true",
+                    help="also report how often the EKF/UKF error is within ±2σ (heading, inclination)")
     args = ap.parse_args()
     data_dir = args.data or find_data()
     only = args.only.split(",")
@@ -139,6 +153,7 @@ def main():
                        cwd=ROOT, check=True)
 
     results = {}  # name -> list of (total, heading, incl)
+    sigmas = {}  # name -> list of (heading fraction, inclination fraction) within 2σ
     times = {}  # name -> (seconds, samples)
     with tempfile.TemporaryDirectory() as tmp:
         for name in trials:
@@ -154,11 +169,16 @@ def main():
                     if f not in only:
                         continue
                     outp = os.path.join(tmp, f"{short}_{f}.out")
-                    res = subprocess.run(cmd + ["--filter", f, "--out", outp], check=True,
+                    diag = os.path.join(tmp, f"{short}_{f}.diag")
+                    extra = ["--diag", diag] if args.sigma else []
+                    res = subprocess.run(cmd + ["--filter", f, "--out", outp] + extra, check=True,
                                          capture_output=True, text=True)
                     secs = float(res.stdout.split()[0])
                     q = np.fromfile(outp, dtype="<f4").reshape(-1, 4).astype(np.float64)
                     ests[f.upper()] = (q, secs)
+                    if args.sigma:
+                        d = np.fromfile(diag, dtype="<f4").reshape(-1, 8).astype(np.float64)
+                        sigmas.setdefault(f.upper(), []).append(within_2sigma(q, d, trial))
             if "vqf" in only:
                 ests["VQF"] = run_vqf(trial)
             if "fusion" in only:
@@ -180,6 +200,15 @@ def main():
     means = {k: np.mean(np.array(results[k]), axis=0) for k in names}
     print("| **mean** | " + " | ".join(f"**{m[0]:.2f} / {m[1]:.2f} / {m[2]:.2f}**" for m in means.values()) + " |")
     print("| time per sample | " + " | ".join(f"{1e9 * times[k][0] / times[k][1]:.0f} ns" for k in names) + " |")
+    if sigmas:
+        print("\nError within ±2σ (heading / inclination), % of movement samples\n")
+        print("| trial | " + " | ".join(sigmas) + " |")
+        print("|---|" + "---|" * len(sigmas))
+        for i, t in enumerate(short_names):
+            print(f"| {t} | " + " | ".join(f"{100 * v[i][0]:.1f} / {100 * v[i][1]:.1f}" for v in sigmas.values()) + " |")
+        print("| **mean** | " + " | ".join(
+            f"**{100 * np.mean([x[0] for x in v]):.1f} / {100 * np.mean([x[1] for x in v]):.1f}**"
+            for v in sigmas.values()) + " |")
     if "VQF" in means:
         for k in ("EKF", "UKF"):
             if k in means:
