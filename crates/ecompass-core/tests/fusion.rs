@@ -242,24 +242,27 @@ fn ukf_1_m_s2_acceleration_bursts_tilt_less_than_1_deg() {
 
 // NOT MET for long pushes: a horizontal 1 m/s² held for 3 s (a 3 m/s velocity change, more a
 // sprint than a burst) barely changes |a| and reads, to the accelerometer, as a 5.8° tilt; part
-// of it is taken for a gyro bias. Measured worst tilt: EKF 2.45°, UKF 2.36° (NED). Kept at the
+// of it is taken for a gyro bias. Measured worst tilt (NED / ENU): EKF 2.45° / 2.88°, UKF
+// 2.36° / 2.23° (VQF 2.1.2 on the same ENU samples: 3.71°; on the 1 s bursts: 1.09°). Kept at the
 // issue's 1° bar and ignored, so it stays visible: `cargo test -- --ignored`.
 #[test]
-#[ignore = "not met for 3 s pushes: worst tilt 2.45° (EKF) > 1°, see the fusion note"]
+#[ignore = "not met for 3 s pushes: worst tilt 2.45° / 2.88° (EKF) > 1°, see the fusion note"]
 fn ekf_1_m_s2_pushes_of_3_s_tilt_less_than_1_deg() {
-    for frame in [Frame::Ned, Frame::Enu] {
-        let worst = acceleration_bursts::<Ekf>(frame, 3.0);
-        assert!(worst < 1.0, "{frame:?}: tilt error {worst}°");
-    }
+    let worst = [Frame::Ned, Frame::Enu].map(|frame| acceleration_bursts::<Ekf>(frame, 3.0));
+    assert!(
+        worst.iter().all(|w| *w < 1.0),
+        "tilt error (NED, ENU) {worst:?}°"
+    );
 }
 
 #[test]
-#[ignore = "not met for 3 s pushes: worst tilt 2.36° (UKF) > 1°, see the fusion note"]
+#[ignore = "not met for 3 s pushes: worst tilt 2.36° / 2.23° (UKF) > 1°, see the fusion note"]
 fn ukf_1_m_s2_pushes_of_3_s_tilt_less_than_1_deg() {
-    for frame in [Frame::Ned, Frame::Enu] {
-        let worst = acceleration_bursts::<Ukf>(frame, 3.0);
-        assert!(worst < 1.0, "{frame:?}: tilt error {worst}°");
-    }
+    let worst = [Frame::Ned, Frame::Enu].map(|frame| acceleration_bursts::<Ukf>(frame, 3.0));
+    assert!(
+        worst.iter().all(|w| *w < 1.0),
+        "tilt error (NED, ENU) {worst:?}°"
+    );
 }
 
 fn sigma_honest<F: Filter>(motion: Motion, frame: Frame) {
@@ -540,4 +543,23 @@ fn ekf_batch_equals_sample_by_sample() {
 #[test]
 fn ukf_batch_equals_sample_by_sample() {
     batch_matches_per_sample::<Ukf>();
+}
+
+#[test]
+fn invalid_settings_are_a_typed_error_not_nan() {
+    let mut bad = FusionSettings::new(0.0, Frame::Ned);
+    assert!(!bad.is_valid());
+    let acc = Vec3::new(0.0, 0.0, -9.81);
+    let mut ekf = Ekf::new(bad);
+    assert_eq!(
+        ekf.update(Vec3::ZERO, acc, None),
+        Err(FusionError::InvalidSettings)
+    );
+    bad = FusionSettings::new(100.0, Frame::Ned);
+    bad.acc_noise = f32::NAN;
+    let mut ukf = Ukf::new(bad);
+    assert_eq!(
+        ukf.update(Vec3::ZERO, acc, None),
+        Err(FusionError::InvalidSettings)
+    );
 }

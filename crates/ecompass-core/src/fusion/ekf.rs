@@ -39,6 +39,8 @@ pub struct Ekf {
     cov: Covariance,
     policy: Policy,
     initialised: bool,
+    /// `settings.is_valid()`, checked once.
+    valid: bool,
 }
 
 impl Ekf {
@@ -51,6 +53,7 @@ impl Ekf {
             cov: initial_covariance(&settings, true),
             policy: Policy::new(&settings),
             initialised: false,
+            valid: settings.is_valid(),
         }
     }
 
@@ -80,6 +83,9 @@ impl Ekf {
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Result<Estimate, FusionError> {
+        if !self.valid {
+            return Err(FusionError::InvalidSettings);
+        }
         models::check_sample(gyr, acc, mag)?;
         if !self.initialised {
             let q = initial_orientation(acc, mag, self.settings.frame)

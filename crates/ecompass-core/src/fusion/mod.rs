@@ -202,6 +202,8 @@ impl FusionSettings {
             && self.sample_rate > 0.0
             && self.declination.is_finite()
             && values.iter().all(|v| v.is_finite() && *v >= 0.0)
+            // `f32::INFINITY` is allowed here: never re-learn a new field.
+            && self.mag_gate.relearn_time >= 0.0
             && self.acc_noise + self.linear_acceleration_allowance > 0.0
             && self.mag_noise + self.mag_disturbance_allowance > 0.0
     }
@@ -217,6 +219,9 @@ pub enum FusionError {
     OutOfRange,
     /// The arithmetic of this sample did not stay finite; the sample was undone. Nothing changed.
     NumericalFailure,
+    /// The settings fail [`FusionSettings::is_valid`] (a non-positive rate, a negative or
+    /// non-finite noise, ...): the filter does nothing until built with valid ones.
+    InvalidSettings,
     /// [`Fusion::update_batch`] got slices of different lengths. Nothing changed.
     LengthMismatch,
     /// The filter is not yet initialised and this accelerometer sample (near zero, free fall)
@@ -236,6 +241,7 @@ impl core::fmt::Display for FusionError {
             FusionError::NumericalFailure => {
                 f.write_str("non-finite arithmetic, sample undone (state unchanged)")
             }
+            FusionError::InvalidSettings => f.write_str("invalid fusion settings"),
             FusionError::LengthMismatch => f.write_str("batch slices of different lengths"),
             FusionError::CannotInitialise => {
                 f.write_str("accelerometer sample too small to initialise the orientation")

@@ -44,6 +44,8 @@ pub struct Ukf {
     cov: Covariance,
     policy: Policy,
     initialised: bool,
+    /// `settings.is_valid()`, checked once.
+    valid: bool,
 }
 
 /// The error offsets `±√(n·P)` columns of the sigma points.
@@ -78,6 +80,7 @@ impl Ukf {
             cov: initial_covariance(&settings, true),
             policy: Policy::new(&settings),
             initialised: false,
+            valid: settings.is_valid(),
         }
     }
 
@@ -103,6 +106,9 @@ impl Ukf {
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Result<Estimate, FusionError> {
+        if !self.valid {
+            return Err(FusionError::InvalidSettings);
+        }
         models::check_sample(gyr, acc, mag)?;
         if !self.initialised {
             let q = initial_orientation(acc, mag, self.settings.frame)
