@@ -11,9 +11,10 @@
 //! | magnetometer (heading only) | [`heading_residual`]: the rotation about the vertical that carries the horizontal field onto magnetic north | `δθ_z` |
 //! | rest (zero rate) | `ω − b` | `δb` |
 //!
-//! The UKF evaluates the same residuals at its sigma points. Policies: [`Policy`] decides per
-//! sample which measurements are used and with what variance (accelerometer trust from `|a|`,
-//! magnetometer gating by norm, dip and innovation, rest detection).
+//! The UKF evaluates the same residuals at its sigma points. The policies (crate-internal, shared
+//! by both filters) decide per sample which measurements are used and with what variance:
+//! accelerometer trust from the filtered `|a|`, magnetometer gating by strength, dip and heading
+//! innovation, rest detection.
 //!
 //! ```
 //! use ecompass_core::conventions::{specific_force_at_rest, EarthField, EulerAngles, Frame};
@@ -40,7 +41,7 @@ use nalgebra::{Matrix3, Matrix6, Vector6};
 pub type Covariance = Matrix6<f32>;
 
 /// glam → nalgebra (the one place where the two meet).
-pub fn to_na(m: Mat3) -> Matrix3<f32> {
+pub(crate) fn to_na(m: Mat3) -> Matrix3<f32> {
     Matrix3::from_column_slice(&m.to_cols_array())
 }
 
@@ -132,7 +133,7 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
 
 /// Checks one sample: finite and within physical range (the limits keep every intermediate
 /// product, e.g. `|a|²`, far from f32 overflow).
-pub fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<(), FusionError> {
+pub(crate) fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<(), FusionError> {
     let finite = gyr.is_finite() && acc.is_finite() && mag.is_none_or(|m| m.is_finite());
     if !finite {
         return Err(FusionError::NonFiniteInput);
@@ -147,14 +148,14 @@ pub fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<(), Fusio
 }
 
 /// Whether a state is finite (the last line of defence: a sample that breaks it is undone).
-pub fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
+pub(crate) fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
     // A NaN or infinity anywhere makes the sum non-finite (the range check on the inputs keeps
     // finite entries far from overflow): one pass of additions instead of 36 tests.
     q.is_finite() && bias.is_finite() && cov.sum().is_finite()
 }
 
 /// The covariance right after initialisation.
-pub fn initial_covariance(settings: &FusionSettings, with_mag: bool) -> Covariance {
+pub(crate) fn initial_covariance(settings: &FusionSettings, with_mag: bool) -> Covariance {
     let tilt = settings.initial_tilt_sigma * settings.initial_tilt_sigma;
     // Without a magnetometer the heading is arbitrary: say so (1 rad), rather than pretend.
     let heading = if with_mag {
@@ -167,7 +168,7 @@ pub fn initial_covariance(settings: &FusionSettings, with_mag: bool) -> Covarian
 }
 
 /// Attitude and bias process noise variances over one sample for body rate `omega` (rad/s).
-pub fn process_noise(settings: &FusionSettings, omega: Vec3) -> (f32, f32) {
+pub(crate) fn process_noise(settings: &FusionSettings, omega: Vec3) -> (f32, f32) {
     let dt = settings.dt();
     let scale = settings.gyro_scale_error * omega.length();
     // The scale error is not white: a rate error that persists for the correlation time τ has
@@ -181,7 +182,7 @@ pub fn process_noise(settings: &FusionSettings, omega: Vec3) -> (f32, f32) {
 
 /// `2τ·f`: the factor by which the per-sample variance of a disturbance of correlation time τ is
 /// inflated so that the samples within τ count as one measurement, not as `τ·f` independent ones.
-pub fn correlation(settings: &FusionSettings) -> f32 {
+pub(crate) fn correlation(settings: &FusionSettings) -> f32 {
     (2.0 * settings.disturbance_time * settings.sample_rate).max(1.0)
 }
 
@@ -191,7 +192,7 @@ pub fn correlation(settings: &FusionSettings) -> f32 {
 /// `p` is the cross-covariance of the error state with the predicted measurement (`P·Hᵀ`), `s`
 /// the innovation variance, `gain_mask` which error components this measurement may change.
 /// The correction is accumulated into `dx`.
-pub fn scalar_update(
+pub(crate) fn scalar_update(
     cov: &mut Covariance,
     dx: &mut Vector6<f32>,
     p: &Vector6<f32>,
@@ -222,7 +223,7 @@ pub fn scalar_update(
 }
 
 /// Makes the covariance exactly symmetric (after sums of outer products in f32).
-pub fn symmetrize(cov: &mut Covariance) {
+pub(crate) fn symmetrize(cov: &mut Covariance) {
     for a in 0..6 {
         for b in a + 1..6 {
             let v = 0.5 * (cov[(a, b)] + cov[(b, a)]);
@@ -233,7 +234,7 @@ pub fn symmetrize(cov: &mut Covariance) {
 }
 
 /// Keeps the covariance's diagonal positive (f32 round-off).
-pub fn condition(cov: &mut Covariance) {
+pub(crate) fn condition(cov: &mut Covariance) {
     for i in 0..6 {
         let floor = if i < 3 { 1e-12 } else { 1e-16 };
         if cov[(i, i)].is_nan() || cov[(i, i)] <= floor {
@@ -243,11 +244,11 @@ pub fn condition(cov: &mut Covariance) {
 }
 
 /// Gain masks: the accelerometer must not turn the heading, the magnetometer must not tilt.
-pub const TILT_MASK: [bool; 6] = [true, true, false, true, true, true];
+pub(crate) const TILT_MASK: [bool; 6] = [true, true, false, true, true, true];
 /// See [`TILT_MASK`].
-pub const HEADING_MASK: [bool; 6] = [false, false, true, true, true, true];
+pub(crate) const HEADING_MASK: [bool; 6] = [false, false, true, true, true, true];
 /// The rest measurement may correct everything.
-pub const FULL_MASK: [bool; 6] = [true; 6];
+pub(crate) const FULL_MASK: [bool; 6] = [true; 6];
 
 /// Low-pass filter of the specific force in a quasi-inertial frame (the idea of VQF, Laidig &
 /// Seel 2023): rotated by the gyro-only orientation `q_I`, the accelerometer reads gravity plus a
@@ -286,7 +287,7 @@ impl GravityFilter {
 
 /// Which measurements one sample provides, and their variances.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Plan {
+pub(crate) struct Plan {
     /// Variance of each component of the zero-rate residual `ω − b`, (rad/s)², when at rest.
     pub rest: Option<f32>,
     /// Variance of each tilt residual component, rad², unless rejected.
@@ -303,7 +304,7 @@ pub struct Plan {
 /// (the crate's shared [`MagneticGate`]: field strength and dip against a learnt reference,
 /// hold, recovery and re-learning of a new steady field).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Policy {
+pub(crate) struct Policy {
     rest: RestDetector,
     gravity: GravityFilter,
     gate: MagneticGate,
@@ -317,7 +318,7 @@ pub struct Policy {
 
 /// Rest and disturbance flags of the last sample.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Flags {
+pub(crate) struct Flags {
     /// At rest.
     pub rest: bool,
     /// Magnetometer not used (disturbed or absent).
@@ -453,14 +454,14 @@ impl Policy {
 }
 
 /// Applies an error-state correction `dx` to orientation and bias.
-pub fn apply_correction(q: Quat, bias: Vec3, dx: &Vector6<f32>) -> (Quat, Vec3) {
+pub(crate) fn apply_correction(q: Quat, bias: Vec3, dx: &Vector6<f32>) -> (Quat, Vec3) {
     let dtheta = Vec3::new(dx[0], dx[1], dx[2]);
     let db = Vec3::new(dx[3], dx[4], dx[5]);
     ((exp(dtheta) * q).normalize(), bias + db)
 }
 
 /// The public estimate from the state.
-pub fn estimate(
+pub(crate) fn estimate(
     settings: &FusionSettings,
     q: Quat,
     bias: Vec3,
