@@ -241,8 +241,8 @@ fn ukf_1_m_s2_acceleration_bursts_tilt_less_than_1_deg() {
 }
 
 // NOT MET for long pushes: a horizontal 1 m/s² held for 3 s (a 3 m/s velocity change, more a
-// sprint than a burst) barely changes |a| and reads, to the accelerometer, as a 5.8° tilt; part
-// of it is taken for a gyro bias. Measured worst tilt (NED / ENU): EKF 2.45° / 2.88°, UKF
+// sprint than a burst) barely changes |a| and reads, to the accelerometer, as a 5.8° tilt that the
+// 3 s low-pass does not average out; the filter follows part of it. Measured worst tilt (NED / ENU): EKF 2.45° / 2.88°, UKF
 // 2.36° / 2.23° (VQF 2.1.2 on the same ENU samples: 3.71°; on the 1 s bursts: 1.09°). Kept at the
 // issue's 1° bar and ignored, so it stays visible: `cargo test -- --ignored`.
 #[test]
