@@ -563,3 +563,31 @@ fn invalid_settings_are_a_typed_error_not_nan() {
         Err(FusionError::InvalidSettings)
     );
 }
+
+#[test]
+fn exp_and_log_are_accurate_in_f32_from_tiny_to_large_angles() {
+    use ecompass_core::fusion::models::{exp, log};
+    use glam::DQuat;
+    let axes = [
+        DVec3::new(1.0, 2.0, -0.5),
+        DVec3::new(-0.3, 0.1, 0.9),
+        DVec3::X,
+    ];
+    for axis in axes {
+        let axis = axis.normalize();
+        for angle in [
+            1e-9, 1e-6, 1e-4, 0.01, 0.1, 0.199, 0.2, 0.201, 0.5, 1.0, 2.0, 3.0,
+        ] {
+            let v = axis * angle;
+            let truth = DQuat::from_scaled_axis(v);
+            let q = exp(v.as_vec3());
+            // Component-wise against f64: the Taylor branch (< 0.2 rad) and sin/cos agree.
+            let d = (q.as_dquat() - truth).length();
+            assert!(d < 2e-7, "exp({angle}) off by {d}");
+            // log ∘ exp is the identity, relatively, also where acos(w) would lose everything.
+            let back = log(q).as_dvec3();
+            let rel = (back - v).length() / angle;
+            assert!(rel < 1e-5, "log(exp({angle})) relative error {rel}");
+        }
+    }
+}
