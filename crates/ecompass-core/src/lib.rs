@@ -10,6 +10,7 @@
 //! | [`tilt`] | roll, pitch and tilt-compensated heading from accelerometer + magnetometer |
 //! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
 //! | [`ecompass`] | the eCompass estimator: adaptive Kalman-filtered heading and tilt, σ, flags |
+//! | [`fusion`] | gyro-aided orientation: error-state EKF and USQUE UKF with gyro-bias estimation, rest detection, disturbance rejection |
 //! | `geomagnetic` (feature `wmm`) | World Magnetic Model: declination, inclination, intensity, true heading |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
@@ -38,6 +39,7 @@ extern crate std;
 pub mod calibration;
 pub mod conventions;
 pub mod ecompass;
+pub mod fusion;
 pub mod gating;
 #[cfg(feature = "wmm")]
 pub mod geomagnetic;

@@ -1,0 +1,344 @@
+//! Gyro-aided orientation: an error-state EKF and a USQUE-style UKF that estimate the orientation
+//! and the gyroscope bias from gyroscope, accelerometer and (optionally) magnetometer.
+//!
+//! Both filters share one process model and one set of measurement models and policies
+//! ([`models`]), written once:
+//!
+//! * gyro integration, with a process noise from the gyro's noise density, its scale error times
+//!   the turn rate, and its bias random walk;
+//! * the accelerometer as a measurement of the gravity direction, after a low-pass filter in a
+//!   quasi-inertial frame ([`models::GravityFilter`], the idea of VQF) that averages linear
+//!   acceleration out; down-weighted by the deviation of its `|a|` from g, skipped beyond
+//!   [`FusionSettings::acc_rejection`]; it never turns the heading;
+//! * the magnetometer as a *heading-only* measurement (its gain on roll and pitch is zero, so a
+//!   magnet cannot tilt the estimate), gated by field strength and dip with hold, recovery and
+//!   re-learning (the crate's shared [`MagneticGate`](crate::gating::MagneticGate)) and by its
+//!   heading innovation;
+//! * rest detection ([`rest`]) that turns "the device is still" into a measurement of the bias;
+//! * initialisation from one accelerometer (+ magnetometer) sample; a 6-D mode when no
+//!   magnetometer sample is given (the heading σ then says the heading is unknown); NED and ENU.
+//!
+//! Disturbances (linear acceleration, magnetic anomalies, the scale error) are not white: the
+//! settings give their RMS and a correlation time, and the filters weigh `N` correlated samples
+//! as what they are worth ([`FusionSettings::disturbance_time`]). The behaviour therefore does
+//! not change with the sample rate.
+//!
+//! The state is the orientation `q` (body → earth) and the gyro bias `b` (body frame, rad/s). The
+//! 6-state error is `[δθ, δb]` with `q_true = exp(δθ) ⊗ q` (the attitude error in the **earth**
+//! frame): its vertical component is the heading error and its horizontal components the
+//! inclination error, so the reported σ come straight from the covariance.
+//!
+//! ```
+//! use ecompass_core::conventions::{specific_force_at_rest, EarthField, EulerAngles, Frame};
+//! use ecompass_core::fusion::{Ekf, FusionSettings};
+//! use glam::Vec3;
+//!
+//! let frame = Frame::Ned;
+//! let mut ekf = Ekf::new(FusionSettings::new(100.0, frame));
+//! // A resting device, heading 30°, whose gyroscope has a 0.5 °/s bias on z.
+//! let q = EulerAngles { roll: 0.0, pitch: 0.0, yaw: 30f32.to_radians() }.to_quat(frame);
+//! let acc = specific_force_at_rest(q, frame);
+//! let mag = q.inverse() * EarthField::default().vector(frame);
+//! let gyr = Vec3::new(0.0, 0.0, 0.5f32.to_radians());
+//! for _ in 0..1000 {
+//!     ekf.update(gyr, acc, Some(mag)).unwrap();
+//! }
+//! let estimate = ekf.estimate();
+//! assert!(estimate.rest);
+//! assert!((estimate.euler.yaw.to_degrees() - 30.0).abs() < 0.5);
+//! assert!((estimate.gyro_bias.z.to_degrees() - 0.5).abs() < 0.05);
+//! // A non-finite sample is rejected and changes nothing.
+//! assert!(ekf.update(Vec3::NAN, acc, Some(mag)).is_err());
+//! assert_eq!(ekf.estimate(), estimate);
+//! ```
+use crate::conventions::{EulerAngles, Frame};
+use crate::gating::MagneticGateSettings;
+use glam::{Quat, Vec3};
+
+pub mod ekf;
+pub mod models;
+pub mod rest;
+pub mod ukf;
+
+pub use ekf::Ekf;
+pub use ukf::Ukf;
+
+const DEG: f32 = core::f32::consts::PI / 180.0;
+
+/// Settings of both filters. Every field is a physical quantity of the sensors or of the motion;
+/// [`FusionSettings::new`] gives defaults for a consumer-grade MEMS IMU.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FusionSettings {
+    /// Sample rate of the fused samples, Hz.
+    pub sample_rate: f32,
+    /// Earth and body frame of inputs and outputs.
+    pub frame: Frame,
+    /// Gyroscope angle random walk (white-noise density), rad/s/√Hz. MEMS gyros: 0.004–0.015 °/s/√Hz.
+    pub gyro_noise_density: f32,
+    /// Gyroscope rate error that grows with the turn rate (scale factor, misalignment and
+    /// g-sensitivity together), dimensionless fraction of `|ω|`. Modelled as extra attitude
+    /// process noise while the device turns, correlated over
+    /// [`disturbance_time`](Self::disturbance_time).
+    pub gyro_scale_error: f32,
+    /// Gyroscope bias random walk (bias stability), rad/s/√s.
+    pub gyro_bias_random_walk: f32,
+    /// Standard deviation of the gyroscope bias before anything is learnt, rad/s.
+    pub gyro_bias_sigma: f32,
+    /// Accelerometer white noise, standard deviation of one sample, m/s².
+    pub acc_noise: f32,
+    /// Linear acceleration left after the low-pass filter (a velocity change over the filter
+    /// time), m/s² (RMS): extra measurement noise of the gravity direction, correlated over
+    /// [`acc_filter_time`](Self::acc_filter_time).
+    pub linear_acceleration_allowance: f32,
+    /// Time constant of the low-pass filter of the specific force in a quasi-inertial frame, s
+    /// (see [`models::GravityFilter`]): linear accelerations shorter than this average out.
+    pub acc_filter_time: f32,
+    /// Deviation of the filtered `|a|` from g, m/s², above which the accelerometer sample is not used at all.
+    pub acc_rejection: f32,
+    /// Magnetometer white noise, standard deviation of one sample, µT.
+    pub mag_noise: f32,
+    /// Typical residual magnetic error after calibration (small anomalies, soft iron left over),
+    /// µT (RMS): extra measurement noise of the heading, correlated over
+    /// [`disturbance_time`](Self::disturbance_time).
+    pub mag_disturbance_allowance: f32,
+    /// Correlation time of the disturbances, s: how long a linear acceleration, a magnetic anomaly
+    /// or a gyro scale error keeps its direction. A disturbance of RMS σ and correlation time τ
+    /// weighs like white noise of density `σ·√(2τ)`, so `N` samples within τ do not count as `N`
+    /// independent measurements (and the filter behaves the same at any sample rate).
+    pub disturbance_time: f32,
+    /// Magnetic declination, rad, east positive: with it the heading is true, without it magnetic.
+    pub declination: f32,
+    /// Magnetic disturbance gate: field strength and dip tolerances, learning, recovery and
+    /// re-learning times (the shared [`MagneticGateSettings`]; its `relearn_time` also ends a
+    /// rejection by the heading innovation gate).
+    pub mag_gate: MagneticGateSettings,
+    /// Heading innovation, in standard deviations of its real spread (heading σ, magnetometer noise
+    /// and disturbance allowance), above which a magnetometer sample is treated as disturbed
+    /// even if its norm and dip look right.
+    pub heading_gate: f32,
+    /// Gyroscope deviation from its recent mean below which the device may be at rest, rad/s.
+    pub rest_gyro_threshold: f32,
+    /// Accelerometer deviation from its recent mean below which the device may be at rest, m/s².
+    pub rest_acc_threshold: f32,
+    /// Time both deviations must stay below their thresholds before the device counts as at rest, s.
+    pub rest_time: f32,
+    /// Standard deviation of the angular rate of a device "at rest" (tremor, vibration of the
+    /// table), rad/s, per sample: the noise of the zero-rate measurement of the gyro bias on top of
+    /// the gyro's own noise.
+    pub rest_rate_allowance: f32,
+    /// Standard deviation of roll and pitch right after initialisation from one sample, rad.
+    pub initial_tilt_sigma: f32,
+    /// Standard deviation of the heading right after initialisation from one sample, rad.
+    pub initial_heading_sigma: f32,
+}
+
+impl FusionSettings {
+    /// Defaults for a consumer MEMS IMU sampled at `sample_rate` Hz in `frame`.
+    pub fn new(sample_rate: f32, frame: Frame) -> Self {
+        Self {
+            sample_rate,
+            frame,
+            gyro_noise_density: 0.01 * DEG,
+            gyro_scale_error: 0.005,
+            gyro_bias_random_walk: 0.001 * DEG,
+            gyro_bias_sigma: 1.0 * DEG,
+            acc_noise: 0.05,
+            linear_acceleration_allowance: 0.5,
+            acc_filter_time: 3.0,
+            acc_rejection: 3.0,
+            mag_noise: 0.5,
+            mag_disturbance_allowance: 3.0,
+            disturbance_time: 1.0,
+            declination: 0.0,
+            // 10 % of a 50 µT field: wider than the gyro-less eCompass's 2.5 µT, because here the
+            // gyro carries the heading, the disturbance allowance down-weights a bent field and
+            // the heading innovation gate catches what turns it.
+            mag_gate: MagneticGateSettings {
+                field_strength_tolerance: 5.0,
+                ..MagneticGateSettings::default()
+            },
+            heading_gate: 3.0,
+            rest_gyro_threshold: 2.0 * DEG,
+            rest_acc_threshold: 0.5,
+            rest_time: 1.5,
+            rest_rate_allowance: 0.02 * DEG,
+            initial_tilt_sigma: 5.0 * DEG,
+            initial_heading_sigma: 15.0 * DEG,
+        }
+    }
+
+    /// Sample period, s.
+    pub fn dt(&self) -> f32 {
+        1.0 / self.sample_rate
+    }
+
+    /// Whether every field is finite and every noise is non-negative (the rate positive).
+    pub fn is_valid(&self) -> bool {
+        let values = [
+            self.gyro_noise_density,
+            self.gyro_scale_error,
+            self.gyro_bias_random_walk,
+            self.gyro_bias_sigma,
+            self.acc_noise,
+            self.linear_acceleration_allowance,
+            self.acc_filter_time,
+            self.acc_rejection,
+            self.mag_noise,
+            self.mag_disturbance_allowance,
+            self.disturbance_time,
+            self.mag_gate.field_strength_tolerance,
+            self.mag_gate.dip_tolerance,
+            self.mag_gate.learning_time,
+            self.mag_gate.recovery_time,
+            self.heading_gate,
+            self.rest_gyro_threshold,
+            self.rest_acc_threshold,
+            self.rest_time,
+            self.rest_rate_allowance,
+            self.initial_tilt_sigma,
+            self.initial_heading_sigma,
+        ];
+        self.sample_rate.is_finite()
+            && self.sample_rate > 0.0
+            && self.declination.is_finite()
+            && values.iter().all(|v| v.is_finite() && *v >= 0.0)
+            // `f32::INFINITY` is allowed here: never re-learn a new field.
+            && self.mag_gate.relearn_time >= 0.0
+            && self.acc_noise + self.linear_acceleration_allowance > 0.0
+            && self.mag_noise + self.mag_disturbance_allowance > 0.0
+    }
+}
+
+/// Why a sample was not used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FusionError {
+    /// A gyroscope, accelerometer or magnetometer component is NaN or infinite. Nothing changed.
+    NonFiniteInput,
+    /// A reading is finite but beyond any physical range (|ω| > 10⁴ rad/s, |a| > 10⁵ m/s²,
+    /// |m| > 10⁶ µT). Nothing changed.
+    OutOfRange,
+    /// The arithmetic of this sample did not stay finite; the sample was undone. Nothing changed.
+    NumericalFailure,
+    /// The settings fail [`FusionSettings::is_valid`] (a non-positive rate, a negative or
+    /// non-finite noise, ...): the filter does nothing until built with valid ones.
+    InvalidSettings,
+    /// [`Fusion::update_batch`] got slices of different lengths. Nothing changed.
+    LengthMismatch,
+    /// The filter is not yet initialised and this accelerometer sample (near zero, free fall)
+    /// cannot give the gravity direction. Nothing changed.
+    CannotInitialise,
+}
+
+impl core::fmt::Display for FusionError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            FusionError::NonFiniteInput => {
+                f.write_str("non-finite sensor sample (state unchanged)")
+            }
+            FusionError::OutOfRange => {
+                f.write_str("sensor sample beyond any physical range (state unchanged)")
+            }
+            FusionError::NumericalFailure => {
+                f.write_str("non-finite arithmetic, sample undone (state unchanged)")
+            }
+            FusionError::InvalidSettings => f.write_str("invalid fusion settings"),
+            FusionError::LengthMismatch => f.write_str("batch slices of different lengths"),
+            FusionError::CannotInitialise => {
+                f.write_str("accelerometer sample too small to initialise the orientation")
+            }
+        }
+    }
+}
+
+/// What the filter knows after a sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// Orientation, rotating body vectors into the earth frame of the settings.
+    pub quaternion: Quat,
+    /// Roll, pitch and heading (`yaw`), rad.
+    pub euler: EulerAngles,
+    /// Standard deviation of the heading, rad.
+    pub heading_sigma: f32,
+    /// Standard deviation of the inclination (the tilt error's magnitude: `√(σ_x² + σ_y²)` of
+    /// the horizontal attitude error), rad.
+    pub inclination_sigma: f32,
+    /// Estimated gyroscope bias, body frame, rad/s (subtracted from the readings).
+    pub gyro_bias: Vec3,
+    /// The device is at rest (the gyro bias is being learnt from the zero rate).
+    pub rest: bool,
+    /// The last magnetometer sample was rejected as disturbed (or there was none).
+    pub mag_disturbed: bool,
+    /// The last accelerometer sample was rejected as dominated by linear acceleration.
+    pub accelerating: bool,
+}
+
+/// What both filters do: one sample at a time, or a whole log.
+///
+/// ```
+/// use ecompass_core::conventions::Frame;
+/// use ecompass_core::fusion::{Fusion, FusionSettings, Ukf};
+/// use glam::{Quat, Vec3};
+///
+/// // A level device at rest, 6-D: heading 0 (x north), i.e. the identity in NED.
+/// let gyr = [Vec3::ZERO; 50];
+/// let acc = [Vec3::new(0.0, 0.0, -9.81); 50];
+/// let mut out = [Quat::IDENTITY; 50];
+/// let mut ukf = Ukf::new(FusionSettings::new(50.0, Frame::Ned));
+/// let rejected = ukf.update_batch(&gyr, &acc, None, &mut out).unwrap();
+/// assert_eq!(rejected, 0);
+/// assert!(out[49].angle_between(Quat::IDENTITY) < 1e-3);
+/// ```
+pub trait Fusion {
+    /// Fuses one sample; see [`Ekf::update`].
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError>;
+
+    /// The current orientation (body → earth).
+    fn quaternion(&self) -> Quat;
+
+    /// Fuses a log: `out[i]` is the orientation after sample `i` (for a rejected sample, the
+    /// unchanged previous one; identity before initialisation). Returns how many samples were
+    /// rejected. All slices must have the same length ([`FusionError::LengthMismatch`]
+    /// otherwise, before anything is fused).
+    fn update_batch(
+        &mut self,
+        gyr: &[Vec3],
+        acc: &[Vec3],
+        mag: Option<&[Vec3]>,
+        out: &mut [Quat],
+    ) -> Result<usize, FusionError> {
+        let n = gyr.len();
+        if acc.len() != n || out.len() != n || mag.is_some_and(|m| m.len() != n) {
+            return Err(FusionError::LengthMismatch);
+        }
+        let mut rejected = 0;
+        for i in 0..n {
+            let m = mag.map(|m| m[i]);
+            out[i] = match self.update(gyr[i], acc[i], m) {
+                Ok(e) => e.quaternion,
+                Err(_) => {
+                    rejected += 1;
+                    self.quaternion()
+                }
+            };
+        }
+        Ok(rejected)
+    }
+}
+
+impl Fusion for Ekf {
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+        Ekf::update(self, gyr, acc, mag)
+    }
+    fn quaternion(&self) -> Quat {
+        Ekf::quaternion(self)
+    }
+}
+
+impl Fusion for Ukf {
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+        Ukf::update(self, gyr, acc, mag)
+    }
+    fn quaternion(&self) -> Quat {
+        Ukf::quaternion(self)
+    }
+}
