@@ -1,10 +1,11 @@
 //! Python bindings of ecompass: a thin layer over `ecompass-core`. numpy in, numpy out, the loops
-//! in Rust with the GIL released. Validation of every array happens in [`arrays`].
+//! in Rust with the GIL released. Validation of every array happens in the `arrays` module.
 use pyo3::prelude::*;
 
 mod arrays;
 mod calibration;
 mod compass;
+mod fusion;
 mod geomagnetic;
 mod orientation;
 mod params;
@@ -25,6 +26,8 @@ fn _ecompass(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<calibration::PyMagCalibration>()?;
     m.add_class::<calibration::PyMagCalibrator>()?;
     m.add_class::<compass::PyECompass>()?;
+    m.add_class::<fusion::PyEkf>()?;
+    m.add_class::<fusion::PyUkf>()?;
     m.add_class::<geomagnetic::PyMagneticField>()?;
     m.add_function(wrap_pyfunction!(geomagnetic::magnetic_field, m)?)?;
     Ok(())

@@ -98,3 +98,57 @@ def test_magnetic_field_matches_the_official_wmm2025_test_value():
         ecompass.magnetic_field(95.0, 0.0)
     with pytest.raises(ValueError, match="date"):
         ecompass.magnetic_field(10.0, 0.0, 0.0, 2040.0)
+
+
+@pytest.mark.parametrize("cls", [ecompass.Ekf, ecompass.Ukf])
+@pytest.mark.parametrize("frame", ["NED", "ENU"])
+def test_fusion_filters_track_the_truth_and_learn_the_gyro_bias(cls, frame):
+    # A residual bias after start-up calibration; larger ones in motion converge slowly (see the
+    # core's fusion tests and BENCHMARKS.md).
+    bias = np.radians([0.3, -0.2, 0.15])
+    log = ecompass.simulate("walk", duration=40.0, sample_rate=100.0, frame=frame, mag_noise=0.5, acc_noise=0.05, gyr_noise=0.003, gyr_bias=bias, heading=300.0, seed=4)
+    f = cls(100.0, frame)
+    out = f.update_batch(log["gyr"], log["acc"], log["mag"], details=True)
+    err = wrap(out["heading"] - log["heading"])[500:]
+    assert rms(err) < 2.0, rms(err)
+    raw = wrap(ecompass.tilt_heading(log["acc"], log["mag"], frame=frame) - log["heading"])[500:]
+    assert rms(err) < 0.5 * rms(raw)
+    assert f.gyro_bias is not None
+    # Roll/pitch-axis bias is seen through gravity; the vertical one only through the heading,
+    # which converges more slowly in motion (a known limit, see the closing notes).
+    assert np.degrees(np.abs(np.asarray(f.gyro_bias) - log["gyro_bias"][-1]))[:2].max() < 0.1
+    assert np.all(np.isfinite(out["quat"])) and np.all(out["heading_sigma"] > 0)
+
+
+@pytest.mark.parametrize("cls", [ecompass.Ekf, ecompass.Ukf])
+def test_fusion_without_magnetometer_and_in_chunks(cls):
+    log = ecompass.simulate("tumble", duration=10.0, sample_rate=100.0, acc_noise=0.05, gyr_noise=0.003)
+    whole = cls(100.0).update_batch(log["gyr"], log["acc"])
+    f = cls(100.0)
+    parts = [f.update_batch(log["gyr"][i : i + 250], log["acc"][i : i + 250], None) for i in range(0, 1000, 250)]
+    np.testing.assert_array_equal(np.vstack(parts), whole)
+    # 6-D: the tilt is right even though the heading is free.
+    q = whole[-1]
+    w, x, y, z = q
+    down_body = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z])
+    true_down = -log["acc"][-1] / np.linalg.norm(log["acc"][-1])
+    assert np.degrees(np.arccos(np.clip(down_body @ true_down, -1, 1))) < 3.0
+
+
+@pytest.mark.parametrize("cls", [ecompass.Ekf, ecompass.Ukf])
+def test_fusion_bad_input(cls):
+    log = ecompass.simulate("walk", duration=2.0, sample_rate=50.0)
+    f = cls(50.0)
+    f.update_batch(log["gyr"][:50], log["acc"][:50], log["mag"][:50])
+    before = f.quat
+    gyr = log["gyr"][50:].copy()
+    gyr[7, 1] = np.inf
+    with pytest.raises(ValueError, match="row 7"):
+        f.update_batch(gyr, log["acc"][50:], log["mag"][50:])
+    assert f.quat == before
+    held = f.update_batch(gyr, log["acc"][50:], log["mag"][50:], skip_invalid=True, details=True)
+    assert held["rejected"].sum() == 1 and np.isfinite(held["quat"]).all()
+    with pytest.raises(ValueError, match="same number of rows"):
+        f.update_batch(log["gyr"], log["acc"][:10])
+    with pytest.raises(ValueError, match="gyro_noise_density"):
+        cls(50.0, gyro_noise_density=-1.0)

@@ -16,6 +16,7 @@ True
 from ._ecompass import (
     STANDARD_GRAVITY,
     ECompass,
+    Ekf,
     MagCalibration,
     MagCalibrator,
     MagneticField,
@@ -25,11 +26,13 @@ from ._ecompass import (
     magnetic_field,
     simulate,
     tilt_heading,
+    Ukf,
 )
 
 __all__ = [
     "STANDARD_GRAVITY",
     "ECompass",
+    "Ekf",
     "MagCalibration",
     "MagCalibrator",
     "MagneticField",
@@ -39,4 +42,5 @@ __all__ = [
     "magnetic_field",
     "simulate",
     "tilt_heading",
+    "Ukf",
 ]

@@ -130,3 +130,85 @@ class MagCalibrator:
     def __len__(self) -> int: ...
     def solve(self, model: str = "auto") -> MagCalibration: ...
     def residual_rms(self, calibration: MagCalibration) -> float: ...
+
+@final
+class Ekf:
+    def __new__(
+        cls,
+        sample_rate: float,
+        frame: str = "NED",
+        *,
+        gyro_noise_density: Optional[float] = None,
+        gyro_bias_random_walk: Optional[float] = None,
+        acc_noise: Optional[float] = None,
+        mag_noise: Optional[float] = None,
+        linear_acceleration_allowance: Optional[float] = None,
+        mag_disturbance_allowance: Optional[float] = None,
+        declination: float = 0.0,
+    ) -> Self: ...
+    def update_batch(
+        self,
+        gyr: ArrayLike,
+        acc: ArrayLike,
+        mag: Optional[ArrayLike] = None,
+        *,
+        skip_invalid: bool = False,
+        details: bool = False,
+    ) -> Any: ...
+    @property
+    def quat(self) -> Optional[Tuple[float, float, float, float]]: ...
+    @property
+    def heading(self) -> Optional[float]: ...
+    @property
+    def heading_sigma(self) -> Optional[float]: ...
+    @property
+    def inclination_sigma(self) -> Optional[float]: ...
+    @property
+    def gyro_bias(self) -> Optional[Tuple[float, float, float]]: ...
+    @property
+    def rest(self) -> bool: ...
+    @property
+    def mag_disturbed(self) -> bool: ...
+    @property
+    def accelerating(self) -> bool: ...
+
+@final
+class Ukf:
+    def __new__(
+        cls,
+        sample_rate: float,
+        frame: str = "NED",
+        *,
+        gyro_noise_density: Optional[float] = None,
+        gyro_bias_random_walk: Optional[float] = None,
+        acc_noise: Optional[float] = None,
+        mag_noise: Optional[float] = None,
+        linear_acceleration_allowance: Optional[float] = None,
+        mag_disturbance_allowance: Optional[float] = None,
+        declination: float = 0.0,
+    ) -> Self: ...
+    def update_batch(
+        self,
+        gyr: ArrayLike,
+        acc: ArrayLike,
+        mag: Optional[ArrayLike] = None,
+        *,
+        skip_invalid: bool = False,
+        details: bool = False,
+    ) -> Any: ...
+    @property
+    def quat(self) -> Optional[Tuple[float, float, float, float]]: ...
+    @property
+    def heading(self) -> Optional[float]: ...
+    @property
+    def heading_sigma(self) -> Optional[float]: ...
+    @property
+    def inclination_sigma(self) -> Optional[float]: ...
+    @property
+    def gyro_bias(self) -> Optional[Tuple[float, float, float]]: ...
+    @property
+    def rest(self) -> bool: ...
+    @property
+    def mag_disturbed(self) -> bool: ...
+    @property
+    def accelerating(self) -> bool: ...
