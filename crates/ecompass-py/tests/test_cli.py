@@ -86,3 +86,34 @@ def test_declination_prints_the_wmm_values():
     assert "+1.28°" in out.stdout and "83.21°" in out.stdout
     bad = run("declination", "--lat", "80", "--lon", "0", "--date", "yesterday")
     assert bad.returncode == 2 and "YYYY-MM-DD" in bad.stderr
+
+
+def test_calibrate_writes_json_and_a_png_of_the_fit(tmp_path):
+    import json
+
+    log = tmp_path / "tumble.csv"
+    out = run("simulate", "--motion", "tumble", "--duration", "60", "--rate", "10", "--hard-iron", "25", "-40", "10")
+    log.write_text(out.stdout)
+    out = run("calibrate", str(log), "--json", str(tmp_path / "cal.json"), "--plot", str(tmp_path / "cal.png"))
+    assert out.returncode == 0, out.stderr
+    assert "hard iron" in out.stdout
+    result = json.loads((tmp_path / "cal.json").read_text())
+    np.testing.assert_allclose(result["hard_iron_uT"], [25, -40, 10], atol=0.5)
+    assert abs(result["field_strength_uT"] - 50.0) < 2.0
+    record = bytes.fromhex(result["record_hex"])
+    np.testing.assert_allclose(ecompass.MagCalibration.from_bytes(record).hard_iron, result["hard_iron_uT"], atol=1e-5)
+    png = (tmp_path / "cal.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_heading_with_the_gyro_filters(tmp_path):
+    log = tmp_path / "walk.csv"
+    log.write_text(run("simulate", "--motion", "walk", "--duration", "10", "--rate", "100").stdout)
+    truth = np.genfromtxt(log, delimiter=",", names=True)["heading_deg"]
+    for name in ("ekf", "ukf"):
+        result = tmp_path / f"{name}.csv"
+        out = run("heading", str(log), "--filter", name, "--out", str(result))
+        assert out.returncode == 0, out.stderr
+        h = np.genfromtxt(result, delimiter=",", names=True)["heading_deg"]
+        err = (h - truth + 180) % 360 - 180
+        assert np.sqrt(np.mean(err[200:] ** 2)) < 2.0, name

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import sys
 from typing import Any, Dict, List, Optional
 
@@ -66,20 +67,34 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-FILTERS = ("ecompass",)
+FILTERS = ("ecompass", "ekf", "ukf")
 
 
 def _run_filter(name: str, log: Log, rate: float, frame: str, chunk: int = 50_000) -> Dict[str, Any]:
     """Runs one estimator over a log in chunks (state carries over), with a progress bar."""
-    if "acc" not in log or "mag" not in log:
-        raise ValueError(f"--filter {name} needs acc_* and mag_* columns")
-    estimator = _ecompass.ECompass(rate, frame)
+    needed = ("acc", "mag") if name == "ecompass" else ("gyr", "acc")
+    missing = [g for g in needed if g not in log]
+    if missing:
+        raise ValueError(f"--filter {name} needs {' and '.join(g + '_*' for g in needed)} columns; missing {', '.join(missing)}")
     progress = Progress(log.n, f"{name}")
     parts: List[Dict[str, Any]] = []
-    for start in range(0, log.n, chunk):
-        stop = min(start + chunk, log.n)
-        parts.append(estimator.update_batch(log["acc"][start:stop], log["mag"][start:stop], skip_invalid=True, details=True))
-        progress.update(stop)
+    if name == "ecompass":
+        compass = _ecompass.ECompass(rate, frame)
+        for start in range(0, log.n, chunk):
+            stop = min(start + chunk, log.n)
+            parts.append(compass.update_batch(log["acc"][start:stop], log["mag"][start:stop], skip_invalid=True, details=True))
+            progress.update(stop)
+    else:
+        fusion = (_ecompass.Ekf if name == "ekf" else _ecompass.Ukf)(rate, frame)
+        mag = log.get("mag")
+        for start in range(0, log.n, chunk):
+            stop = min(start + chunk, log.n)
+            parts.append(
+                fusion.update_batch(
+                    log["gyr"][start:stop], log["acc"][start:stop], None if mag is None else mag[start:stop], skip_invalid=True, details=True
+                )
+            )
+            progress.update(stop)
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
 
 
@@ -97,13 +112,51 @@ def _cmd_heading(args: argparse.Namespace) -> int:
         "heading_sigma_deg": out["heading_sigma"],
         "roll_deg": out["roll"],
         "pitch_deg": out["pitch"],
-        "magnetic_disturbance": out["magnetic_disturbance"].astype(np.float64),
+        "magnetic_disturbance": out["magnetic_disturbance" if args.filter == "ecompass" else "mag_disturbed"].astype(np.float64),
     }
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:
             write_csv(f, columns)
     else:
         write_csv(sys.stdout, columns)
+    return 0
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    log = read_log(args.log)
+    if "mag" not in log:
+        raise ValueError(f"{args.log}: no mag_x, mag_y, mag_z columns")
+    known = tuple(args.known_field) if args.known_field else None
+    calib = _ecompass.calibrate(log["mag"], args.model, known_field=known, frame=args.frame)
+    streamed = _ecompass.MagCalibrator(frame=args.frame)
+    streamed.add(log["mag"])
+    result = {
+        "model": calib.model,
+        "hard_iron_uT": [float(v) for v in calib.hard_iron],
+        "soft_iron": [[float(v) for v in row] for row in calib.soft_iron],
+        "field_strength_uT": calib.field_strength,
+        "fit_error_percent": calib.fit_error,
+        "samples": int(log.n),
+        "coverage": streamed.coverage,
+        "missing": streamed.gaps,
+        "record_hex": calib.to_bytes().hex(),
+    }
+    print(f"model          {calib.model}")
+    print("hard iron      [" + ", ".join(f"{v:+.2f}" for v in calib.hard_iron) + "] µT")
+    for i, row in enumerate(calib.soft_iron):
+        print(("soft iron      " if i == 0 else "               ") + "[" + ", ".join(f"{v:+.4f}" for v in row) + "]")
+    print(f"field strength {calib.field_strength:.2f} µT")
+    print(f"fit error      {calib.fit_error:.2f} %")
+    print(f"coverage       {100 * streamed.coverage:.0f} % of directions" + (f"; still missing: {', '.join(streamed.gaps)}" if streamed.gaps else ""))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(result, f, indent=2)
+            f.write("\n")
+    if args.plot:
+        from . import plot
+
+        fig = plot.calibration(log["mag"], calib)
+        fig.savefig(args.plot, dpi=110)
     return 0
 
 
@@ -157,6 +210,15 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--acc-noise", type=float, default=0.02, help="σ, m/s²")
     sim.add_argument("--gyr-noise", type=float, default=0.003, help="σ, rad/s")
     sim.set_defaults(func=_cmd_simulate)
+
+    cal = sub.add_parser("calibrate", help="fit a magnetometer calibration to a log")
+    cal.add_argument("log", help="CSV log with mag_x, mag_y, mag_z columns (µT); .gz accepted")
+    cal.add_argument("--model", default="auto", choices=["auto", "hard_iron", "axis_aligned", "full", "planar"])
+    cal.add_argument("--known-field", type=float, nargs=2, metavar=("UT", "DIP_DEG"), help="field intensity and inclination (planar fits)")
+    cal.add_argument("--frame", default="NED", choices=["NED", "ENU"])
+    cal.add_argument("--json", help="write the calibration as JSON (incl. the flash record in hex)")
+    cal.add_argument("--plot", help="write a PNG of the raw and calibrated cloud with the fit")
+    cal.set_defaults(func=_cmd_calibrate)
 
     head = sub.add_parser("heading", help="filter a log and write orientation and heading (CSV)")
     head.add_argument("log", help="CSV log with acc_*, mag_* (and gyr_*) columns; .gz accepted")

@@ -26,12 +26,6 @@ def _pyplot() -> Any:
     return plt
 
 
-def _unit_sphere(n: int = 60) -> FloatArray:
-    u = np.linspace(0, 2 * np.pi, n)
-    v = np.linspace(0, np.pi, n // 2)
-    return np.stack([np.outer(np.cos(u), np.sin(v)), np.outer(np.sin(u), np.sin(v)), np.outer(np.ones_like(u), np.cos(v))])
-
-
 def calibration(mag: npt.ArrayLike, calib: Any, title: Optional[str] = None) -> Any:
     """Raw vs calibrated magnetometer cloud in three projections, with the fitted ellipsoid and
     the sphere of radius ``calib.field_strength``.
@@ -43,19 +37,24 @@ def calibration(mag: npt.ArrayLike, calib: Any, title: Optional[str] = None) -> 
     raw = np.asarray(mag, dtype=np.float64)
     corrected = np.asarray(calib.apply(raw))
     radius = float(calib.field_strength)
-    # The ellipsoid the fit found: m = W⁻¹ s + v for s on the sphere of radius B.
-    sphere = _unit_sphere().reshape(3, -1) * radius
-    ellipsoid = np.linalg.solve(np.asarray(calib.soft_iron), sphere) + np.asarray(calib.hard_iron)[:, None]
+    # The ellipsoid the fit found is m = v + M s for |s| = 1, M = B·W⁻¹. Its outline in the plane
+    # of axes (i, j) is the ellipse v_ij + L c, |c| = 1, with L Lᵀ = M_ij M_ijᵀ.
+    shape = radius * np.linalg.inv(np.asarray(calib.soft_iron))
+    centre = np.asarray(calib.hard_iron)
+    circle = np.linspace(0, 2 * np.pi, 200)
+    unit_circle = np.stack([np.cos(circle), np.sin(circle)])
     fig, axes = plt.subplots(2, 3, figsize=(12, 8))
     planes = [(0, 1, "x", "y"), (0, 2, "x", "z"), (1, 2, "y", "z")]
     for col, (i, j, a, b) in enumerate(planes):
         ax = axes[0, col]
         ax.scatter(raw[:, i], raw[:, j], s=2, alpha=0.5, label="raw")
-        ax.plot(ellipsoid[i], ellipsoid[j], ",", color="tab:red", alpha=0.3)
+        rows = shape[[i, j], :]
+        outline = np.linalg.cholesky(rows @ rows.T) @ unit_circle + centre[[i, j], None]
+        ax.plot(outline[0], outline[1], color="tab:red", lw=1.5, label="fitted ellipsoid")
+        ax.plot(centre[i], centre[j], "+", color="tab:red", ms=10)
         ax.set_title(f"raw {a}–{b} with fitted ellipsoid")
         ax = axes[1, col]
         ax.scatter(corrected[:, i], corrected[:, j], s=2, alpha=0.5, color="tab:green", label="calibrated")
-        circle = np.linspace(0, 2 * np.pi, 200)
         ax.plot(radius * np.cos(circle), radius * np.sin(circle), color="k", lw=1, label=f"|B| = {radius:.1f} µT")
         ax.set_title(f"calibrated {a}–{b}")
         for ax in axes[:, col]:
@@ -63,6 +62,7 @@ def calibration(mag: npt.ArrayLike, calib: Any, title: Optional[str] = None) -> 
             ax.set_xlabel(f"{a} [µT]")
             ax.set_ylabel(f"{b} [µT]")
             ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize="small")
     axes[1, 0].legend(loc="upper right", fontsize="small")
     fig.suptitle(title or f"magnetometer calibration ({getattr(calib, 'model', '')}, fit error {float(getattr(calib, 'fit_error', 0.0)):.2f} %)")
     fig.tight_layout()
