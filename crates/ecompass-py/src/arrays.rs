@@ -43,9 +43,18 @@ fn rows<const W: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<[f6
             )))
         }
     };
-    let flat: Vec<f64> = view.iter().copied().collect();
-    let out = (0..n)
-        .map(|i| core::array::from_fn(|j| flat[i * W + j]))
+    // Contiguous input (the usual case) is read in place; anything strided is gathered once.
+    let gathered;
+    let flat: &[f64] = match view.as_slice() {
+        Some(slice) => slice,
+        None => {
+            gathered = view.iter().copied().collect::<Vec<f64>>();
+            &gathered
+        }
+    };
+    let out = flat
+        .chunks_exact(W)
+        .map(|row| core::array::from_fn(|j| row[j]))
         .collect();
     Ok((out, single))
 }
