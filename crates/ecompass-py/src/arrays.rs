@@ -34,9 +34,9 @@ fn rows<const W: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<[f6
     let readonly = array.readonly();
     let view = readonly.as_array();
     let shape = view.shape().to_vec();
-    let (n, single) = match shape.as_slice() {
-        [w] if *w == W => (1, true),
-        [n, w] if *w == W => (*n, false),
+    let single = match shape.as_slice() {
+        [w] if *w == W => true,
+        [_, w] if *w == W => false,
         _ => {
             return Err(PyValueError::new_err(format!(
                 "{name} must have shape (N, {W}) or ({W},), got {shape:?}"
