@@ -62,6 +62,8 @@ pub mod traits;
 pub mod hmc5883l;
 #[path = "chips/icm20948.rs"]
 pub mod icm20948;
+#[path = "chips/invensense.rs"]
+mod invensense;
 #[path = "chips/lis2mdl.rs"]
 pub mod lis2mdl;
 #[path = "chips/lis3mdl.rs"]

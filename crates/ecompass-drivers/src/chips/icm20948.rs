@@ -36,7 +36,7 @@
 use glam::Vec3;
 
 use crate::bus::{constructors, dual_api, impl_sensor, Bus, BusError, RegisterBus, RegisterBusExt};
-use crate::decode::{i16_saturated, i16x3_be, i16x3_le, si, to_body, widen, Half, Pending};
+use crate::decode::{i16_saturated, i16x3_be, i16x3_le, to_body, widen, Half, Pending};
 use crate::{AxisRemap, Error, SignedAxis, Status};
 
 /// Register addresses and bits (DS-000189 §7; AK09916C §9).
@@ -113,50 +113,7 @@ pub enum Address {
     Ad0High = 0x69,
 }
 
-/// Accelerometer full scale, `ACCEL_FS_SEL`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-#[cfg_attr(feature = "defmt-03", derive(defmt::Format))]
-pub enum AccelRange {
-    /// ±2 g, 16384 LSB/g.
-    G2 = 0,
-    /// ±4 g, 8192 LSB/g.
-    #[default]
-    G4 = 1,
-    /// ±8 g, 4096 LSB/g.
-    G8 = 2,
-    /// ±16 g, 2048 LSB/g.
-    G16 = 3,
-}
-
-impl AccelRange {
-    /// m/s² per LSB.
-    pub fn mps2_per_lsb(self) -> f32 {
-        si::MPS2_PER_G / (16384u32 >> self as u32) as f32
-    }
-}
-
-/// Gyroscope full scale, `GYRO_FS_SEL`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-#[cfg_attr(feature = "defmt-03", derive(defmt::Format))]
-pub enum GyroRange {
-    /// ±250 °/s, 131 LSB/(°/s).
-    Dps250 = 0,
-    /// ±500 °/s, 65.5 LSB/(°/s).
-    #[default]
-    Dps500 = 1,
-    /// ±1000 °/s, 32.8 LSB/(°/s).
-    Dps1000 = 2,
-    /// ±2000 °/s, 16.4 LSB/(°/s).
-    Dps2000 = 3,
-}
-
-impl GyroRange {
-    /// rad/s per LSB.
-    pub fn radps_per_lsb(self) -> f32 {
-        const LSB_PER_DPS: [f32; 4] = [131.0, 65.5, 32.8, 16.4];
-        si::RADPS_PER_DPS / LSB_PER_DPS[self as usize]
-    }
-}
+pub use crate::invensense::{AccelRange, GyroRange};
 
 /// Accelerometer and gyroscope sample rate, by divider (gyroscope 1.1 kHz / (1 + div),
 /// accelerometer 1.125 kHz / (1 + div)).
