@@ -209,6 +209,21 @@ const REFIT: usize = 6;
 /// with this time constant, s: without a gyroscope nothing says the turn goes on.
 const HOLD_RATE_TIME: f32 = 0.5;
 
+/// Time constant of the short mean of |B| and of the dip in the field-change test, s: the same
+/// memory as the manoeuvre detector, so that both weigh the same evidence.
+const FIELD_CHANGE_SHORT_TIME: f32 = 0.03;
+/// Time constant of the long mean (the baseline) of |B| and of the dip, s. A steady offset from
+/// the reference (a slightly wrong learned reference, a steel building) is absorbed by it within
+/// a few seconds; a field that is still moving is not.
+const FIELD_CHANGE_LONG_TIME: f32 = 1.0;
+/// Level (in σ of the short-minus-long difference under white noise) above which |B| or the dip
+/// is moving faster than the magnetometer's noise explains.
+const FIELD_CHANGE_THRESHOLD: f32 = 3.5;
+/// Lower level of the field-change test at which the start of a manoeuvre is postponed.
+const FIELD_CHANGE_DOUBT: f32 = 1.5;
+/// Longest postponement of a manoeuvre's start, samples.
+const MAX_POSTPONE: u8 = 3;
+
 /// The heading filter: constant turn rate, process noise raised during manoeuvres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct HeadingFilter {
@@ -227,6 +242,12 @@ struct HeadingFilter {
     past: [(Vector2<f32>, Matrix2<f32>); HISTORY],
     /// Index of the newest entry of `history`.
     newest: usize,
+    /// Samples for which the start of a manoeuvre has been postponed.
+    postponed: u8,
+    /// Samples since the last manoeuvre started (saturating).
+    manoeuvre_age: u8,
+    /// Whether the last sample was taken while the field was moving.
+    suspect: bool,
 }
 
 impl HeadingFilter {
@@ -244,14 +265,36 @@ impl HeadingFilter {
             q,
             history,
             newest: 0,
+            postponed: 0,
+            manoeuvre_age: u8::MAX,
+            suspect: false,
         }
     }
 
     /// One step: predict by `dt`, update with `measurement = Some((heading, variance))`.
-    fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>) {
+    ///
+    /// `field_change`: the normalised rate of change of |B| and dip ([`FieldChange`]). Above
+    /// [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used and no
+    /// manoeuvre is started; above [`FIELD_CHANGE_DOUBT`] a manoeuvre that would start now is
+    /// postponed by up to [`MAX_POSTPONE`] samples (holding meanwhile), so that the gate can
+    /// catch a magnet first.
+    fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>, field_change: f32) {
+        let suspect = field_change > FIELD_CHANGE_THRESHOLD;
+        let doubt = field_change > FIELD_CHANGE_DOUBT;
+        if suspect && !self.suspect && usize::from(self.manoeuvre_age) < HISTORY {
+            // The field began to move just after a manoeuvre started: the "manoeuvre" is
+            // probably a magnet fading in. Undo it (the measurements stay for a re-fit, should
+            // it be a turn after all).
+            let history = self.history;
+            self.roll_back(dt);
+            self.history = history;
+        }
+        self.suspect = suspect;
+        self.manoeuvre_age = self.manoeuvre_age.saturating_add(1);
         self.newest = (self.newest + 1) % HISTORY;
         self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
         self.past[self.newest] = (self.x, self.p);
+        let measurement = measurement.filter(|_| !suspect);
         let q = if self.manoeuvring {
             self.q[1]
         } else {
@@ -276,6 +319,19 @@ impl HeadingFilter {
         if let Some((z, r)) = measurement {
             let nu = angle_diff(z, self.x[0]);
             let s = self.p[(0, 0)] + r;
+            let detector = self.detector + alpha * (nu / libm::sqrtf(s) - self.detector);
+            if doubt
+                && !self.manoeuvring
+                && detector.abs() > MANOEUVRE_THRESHOLD
+                && self.postponed < MAX_POSTPONE
+            {
+                // A manoeuvre would start while the field is moving: hold this sample, keep
+                // the evidence; the next sample decides (the re-fit still uses this one).
+                self.postponed += 1;
+                self.detector = detector;
+                self.x[0] = wrap_2pi(self.x[0]);
+                return;
+            }
             let k = Vector2::new(self.p[(0, 0)], self.p[(1, 0)]) / s;
             self.x += k * nu;
             // Joseph form keeps P symmetric and positive in f32.
@@ -286,8 +342,16 @@ impl HeadingFilter {
             // No information: the detector forgets.
             self.detector -= alpha * self.detector;
         }
-        let manoeuvring = self.detector.abs() > MANOEUVRE_THRESHOLD;
+        let manoeuvring = if suspect {
+            self.manoeuvring
+        } else {
+            self.detector.abs() > MANOEUVRE_THRESHOLD
+        };
+        if measurement.is_some() {
+            self.postponed = 0;
+        }
         if manoeuvring && !self.manoeuvring {
+            self.manoeuvre_age = 0;
             // The filter has lagged behind the manoeuvre while the detector built up: start
             // again from a straight-line fit to the last few measurements.
             self.refit(dt);
@@ -307,7 +371,7 @@ impl HeadingFilter {
         self.detector = 0.0;
         self.manoeuvring = false;
         for _ in 0..HISTORY {
-            self.step(dt, None);
+            self.step(dt, None, 0.0);
         }
     }
 
@@ -424,11 +488,66 @@ impl TiltFilter {
     }
 }
 
+/// Is |B| or the dip moving? A turn leaves both constant, a magnet that fades in does not.
+///
+/// The difference of a short (0.1 s) and a long (1 s) exponential mean of each, in units of its
+/// standard deviation under white noise: a rate test that ignores a steady offset. While it is
+/// above [`FIELD_CHANGE_THRESHOLD`] the heading filter neither takes magnetometer headings nor
+/// opens up for a manoeuvre: what looks like a turn may be a magnet the gate has not caught yet.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FieldChange {
+    /// Short and long means of `[|B| µT, dip rad]`; `None` before the first sample.
+    means: Option<[[f32; 2]; 2]>,
+    /// Smoothing factors of the short and the long mean per sample.
+    alpha: [f32; 2],
+    /// Standard deviation of `short − long` for unit white noise.
+    unit_sigma: f32,
+}
+
+impl FieldChange {
+    fn new(dt: f32) -> Self {
+        let a = dt / (dt + FIELD_CHANGE_SHORT_TIME);
+        let b = dt / (dt + FIELD_CHANGE_LONG_TIME);
+        // var(short) + var(long) − 2 cov(short, long) of two exponential means of white noise.
+        let var = a / (2.0 - a) + b / (2.0 - b) - 2.0 * a * b / (a + b - a * b);
+        Self {
+            means: None,
+            alpha: [a, b],
+            unit_sigma: libm::sqrtf(var.max(f32::MIN_POSITIVE)),
+        }
+    }
+
+    /// Takes `[|B|, dip]` with their 1σ noise and returns the larger normalised change.
+    fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> f32 {
+        let Some([short, long]) = self.means.as_mut() else {
+            self.means = Some([value, value]);
+            return 0.0;
+        };
+        let mut square = 0.0f32;
+        for i in 0..2 {
+            short[i] += self.alpha[0] * (value[i] - short[i]);
+            long[i] += self.alpha[1] * (value[i] - long[i]);
+            let z = (short[i] - long[i]) / (sigma[i] * self.unit_sigma).max(f32::MIN_POSITIVE);
+            square += z * z;
+        }
+        libm::sqrtf(square)
+    }
+
+    /// Takes the present field as the baseline (while the gate holds the heading anyway, so
+    /// that the field's return to normal is not mistaken for a new change).
+    fn settle(&mut self) {
+        if let Some([short, long]) = self.means.as_mut() {
+            *long = *short;
+        }
+    }
+}
+
 /// The filters exist once the first valid sample has arrived.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Filters {
     heading: HeadingFilter,
     tilt: TiltFilter,
+    field_change: FieldChange,
 }
 
 /// The eCompass estimator. See the [module documentation](self) for the model.
@@ -592,13 +711,26 @@ impl ECompass {
                         omega * omega,
                     ),
                     tilt: TiltFilter::new(measured_down, tilt_var, q_tilt),
+                    field_change: FieldChange::new(dt),
                 }
             }
             Some(mut f) => {
                 if mag_status.disturbed && !self.magnetic_gate.is_disturbed() {
                     f.heading.roll_back(dt);
                 }
-                f.heading.step(dt, heading_measurement);
+                // The dip is measured against the raw "down": its noise has both parts.
+                let dip_sigma = libm::sqrtf(
+                    sigma_mag * sigma_mag / (mag_status.field_strength * mag_status.field_strength)
+                        + down_var,
+                );
+                let change = f.field_change.update(
+                    [mag_status.field_strength, mag_status.dip],
+                    [sigma_mag, dip_sigma],
+                );
+                if mag_status.disturbed {
+                    f.field_change.settle();
+                }
+                f.heading.step(dt, heading_measurement, change);
                 f.tilt.step(dt, measured_down, tilt_var);
                 f
             }
@@ -681,8 +813,8 @@ mod tests {
         let mut worst = 0.0f32;
         for k in 1..700 {
             let z = truth(k) + noise(k);
-            a.step(0.02, Some((wrap_2pi(z), r)));
-            b.step(0.02, Some((wrap_2pi(z + PI), r)));
+            a.step(0.02, Some((wrap_2pi(z), r)), 0.0);
+            b.step(0.02, Some((wrap_2pi(z + PI), r)), 0.0);
             let (ha, va, ra) = a.estimate();
             let (hb, vb, rb) = b.estimate();
             assert!((0.0..core::f32::consts::TAU).contains(&ha));

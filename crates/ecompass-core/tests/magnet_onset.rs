@@ -1,0 +1,234 @@
+//! Magnets that fade in: the heading must not spike before the magnetic gate flags them.
+//!
+//! 50 Hz, σ_mag = 0.5 µT, σ_acc = 0.05 m/s², 50 µT field with 66° dip, static device. An
+//! earth-fixed magnet fades in over 0.1, 0.2, 0.5 or 1.0 s (raised cosine), stays 3 s in total,
+//! fades out. Every magnet here changes |B| or the dip to first order (the perpendicular
+//! horizontal magnet, which changes neither, is a physical limit of a gyro-less compass: see the
+//! module docs of `ecompass` and the ignored test in `tests/ecompass.rs`).
+//!
+//! `cargo test -p ecompass-core --test magnet_onset -- --nocapture` prints the measured maximum
+//! heading error of every case.
+use ecompass_core::conventions::{angle_diff, EarthField, Frame};
+use ecompass_core::ecompass::{ECompass, ECompassSettings};
+use ecompass_core::sim::{
+    AccErrors, AnomalyFrame, Disturbance, Envelope, MagErrors, Motion, Pose, SimConfig,
+};
+use glam::DVec3;
+
+const RATE: f64 = 50.0;
+const START: f64 = 5.0;
+const DURATION: f64 = 3.0;
+const END: f64 = 12.0;
+
+/// Earth-fixed magnets (north, east, down), µT: all with a heading effect > 20° and a first-order
+/// |B| or dip change.
+const MAGNETS: [(&str, [f64; 3]); 6] = [
+    ("east+up (integration report)", [0.0, 20.0, -10.0]),
+    ("east+up 45° (acceptance)", [0.0, 14.142, -14.142]),
+    ("east+down", [0.0, 14.142, 14.142]),
+    ("north-east horizontal", [10.0, 17.32, 0.0]),
+    ("south-west+up", [-10.0, -17.32, -10.0]),
+    ("west+down", [0.0, -17.32, 10.0]),
+];
+
+/// (north, east, down) in `frame`'s earth axes.
+fn earth(frame: Frame, ned: [f64; 3]) -> DVec3 {
+    match frame {
+        Frame::Ned => DVec3::new(ned[0], ned[1], ned[2]),
+        Frame::Enu => DVec3::new(ned[1], ned[0], -ned[2]),
+    }
+}
+
+struct Case {
+    max_err: f64,
+    raw_max: f64,
+    first_flag: Option<f64>,
+    last_flag: Option<f64>,
+}
+
+fn run_case(frame: Frame, seed: u64, pose: Pose, magnet: [f64; 3], ramp: f64) -> Case {
+    let cfg = SimConfig {
+        seed,
+        sample_rate: RATE,
+        duration: END,
+        frame,
+        field: EarthField::from_degrees(50.0, 66.0, 0.0),
+        motion: Motion::Static(pose),
+        mag: MagErrors {
+            noise_sigma: 0.5,
+            ..MagErrors::default()
+        },
+        acc: AccErrors {
+            noise_sigma: 0.05,
+            ..AccErrors::default()
+        },
+        disturbances: vec![Disturbance::Magnet {
+            envelope: Envelope {
+                start: START,
+                duration: DURATION,
+                ramp,
+            },
+            field: earth(frame, magnet),
+            frame: AnomalyFrame::Earth,
+        }],
+        ..SimConfig::default()
+    };
+    let mut ec = ECompass::new(ECompassSettings::new(RATE as f32, frame));
+    let mut case = Case {
+        max_err: 0.0,
+        raw_max: 0.0,
+        first_flag: None,
+        last_flag: None,
+    };
+    for s in cfg.simulate() {
+        let out = ec.update(s.acc, s.mag).expect("valid sample");
+        let truth = s.truth.magnetic_heading as f32;
+        if s.time >= 3.0 {
+            let err = angle_diff(out.heading, truth).to_degrees().abs() as f64;
+            case.max_err = case.max_err.max(err);
+            let raw = ecompass_core::tilt::tilt_compensated_heading(s.acc, s.mag).unwrap();
+            let raw = angle_diff(raw, truth).to_degrees().abs() as f64;
+            case.raw_max = case.raw_max.max(raw);
+        }
+        if out.magnetic_disturbance {
+            case.first_flag.get_or_insert(s.time);
+            case.last_flag = Some(s.time);
+        }
+    }
+    case
+}
+
+/// Every ramp, both frames, six magnet directions, three seeds and three attitudes.
+#[test]
+fn fading_in_magnets_do_not_bend_the_heading() {
+    let mut worst = [0.0f64; 4];
+    let mut failures = Vec::new();
+    for (r, ramp) in [0.1, 0.2, 0.5, 1.0].into_iter().enumerate() {
+        for frame in [Frame::Ned, Frame::Enu] {
+            for (name, magnet) in MAGNETS {
+                for (seed, pose) in [
+                    (31, Pose::deg(0.0, 0.0, 200.0)),
+                    (32, Pose::deg(5.0, -8.0, 60.0)),
+                    (33, Pose::deg(-20.0, 15.0, 315.0)),
+                ] {
+                    let c = run_case(frame, seed, pose, magnet, ramp);
+                    let flag = c.first_flag.map(|t| t - START);
+                    let cleared = c.last_flag.map(|t| t - (START + DURATION));
+                    println!(
+                        "ramp {ramp:.1} s {frame:?} {name:<30} seed {seed}: max error \
+                         {:.2}° (raw {:.1}°), flag after {:?} s, last flag {:?} s after",
+                        c.max_err,
+                        c.raw_max,
+                        flag.map(|f| (f * 100.0).round() / 100.0),
+                        cleared.map(|f| (f * 100.0).round() / 100.0),
+                    );
+                    worst[r] = worst[r].max(c.max_err);
+                    assert!(c.raw_max > 20.0, "the magnet must matter: {}", c.raw_max);
+                    // Flagged while the magnet is there (within the ramp + 0.2 s), cleared
+                    // within 1 s after it left.
+                    let flag = flag.expect("flag raised");
+                    assert!(flag >= 0.0 && flag <= ramp + 0.2, "flag after {flag} s");
+                    assert!(cleared.expect("flag raised") <= 1.0);
+                    if c.max_err > 3.0 {
+                        failures.push(format!(
+                            "ramp {ramp} {frame:?} {name} seed {seed}: {:.2}°",
+                            c.max_err
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    for (ramp, w) in [0.1, 0.2, 0.5, 1.0].iter().zip(worst) {
+        println!("ramp {ramp:.1} s: worst max error {w:.2}°");
+    }
+    assert!(failures.is_empty(), "error > 3°: {failures:#?}");
+}
+
+/// The exact case of the integration report: level, heading 200°, magnet (0, 20, −10) µT NED,
+/// 0.2 s ramp, from 5 s for 3 s (the old filter reached −8.2° at 5.06 s).
+#[test]
+fn the_reported_0_2_s_ramp_case() {
+    for frame in [Frame::Ned, Frame::Enu] {
+        let c = run_case(
+            frame,
+            1,
+            Pose::deg(0.0, 0.0, 200.0),
+            [0.0, 20.0, -10.0],
+            0.2,
+        );
+        println!(
+            "reported case {frame:?}: max error {:.2}° (raw {:.1}°), flag after {:.2} s",
+            c.max_err,
+            c.raw_max,
+            c.first_flag.unwrap() - START
+        );
+        assert!(c.max_err <= 3.0, "{frame:?}: {}°", c.max_err);
+        assert!(c.first_flag.unwrap() - START <= 0.2);
+    }
+}
+
+#[test]
+#[ignore]
+fn trace_debug() {
+    let ramp: f64 = std::env::var("RAMP").unwrap().parse().unwrap();
+    let seed: u64 = std::env::var("SEED").unwrap().parse().unwrap();
+    let m: usize = std::env::var("MAG").unwrap().parse().unwrap();
+    let frame = if std::env::var("ENU").is_ok() {
+        Frame::Enu
+    } else {
+        Frame::Ned
+    };
+    let pose = match seed {
+        31 => Pose::deg(0.0, 0.0, 200.0),
+        32 => Pose::deg(5.0, -8.0, 60.0),
+        _ => Pose::deg(-20.0, 15.0, 315.0),
+    };
+    let magnet = MAGNETS[m].1;
+    let cfg = SimConfig {
+        seed,
+        sample_rate: RATE,
+        duration: END,
+        frame,
+        field: EarthField::from_degrees(50.0, 66.0, 0.0),
+        motion: Motion::Static(pose),
+        mag: MagErrors {
+            noise_sigma: 0.5,
+            ..MagErrors::default()
+        },
+        acc: AccErrors {
+            noise_sigma: 0.05,
+            ..AccErrors::default()
+        },
+        disturbances: vec![Disturbance::Magnet {
+            envelope: Envelope {
+                start: START,
+                duration: DURATION,
+                ramp,
+            },
+            field: earth(frame, magnet),
+            frame: AnomalyFrame::Earth,
+        }],
+        ..SimConfig::default()
+    };
+    let mut ec = ECompass::new(ECompassSettings::new(RATE as f32, frame));
+    for s in cfg.simulate() {
+        let out = ec.update(s.acc, s.mag).unwrap();
+        let truth = s.truth.magnetic_heading as f32;
+        let raw = ecompass_core::tilt::tilt_compensated_heading(s.acc, s.mag).unwrap();
+        let t = s.time;
+        if (t > START - 0.1 && t < START + ramp + 0.4)
+            || (t > START + DURATION - ramp - 0.1 && t < START + DURATION + 0.8)
+        {
+            println!(
+                "{t:.2} err {:7.2} raw {:7.2} flag {} rate {:7.2} sig {:.2} |B| {:.2}",
+                angle_diff(out.heading, truth).to_degrees(),
+                angle_diff(raw, truth).to_degrees(),
+                out.magnetic_disturbance as u8,
+                out.turn_rate.to_degrees(),
+                out.heading_sigma.to_degrees(),
+                s.mag.length()
+            );
+        }
+    }
+}
