@@ -209,9 +209,12 @@ const REFIT: usize = 6;
 /// with this time constant, s: without a gyroscope nothing says the turn goes on.
 const HOLD_RATE_TIME: f32 = 0.5;
 
-/// Time constant of the short mean of |B| and of the dip in the field-change test, s: the same
-/// memory as the manoeuvre detector, so that both weigh the same evidence.
-const FIELD_CHANGE_SHORT_TIME: f32 = 0.03;
+/// Time constant of the fast mean of |B| and of the dip in the field-change test, s (a magnet
+/// that appears within 0.1–0.2 s).
+const FIELD_CHANGE_FAST_TIME: f32 = 0.03;
+/// Time constant of the slow mean, s: the memory of the manoeuvre detector, so that a magnet
+/// fading in over a second is judged on as much evidence as the heading change it causes.
+const FIELD_CHANGE_SLOW_TIME: f32 = MANOEUVRE_TIME_CONSTANT;
 /// Time constant of the long mean (the baseline) of |B| and of the dip, s. A steady offset from
 /// the reference (a slightly wrong learned reference, a steel building) is absorbed by it within
 /// a few seconds; a field that is still moving is not.
@@ -221,8 +224,13 @@ const FIELD_CHANGE_LONG_TIME: f32 = 1.0;
 const FIELD_CHANGE_THRESHOLD: f32 = 3.5;
 /// Lower level of the field-change test at which the start of a manoeuvre is postponed.
 const FIELD_CHANGE_DOUBT: f32 = 1.5;
-/// Longest postponement of a manoeuvre's start, samples.
+/// Longest postponement of a manoeuvre's start while the field moves, samples.
 const MAX_POSTPONE: u8 = 3;
+/// Longest postponement of a slow manoeuvre's start (re-fitted rate below a third of the
+/// expected angular rate), samples: waiting costs at most `rate · dt` of lag per sample.
+const MAX_SLOW_POSTPONE: u8 = 5;
+/// Slow manoeuvres are postponed only this long after the last manoeuvre started, s.
+const SLOW_POSTPONE_AFTER: f32 = 2.0;
 
 /// The heading filter: constant turn rate, process noise raised during manoeuvres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -244,14 +252,16 @@ struct HeadingFilter {
     newest: usize,
     /// Samples for which the start of a manoeuvre has been postponed.
     postponed: u8,
+    /// A manoeuvre whose re-fitted rate is below this (rad/s) is "slow".
+    slow_rate: f32,
     /// Samples since the last manoeuvre started (saturating).
-    manoeuvre_age: u8,
+    manoeuvre_age: u16,
     /// Whether the last sample was taken while the field was moving.
     suspect: bool,
 }
 
 impl HeadingFilter {
-    fn new(heading: f32, variance: f32, q: [f32; 2], rate_variance: f32) -> Self {
+    fn new(heading: f32, variance: f32, q: [f32; 2], rate_variance: f32, slow_rate: f32) -> Self {
         let mut history = [(0.0, 0.0); HISTORY];
         history[0] = (heading, variance);
         let x = Vector2::new(heading, 0.0);
@@ -266,7 +276,8 @@ impl HeadingFilter {
             history,
             newest: 0,
             postponed: 0,
-            manoeuvre_age: u8::MAX,
+            slow_rate,
+            manoeuvre_age: u16::MAX,
             suspect: false,
         }
     }
@@ -320,17 +331,28 @@ impl HeadingFilter {
             let nu = angle_diff(z, self.x[0]);
             let s = self.p[(0, 0)] + r;
             let detector = self.detector + alpha * (nu / libm::sqrtf(s) - self.detector);
-            if doubt
-                && !self.manoeuvring
-                && detector.abs() > MANOEUVRE_THRESHOLD
-                && self.postponed < MAX_POSTPONE
-            {
-                // A manoeuvre would start while the field is moving: hold this sample, keep
-                // the evidence; the next sample decides (the re-fit still uses this one).
-                self.postponed += 1;
-                self.detector = detector;
-                self.x[0] = wrap_2pi(self.x[0]);
-                return;
+            if !self.manoeuvring && detector.abs() > MANOEUVRE_THRESHOLD {
+                // A manoeuvre would start. If the field is moving, or the re-fit says the
+                // heading stepped rather than turned (a slow rate, so that waiting costs
+                // little), hold this sample and keep the evidence: the next samples decide,
+                // and the gate may catch a magnet meanwhile. The re-fit still uses this one.
+                // (Not just after a turn: there a slow correction of the turn's end is normal.)
+                let settled = f32::from(self.manoeuvre_age) * dt > SLOW_POSTPONE_AFTER;
+                let slow = settled
+                    && self
+                        .fit(dt)
+                        .is_some_and(|(x, _)| x[1].abs() < self.slow_rate);
+                let limit = if slow {
+                    MAX_SLOW_POSTPONE
+                } else {
+                    MAX_POSTPONE
+                };
+                if (doubt || slow) && self.postponed < limit {
+                    self.postponed += 1;
+                    self.detector = detector;
+                    self.x[0] = wrap_2pi(self.x[0]);
+                    return;
+                }
             }
             let k = Vector2::new(self.p[(0, 0)], self.p[(1, 0)]) / s;
             self.x += k * nu;
@@ -377,6 +399,14 @@ impl HeadingFilter {
 
     /// Weighted least-squares fit of heading and rate to the recent measurements.
     fn refit(&mut self, dt: f32) {
+        if let Some((x, p)) = self.fit(dt) {
+            self.x = x;
+            self.p = p;
+        }
+    }
+
+    /// The re-fitted state and covariance, if the recent measurements allow a fit.
+    fn fit(&self, dt: f32) -> Option<(Vector2<f32>, Matrix2<f32>)> {
         let (z0, _) = self.history[self.newest];
         let (mut s0, mut s1, mut s2, mut y0, mut y1) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
         let mut n = 0;
@@ -397,7 +427,7 @@ impl HeadingFilter {
         }
         let det = s0 * s2 - s1 * s1;
         if n < 3 || det.is_nan() || det <= 0.0 || self.history[self.newest].1 <= 0.0 {
-            return;
+            return None;
         }
         // The fit, relative to the newest measurement z0.
         let fit = Vector2::new((s2 * y0 - s1 * y1) / det, (s0 * y1 - s1 * y0) / det);
@@ -414,17 +444,12 @@ impl HeadingFilter {
                 q * span,
             );
         let prior = Vector2::new(angle_diff(self.x[0], z0), self.x[1]);
-        let Some(prior_information) = widened.try_inverse() else {
-            return;
-        };
-        let Some(p) = (fit_information + prior_information).try_inverse() else {
-            return;
-        };
-        let x = p * (fit_information * fit + prior_information * prior);
-        if x.iter().chain(p.iter()).all(|v| v.is_finite()) {
-            self.x = Vector2::new(z0 + x[0], x[1]);
-            self.p = p;
-        }
+        let p = (fit_information + widened.try_inverse()?).try_inverse()?;
+        let x = p * (fit_information * fit + widened.try_inverse()? * prior);
+        x.iter()
+            .chain(p.iter())
+            .all(|v| v.is_finite())
+            .then(|| (Vector2::new(z0 + x[0], x[1]), p))
     }
 
     /// Heading (rad), its variance (rad²) and the turn rate (rad/s).
@@ -490,54 +515,71 @@ impl TiltFilter {
 
 /// Is |B| or the dip moving? A turn leaves both constant, a magnet that fades in does not.
 ///
-/// The difference of a short (0.1 s) and a long (1 s) exponential mean of each, in units of its
-/// standard deviation under white noise: a rate test that ignores a steady offset. While it is
-/// above [`FIELD_CHANGE_THRESHOLD`] the heading filter neither takes magnetometer headings nor
-/// opens up for a manoeuvre: what looks like a turn may be a magnet the gate has not caught yet.
+/// For |B| and for the dip: the difference of a short exponential mean and a long one (the
+/// baseline, [`FIELD_CHANGE_LONG_TIME`]), in units of its standard deviation under white noise —
+/// a rate test that ignores a steady offset. Two short means, [`FIELD_CHANGE_FAST_TIME`] for a
+/// magnet that appears within a tenth of a second and [`FIELD_CHANGE_SLOW_TIME`] for one that
+/// fades in over a second (more samples, less noise); the statistic is the larger of the two
+/// root-sum-squares over |B| and dip (≈ χ with 2 degrees of freedom under white noise).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct FieldChange {
-    /// Short and long means of `[|B| µT, dip rad]`; `None` before the first sample.
-    means: Option<[[f32; 2]; 2]>,
-    /// Smoothing factors of the short and the long mean per sample.
-    alpha: [f32; 2],
-    /// Standard deviation of `short − long` for unit white noise.
-    unit_sigma: f32,
+    /// Fast, slow and long means of `[|B| µT, dip rad]`; `None` before the first sample.
+    means: Option<[[f32; 2]; 3]>,
+    /// Smoothing factors of the fast, slow and long mean per sample.
+    alpha: [f32; 3],
+    /// Standard deviation of `fast − long` and of `slow − long` for unit white noise.
+    unit_sigma: [f32; 2],
 }
 
 impl FieldChange {
     fn new(dt: f32) -> Self {
-        let a = dt / (dt + FIELD_CHANGE_SHORT_TIME);
-        let b = dt / (dt + FIELD_CHANGE_LONG_TIME);
+        let alpha = [
+            dt / (dt + FIELD_CHANGE_FAST_TIME),
+            dt / (dt + FIELD_CHANGE_SLOW_TIME),
+            dt / (dt + FIELD_CHANGE_LONG_TIME),
+        ];
         // var(short) + var(long) − 2 cov(short, long) of two exponential means of white noise.
-        let var = a / (2.0 - a) + b / (2.0 - b) - 2.0 * a * b / (a + b - a * b);
+        let b = alpha[2];
+        let sigma = |a: f32| {
+            let var = a / (2.0 - a) + b / (2.0 - b) - 2.0 * a * b / (a + b - a * b);
+            libm::sqrtf(var.max(f32::MIN_POSITIVE))
+        };
         Self {
             means: None,
-            alpha: [a, b],
-            unit_sigma: libm::sqrtf(var.max(f32::MIN_POSITIVE)),
+            alpha,
+            unit_sigma: [sigma(alpha[0]), sigma(alpha[1])],
         }
     }
 
-    /// Takes `[|B|, dip]` with their 1σ noise and returns the larger normalised change.
+    /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
     fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> f32 {
-        let Some([short, long]) = self.means.as_mut() else {
-            self.means = Some([value, value]);
+        let Some(means) = self.means.as_mut() else {
+            self.means = Some([value; 3]);
             return 0.0;
         };
-        let mut square = 0.0f32;
-        for i in 0..2 {
-            short[i] += self.alpha[0] * (value[i] - short[i]);
-            long[i] += self.alpha[1] * (value[i] - long[i]);
-            let z = (short[i] - long[i]) / (sigma[i] * self.unit_sigma).max(f32::MIN_POSITIVE);
-            square += z * z;
+        for (mean, alpha) in means.iter_mut().zip(self.alpha) {
+            for i in 0..2 {
+                mean[i] += alpha * (value[i] - mean[i]);
+            }
         }
-        libm::sqrtf(square)
+        let mut worst = 0.0f32;
+        for (short, unit) in means[..2].iter().zip(self.unit_sigma) {
+            let mut square = 0.0f32;
+            for i in 0..2 {
+                let z = (short[i] - means[2][i]) / (sigma[i] * unit).max(f32::MIN_POSITIVE);
+                square += z * z;
+            }
+            worst = worst.max(square);
+        }
+        libm::sqrtf(worst)
     }
 
     /// Takes the present field as the baseline (while the gate holds the heading anyway, so
     /// that the field's return to normal is not mistaken for a new change).
     fn settle(&mut self) {
-        if let Some([short, long]) = self.means.as_mut() {
-            *long = *short;
+        if let Some(means) = self.means.as_mut() {
+            means[1] = means[0];
+            means[2] = means[0];
         }
     }
 }
@@ -709,6 +751,7 @@ impl ECompass {
                             .map_or(core::f32::consts::PI * core::f32::consts::PI, |m| m.1),
                         q_heading,
                         omega * omega,
+                        omega / 3.0,
                     ),
                     tilt: TiltFilter::new(measured_down, tilt_var, q_tilt),
                     field_change: FieldChange::new(dt),
@@ -808,8 +851,8 @@ mod tests {
             deg.to_radians()
         };
         let r = (1.5f32.to_radians()).powi(2);
-        let mut a = HeadingFilter::new(wrap_2pi(truth(0) + noise(0)), r, q, 1.0);
-        let mut b = HeadingFilter::new(wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0);
+        let mut a = HeadingFilter::new(wrap_2pi(truth(0) + noise(0)), r, q, 1.0, 0.5);
+        let mut b = HeadingFilter::new(wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0, 0.5);
         let mut worst = 0.0f32;
         for k in 1..700 {
             let z = truth(k) + noise(k);
