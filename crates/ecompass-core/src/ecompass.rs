@@ -221,16 +221,16 @@ const FIELD_CHANGE_SLOW_TIME: f32 = MANOEUVRE_TIME_CONSTANT;
 const FIELD_CHANGE_LONG_TIME: f32 = 1.0;
 /// Level (in σ of the short-minus-long difference under white noise) above which |B| or the dip
 /// is moving faster than the magnetometer's noise explains.
-const FIELD_CHANGE_THRESHOLD: f32 = 3.5;
+const FIELD_CHANGE_THRESHOLD: f32 = 3.0;
 /// Lower level of the field-change test at which the start of a manoeuvre is postponed.
-const FIELD_CHANGE_DOUBT: f32 = 1.5;
+const FIELD_CHANGE_DOUBT: f32 = 1.2;
 /// Longest postponement of a manoeuvre's start while the field moves, samples.
-const MAX_POSTPONE: u8 = 3;
+const MAX_POSTPONE: u8 = 2;
 /// Longest postponement of a slow manoeuvre's start (re-fitted rate below a third of the
 /// expected angular rate), samples: waiting costs at most `rate · dt` of lag per sample.
 const MAX_SLOW_POSTPONE: u8 = 5;
 /// Slow manoeuvres are postponed only this long after the last manoeuvre started, s.
-const SLOW_POSTPONE_AFTER: f32 = 2.0;
+const SETTLE_TIME: f32 = 2.0;
 
 /// The heading filter: constant turn rate, process noise raised during manoeuvres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -256,6 +256,8 @@ struct HeadingFilter {
     slow_rate: f32,
     /// Samples since the last manoeuvre started (saturating).
     manoeuvre_age: u16,
+    /// Whether the last manoeuvre started after at least [`SETTLE_TIME`] without one.
+    manoeuvre_from_rest: bool,
     /// Whether the last sample was taken while the field was moving.
     suspect: bool,
 }
@@ -278,6 +280,7 @@ impl HeadingFilter {
             postponed: 0,
             slow_rate,
             manoeuvre_age: u16::MAX,
+            manoeuvre_from_rest: false,
             suspect: false,
         }
     }
@@ -289,10 +292,14 @@ impl HeadingFilter {
     /// manoeuvre is started; above [`FIELD_CHANGE_DOUBT`] a manoeuvre that would start now is
     /// postponed by up to [`MAX_POSTPONE`] samples (holding meanwhile), so that the gate can
     /// catch a magnet first.
-    fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>, field_change: f32) {
-        let suspect = field_change > FIELD_CHANGE_THRESHOLD;
-        let doubt = field_change > FIELD_CHANGE_DOUBT;
-        if suspect && !self.suspect && usize::from(self.manoeuvre_age) < HISTORY {
+    fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
+        let suspect = field_change[0].max(field_change[1]) > FIELD_CHANGE_THRESHOLD;
+        let doubt = field_change[1] > FIELD_CHANGE_DOUBT;
+        if suspect
+            && !self.suspect
+            && self.manoeuvre_from_rest
+            && usize::from(self.manoeuvre_age) < HISTORY
+        {
             // The field began to move just after a manoeuvre started: the "manoeuvre" is
             // probably a magnet fading in. Undo it (the measurements stay for a re-fit, should
             // it be a turn after all).
@@ -337,7 +344,7 @@ impl HeadingFilter {
                 // little), hold this sample and keep the evidence: the next samples decide,
                 // and the gate may catch a magnet meanwhile. The re-fit still uses this one.
                 // (Not just after a turn: there a slow correction of the turn's end is normal.)
-                let settled = f32::from(self.manoeuvre_age) * dt > SLOW_POSTPONE_AFTER;
+                let settled = f32::from(self.manoeuvre_age) * dt > SETTLE_TIME;
                 let slow = settled
                     && self
                         .fit(dt)
@@ -347,7 +354,7 @@ impl HeadingFilter {
                 } else {
                     MAX_POSTPONE
                 };
-                if (doubt || slow) && self.postponed < limit {
+                if settled && (doubt || slow) && self.postponed < limit {
                     self.postponed += 1;
                     self.detector = detector;
                     self.x[0] = wrap_2pi(self.x[0]);
@@ -373,6 +380,7 @@ impl HeadingFilter {
             self.postponed = 0;
         }
         if manoeuvring && !self.manoeuvring {
+            self.manoeuvre_from_rest = f32::from(self.manoeuvre_age) * dt > SETTLE_TIME;
             self.manoeuvre_age = 0;
             // The filter has lagged behind the manoeuvre while the detector built up: start
             // again from a straight-line fit to the last few measurements.
@@ -393,7 +401,7 @@ impl HeadingFilter {
         self.detector = 0.0;
         self.manoeuvring = false;
         for _ in 0..HISTORY {
-            self.step(dt, None, 0.0);
+            self.step(dt, None, [0.0; 2]);
         }
     }
 
@@ -552,26 +560,24 @@ impl FieldChange {
     }
 
     /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
-    fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> f32 {
+    fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
         let Some(means) = self.means.as_mut() else {
             self.means = Some([value; 3]);
-            return 0.0;
+            return [0.0; 2];
         };
         for (mean, alpha) in means.iter_mut().zip(self.alpha) {
             for i in 0..2 {
                 mean[i] += alpha * (value[i] - mean[i]);
             }
         }
-        let mut worst = 0.0f32;
-        for (short, unit) in means[..2].iter().zip(self.unit_sigma) {
-            let mut square = 0.0f32;
+        let mut squares = [0.0f32; 2];
+        for ((short, unit), square) in means[..2].iter().zip(self.unit_sigma).zip(&mut squares) {
             for i in 0..2 {
                 let z = (short[i] - means[2][i]) / (sigma[i] * unit).max(f32::MIN_POSITIVE);
-                square += z * z;
+                *square += z * z;
             }
-            worst = worst.max(square);
         }
-        libm::sqrtf(worst)
+        [libm::sqrtf(squares[0]), libm::sqrtf(squares[1])]
     }
 
     /// Takes the present field as the baseline (while the gate holds the heading anyway, so
@@ -856,8 +862,8 @@ mod tests {
         let mut worst = 0.0f32;
         for k in 1..700 {
             let z = truth(k) + noise(k);
-            a.step(0.02, Some((wrap_2pi(z), r)), 0.0);
-            b.step(0.02, Some((wrap_2pi(z + PI), r)), 0.0);
+            a.step(0.02, Some((wrap_2pi(z), r)), [0.0; 2]);
+            b.step(0.02, Some((wrap_2pi(z + PI), r)), [0.0; 2]);
             let (ha, va, ra) = a.estimate();
             let (hb, vb, rb) = b.estimate();
             assert!((0.0..core::f32::consts::TAU).contains(&ha));

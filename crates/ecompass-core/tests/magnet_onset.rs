@@ -168,67 +168,42 @@ fn the_reported_0_2_s_ramp_case() {
     }
 }
 
+/// More seeds (robustness, not part of the default run):
+/// `cargo test --release -p ecompass-core --test magnet_onset -- --ignored --nocapture`.
+/// Prints the worst case per ramp and the fraction of cases within 3°; asserts ≤ 3° for all.
 #[test]
 #[ignore]
-fn trace_debug() {
-    let ramp: f64 = std::env::var("RAMP").unwrap().parse().unwrap();
-    let seed: u64 = std::env::var("SEED").unwrap().parse().unwrap();
-    let m: usize = std::env::var("MAG").unwrap().parse().unwrap();
-    let frame = if std::env::var("ENU").is_ok() {
-        Frame::Enu
-    } else {
-        Frame::Ned
-    };
-    let pose = match seed {
-        31 => Pose::deg(0.0, 0.0, 200.0),
-        32 => Pose::deg(5.0, -8.0, 60.0),
-        _ => Pose::deg(-20.0, 15.0, 315.0),
-    };
-    let magnet = MAGNETS[m].1;
-    let cfg = SimConfig {
-        seed,
-        sample_rate: RATE,
-        duration: END,
-        frame,
-        field: EarthField::from_degrees(50.0, 66.0, 0.0),
-        motion: Motion::Static(pose),
-        mag: MagErrors {
-            noise_sigma: 0.5,
-            ..MagErrors::default()
-        },
-        acc: AccErrors {
-            noise_sigma: 0.05,
-            ..AccErrors::default()
-        },
-        disturbances: vec![Disturbance::Magnet {
-            envelope: Envelope {
-                start: START,
-                duration: DURATION,
-                ramp,
-            },
-            field: earth(frame, magnet),
-            frame: AnomalyFrame::Earth,
-        }],
-        ..SimConfig::default()
-    };
-    let mut ec = ECompass::new(ECompassSettings::new(RATE as f32, frame));
-    for s in cfg.simulate() {
-        let out = ec.update(s.acc, s.mag).unwrap();
-        let truth = s.truth.magnetic_heading as f32;
-        let raw = ecompass_core::tilt::tilt_compensated_heading(s.acc, s.mag).unwrap();
-        let t = s.time;
-        if (t > START - 0.1 && t < START + ramp + 0.4)
-            || (t > START + DURATION - ramp - 0.1 && t < START + DURATION + 0.8)
-        {
-            println!(
-                "{t:.2} err {:7.2} raw {:7.2} flag {} rate {:7.2} sig {:.2} |B| {:.2}",
-                angle_diff(out.heading, truth).to_degrees(),
-                angle_diff(raw, truth).to_degrees(),
-                out.magnetic_disturbance as u8,
-                out.turn_rate.to_degrees(),
-                out.heading_sigma.to_degrees(),
-                s.mag.length()
+fn fading_in_magnets_over_many_seeds() {
+    let mut worst: [(f64, String); 4] = Default::default();
+    let mut over = 0;
+    let mut total = 0;
+    for (r, ramp) in [0.1, 0.2, 0.5, 1.0].into_iter().enumerate() {
+        for seed in 200..230u64 {
+            let frame = if seed % 2 == 0 {
+                Frame::Ned
+            } else {
+                Frame::Enu
+            };
+            let pose = Pose::deg(
+                (seed % 5) as f64 * 6.0 - 12.0,
+                (seed % 7) as f64 * 5.0 - 15.0,
+                seed as f64 * 37.0,
             );
+            for (name, magnet) in MAGNETS {
+                let c = run_case(frame, seed, pose, magnet, ramp);
+                total += 1;
+                if c.max_err > 3.0 {
+                    over += 1;
+                }
+                if c.max_err > worst[r].0 {
+                    worst[r] = (c.max_err, format!("{frame:?} {name} seed {seed}"));
+                }
+            }
         }
     }
+    for (ramp, (w, case)) in [0.1, 0.2, 0.5, 1.0].iter().zip(&worst) {
+        println!("ramp {ramp:.1} s, 30 seeds × 6 magnets: worst max error {w:.2}° ({case})");
+    }
+    println!("cases with an error > 3°: {over} of {total}");
+    assert_eq!(over, 0);
 }
