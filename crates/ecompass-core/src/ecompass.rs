@@ -287,11 +287,14 @@ impl HeadingFilter {
 
     /// One step: predict by `dt`, update with `measurement = Some((heading, variance))`.
     ///
-    /// `field_change`: the normalised rate of change of |B| and dip ([`FieldChange`]). Above
-    /// [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used and no
-    /// manoeuvre is started; above [`FIELD_CHANGE_DOUBT`] a manoeuvre that would start now is
-    /// postponed by up to [`MAX_POSTPONE`] samples (holding meanwhile), so that the gate can
-    /// catch a magnet first.
+    /// `field_change`: the normalised change of |B| and dip, fast and slow ([`FieldChange`]).
+    /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used,
+    /// no manoeuvre is started, and one that started from rest within the last `HISTORY`
+    /// samples is undone. At rest (no manoeuvre for [`SETTLE_TIME`]) a manoeuvre that would
+    /// start now is postponed (holding meanwhile, so that the gate can catch a magnet first) by
+    /// up to [`MAX_POSTPONE`] samples unless the slow field change is below
+    /// [`FIELD_CHANGE_DOUBT`], and by up to [`MAX_SLOW_POSTPONE`] samples if its re-fitted rate
+    /// is slow.
     fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
         let suspect = field_change[0].max(field_change[1]) > FIELD_CHANGE_THRESHOLD;
         let doubt = field_change[1] > FIELD_CHANGE_DOUBT;
@@ -452,8 +455,9 @@ impl HeadingFilter {
                 q * span,
             );
         let prior = Vector2::new(angle_diff(self.x[0], z0), self.x[1]);
-        let p = (fit_information + widened.try_inverse()?).try_inverse()?;
-        let x = p * (fit_information * fit + widened.try_inverse()? * prior);
+        let prior_information = widened.try_inverse()?;
+        let p = (fit_information + prior_information).try_inverse()?;
+        let x = p * (fit_information * fit + prior_information * prior);
         x.iter()
             .chain(p.iter())
             .all(|v| v.is_finite())
@@ -876,6 +880,73 @@ mod tests {
         }
         // f32 rounding of angles near 0 vs near π only.
         assert!(worst < 1e-4, "{worst}");
+    }
+
+    /// A deterministic, roughly Gaussian pseudo-noise of unit σ (Irwin–Hall, 12 uniforms).
+    fn gaussian(state: &mut u32) -> f32 {
+        let mut sum = 0.0;
+        for _ in 0..12 {
+            *state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            sum += (*state >> 8) as f32 / (1u32 << 24) as f32;
+        }
+        sum - 6.0
+    }
+
+    /// The field-change statistic is normalised (≈ χ with 2 degrees of freedom under white
+    /// noise), rarely crosses its threshold on noise alone, sees a 0.2 s ramp of 4σ in |B| within
+    /// the ramp and forgets a steady offset.
+    #[test]
+    fn field_change_is_normalised_and_sees_a_ramp_but_not_an_offset() {
+        let dt = 0.02;
+        let sigma = [0.5, 0.011];
+        let mut fc = FieldChange::new(dt);
+        let mut state = 7u32;
+        let (mut mean_square, mut over, n) = ([0.0f32; 2], 0, 20_000);
+        let noise = |state: &mut u32| {
+            [
+                50.0 + sigma[0] * gaussian(state),
+                1.15 + sigma[1] * gaussian(state),
+            ]
+        };
+        fc.update(noise(&mut state), sigma);
+        for _ in 0..n {
+            let z = fc.update(noise(&mut state), sigma);
+            for i in 0..2 {
+                mean_square[i] += z[i] * z[i] / n as f32;
+            }
+            if z[0].max(z[1]) > FIELD_CHANGE_THRESHOLD {
+                over += 1;
+            }
+        }
+        for m in mean_square {
+            assert!((m - 2.0).abs() < 0.3, "E[χ²] {m}, expected 2");
+        }
+        let rate = over as f32 / n as f32;
+        assert!(rate < 0.03, "false alarms in {rate}");
+
+        // |B| ramps down by 2 µT (4σ) over 0.2 s (10 samples).
+        let mut seen = None;
+        for k in 1..=10 {
+            let mut v = noise(&mut state);
+            v[0] -= 0.2 * k as f32;
+            let z = fc.update(v, sigma);
+            if seen.is_none() && z[0].max(z[1]) > FIELD_CHANGE_THRESHOLD {
+                seen = Some(k);
+            }
+        }
+        assert!(seen.is_some(), "ramp not seen within the ramp");
+        // The new field stays: from 4 s on it is (about) as quiet as white noise.
+        let mut late_over = 0;
+        for k in 0..500 {
+            let mut v = noise(&mut state);
+            v[0] -= 2.0;
+            let z = fc.update(v, sigma);
+            if z[0].max(z[1]) > FIELD_CHANGE_THRESHOLD && k >= 200 {
+                late_over += 1;
+            }
+        }
+        let late_rate = late_over as f32 / 300.0;
+        assert!(late_rate < 2.0 * rate + 0.01, "{late_rate} vs {rate}");
     }
 
     #[test]
