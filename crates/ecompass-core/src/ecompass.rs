@@ -46,11 +46,31 @@
 //! down-weights the accelerometer in the tilt filter and the heading measurements through `R`;
 //! [`ECompassOutput::accelerating`] is set.
 //!
+//! A magnet that fades in bends the heading before |B| or the dip leave the gate's tolerance,
+//! and to a gyro-less compass a bent heading looks like the start of a turn. A turn, however,
+//! leaves |B| and the dip constant; a magnet moves them. A **field-change test** (a short minus a
+//! long mean of |B| and of the dip, normalised by their noise; two time scales, 0.03 s and
+//! 0.1 s, against a 1 s baseline, so that a steady offset is ignored) watches for that:
+//!
+//! * while it is clearly above noise (3σ) the heading filter takes no magnetometer headings and
+//!   starts no manoeuvre, and if a manoeuvre started from rest within the last 8 samples it is
+//!   undone (rolled back like at a gate onset) — it was probably the magnet;
+//! * at rest, the start of a manoeuvre (the re-fit) is postponed by up to 2 samples unless the
+//!   slow field change is within 1.2σ, and by up to 5 samples if the re-fitted turn rate is
+//!   below a third of [`ECompassSettings::expected_angular_rate`] (a heading that stepped rather
+//!   than turned; waiting costs little lag). Meanwhile the gate usually catches the magnet.
+//!
+//! The price is paid at the start of genuine turns: about half of them start one or two samples
+//! later. Turns from rest, magnets that fade in over 0.1–0.5 s and those over 1 s are measured
+//! in `tests/ecompass.rs` and `tests/magnet_onset.rs`.
+//!
 //! Limits (physics, not tuning): a magnet that adds a *horizontal* field perpendicular to the
 //! Earth's changes |B| and the dip only to second order, and without a gyroscope a slow one is
-//! indistinguishable from a turn; the σ of a held heading assumes the device keeps still; near
-//! pitch ±90° the heading of the x axis is undefined and `R` grows as `tan² θ`, so the heading
-//! is held there.
+//! indistinguishable from a turn; a magnet that fades in over a second moves |B| and the dip so
+//! slowly that in some runs (about 1 in 18 in the tests) the heading has moved by 5–8° before
+//! either is distinguishable from noise; the σ of a held heading assumes the device keeps
+//! still; near pitch ±90° the heading of the x axis is undefined and `R` grows as `tan² θ`, so
+//! the heading is held there.
 //!
 //! # Batch use
 //!
