@@ -278,6 +278,8 @@ struct HeadingFilter {
     manoeuvre_age: u16,
     /// Whether the last manoeuvre started after at least [`SETTLE_TIME`] without one.
     manoeuvre_from_rest: bool,
+    /// Samples since a manoeuvre last started from rest (saturating).
+    since_start_from_rest: u16,
     /// Whether the last sample was taken while the field was moving.
     suspect: bool,
 }
@@ -301,6 +303,7 @@ impl HeadingFilter {
             slow_rate,
             manoeuvre_age: u16::MAX,
             manoeuvre_from_rest: false,
+            since_start_from_rest: u16::MAX,
             suspect: false,
         }
     }
@@ -332,6 +335,7 @@ impl HeadingFilter {
         }
         self.suspect = suspect;
         self.manoeuvre_age = self.manoeuvre_age.saturating_add(1);
+        self.since_start_from_rest = self.since_start_from_rest.saturating_add(1);
         self.newest = (self.newest + 1) % HISTORY;
         self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
         self.past[self.newest] = (self.x, self.p);
@@ -404,6 +408,9 @@ impl HeadingFilter {
         }
         if manoeuvring && !self.manoeuvring {
             self.manoeuvre_from_rest = f32::from(self.manoeuvre_age) * dt > SETTLE_TIME;
+            if self.manoeuvre_from_rest {
+                self.since_start_from_rest = 0;
+            }
             self.manoeuvre_age = 0;
             // The filter has lagged behind the manoeuvre while the detector built up: start
             // again from a straight-line fit to the last few measurements.
@@ -418,7 +425,12 @@ impl HeadingFilter {
     /// gate had not yet caught) and replaces them by holding.
     fn roll_back(&mut self, dt: f32) {
         let oldest = (self.newest + 1) % HISTORY;
-        let (x, p) = self.past[oldest];
+        let (mut x, p) = self.past[oldest];
+        if f32::from(self.since_start_from_rest) * dt < SETTLE_TIME {
+            // A "turn" that began from rest shortly before a disturbance was most likely the
+            // disturbance fading in: hold the heading, do not extrapolate its rate.
+            x[1] = 0.0;
+        }
         self.x = x;
         self.p = p;
         self.detector = 0.0;
