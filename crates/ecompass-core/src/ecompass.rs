@@ -58,7 +58,10 @@
 //! * at rest, the start of a manoeuvre (the re-fit) is postponed by up to 2 samples unless the
 //!   slow field change is within 1.2σ, and by up to 5 samples if the re-fitted turn rate is
 //!   below a third of [`ECompassSettings::expected_angular_rate`] (a heading that stepped rather
-//!   than turned; waiting costs little lag). Meanwhile the gate usually catches the magnet.
+//!   than turned; waiting costs little lag). Meanwhile the gate usually catches the magnet;
+//! * if the gate flags a disturbance less than 2 s after a manoeuvre started from rest, its
+//!   roll-back also sets the turn rate to zero: the "turn" was most likely the magnet, and the
+//!   hold should not extrapolate it.
 //!
 //! The price is paid at the start of genuine turns: about half of them start one or two samples
 //! later. Turns from rest, magnets that fade in over 0.1–0.5 s and those over 1 s are measured
