@@ -46,11 +46,34 @@
 //! down-weights the accelerometer in the tilt filter and the heading measurements through `R`;
 //! [`ECompassOutput::accelerating`] is set.
 //!
+//! A magnet that fades in bends the heading before |B| or the dip leave the gate's tolerance,
+//! and to a gyro-less compass a bent heading looks like the start of a turn. A turn, however,
+//! leaves |B| and the dip constant; a magnet moves them. A **field-change test** (a short minus a
+//! long mean of |B| and of the dip, normalised by their noise; two time scales, 0.03 s and
+//! 0.1 s, against a 1 s baseline, so that a steady offset is ignored) watches for that:
+//!
+//! * while it is clearly above noise (3σ) the heading filter takes no magnetometer headings and
+//!   starts no manoeuvre, and if a manoeuvre started from rest within the last 8 samples it is
+//!   undone (rolled back like at a gate onset) — it was probably the magnet;
+//! * at rest, the start of a manoeuvre (the re-fit) is postponed by up to 2 samples unless the
+//!   slow field change is within 1.2σ, and by up to 5 samples if the re-fitted turn rate is
+//!   below a third of [`ECompassSettings::expected_angular_rate`] (a heading that stepped rather
+//!   than turned; waiting costs little lag). Meanwhile the gate usually catches the magnet;
+//! * if the gate flags a disturbance less than 2 s after a manoeuvre started from rest, its
+//!   roll-back also sets the turn rate to zero: the "turn" was most likely the magnet, and the
+//!   hold should not extrapolate it.
+//!
+//! The price is paid at the start of genuine turns: about half of them start one or two samples
+//! later. Turns from rest, magnets that fade in over 0.1–0.5 s and those over 1 s are measured
+//! in `tests/ecompass.rs` and `tests/magnet_onset.rs`.
+//!
 //! Limits (physics, not tuning): a magnet that adds a *horizontal* field perpendicular to the
 //! Earth's changes |B| and the dip only to second order, and without a gyroscope a slow one is
-//! indistinguishable from a turn; the σ of a held heading assumes the device keeps still; near
-//! pitch ±90° the heading of the x axis is undefined and `R` grows as `tan² θ`, so the heading
-//! is held there.
+//! indistinguishable from a turn; a magnet that fades in over a second moves |B| and the dip so
+//! slowly that in some runs (about 1 in 18 in the tests) the heading has moved by 5–8° before
+//! either is distinguishable from noise; the σ of a held heading assumes the device keeps
+//! still; near pitch ±90° the heading of the x axis is undefined and `R` grows as `tan² θ`, so
+//! the heading is held there.
 //!
 //! # Batch use
 //!
@@ -209,6 +232,29 @@ const REFIT: usize = 6;
 /// with this time constant, s: without a gyroscope nothing says the turn goes on.
 const HOLD_RATE_TIME: f32 = 0.5;
 
+/// Time constant of the fast mean of |B| and of the dip in the field-change test, s (a magnet
+/// that appears within 0.1–0.2 s).
+const FIELD_CHANGE_FAST_TIME: f32 = 0.03;
+/// Time constant of the slow mean, s: the memory of the manoeuvre detector, so that a magnet
+/// fading in over a second is judged on as much evidence as the heading change it causes.
+const FIELD_CHANGE_SLOW_TIME: f32 = MANOEUVRE_TIME_CONSTANT;
+/// Time constant of the long mean (the baseline) of |B| and of the dip, s. A steady offset from
+/// the reference (a slightly wrong learned reference, a steel building) is absorbed by it within
+/// a few seconds; a field that is still moving is not.
+const FIELD_CHANGE_LONG_TIME: f32 = 1.0;
+/// Level (in σ of the short-minus-long difference under white noise) above which |B| or the dip
+/// is moving faster than the magnetometer's noise explains.
+const FIELD_CHANGE_THRESHOLD: f32 = 3.0;
+/// Lower level of the field-change test at which the start of a manoeuvre is postponed.
+const FIELD_CHANGE_DOUBT: f32 = 1.2;
+/// Longest postponement of a manoeuvre's start while the field moves, samples.
+const MAX_POSTPONE: u8 = 2;
+/// Longest postponement of a slow manoeuvre's start (re-fitted rate below a third of the
+/// expected angular rate), samples: waiting costs at most `rate · dt` of lag per sample.
+const MAX_SLOW_POSTPONE: u8 = 5;
+/// Slow manoeuvres are postponed only this long after the last manoeuvre started, s.
+const SETTLE_TIME: f32 = 2.0;
+
 /// The heading filter: constant turn rate, process noise raised during manoeuvres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct HeadingFilter {
@@ -227,10 +273,22 @@ struct HeadingFilter {
     past: [(Vector2<f32>, Matrix2<f32>); HISTORY],
     /// Index of the newest entry of `history`.
     newest: usize,
+    /// Samples for which the start of a manoeuvre has been postponed.
+    postponed: u8,
+    /// A manoeuvre whose re-fitted rate is below this (rad/s) is "slow".
+    slow_rate: f32,
+    /// Samples since the last manoeuvre started (saturating).
+    manoeuvre_age: u16,
+    /// Whether the last manoeuvre started after at least [`SETTLE_TIME`] without one.
+    manoeuvre_from_rest: bool,
+    /// Samples since a manoeuvre last started from rest (saturating).
+    since_start_from_rest: u16,
+    /// Whether the last sample was taken while the field was moving.
+    suspect: bool,
 }
 
 impl HeadingFilter {
-    fn new(heading: f32, variance: f32, q: [f32; 2], rate_variance: f32) -> Self {
+    fn new(heading: f32, variance: f32, q: [f32; 2], rate_variance: f32, slow_rate: f32) -> Self {
         let mut history = [(0.0, 0.0); HISTORY];
         history[0] = (heading, variance);
         let x = Vector2::new(heading, 0.0);
@@ -244,14 +302,47 @@ impl HeadingFilter {
             q,
             history,
             newest: 0,
+            postponed: 0,
+            slow_rate,
+            manoeuvre_age: u16::MAX,
+            manoeuvre_from_rest: false,
+            since_start_from_rest: u16::MAX,
+            suspect: false,
         }
     }
 
     /// One step: predict by `dt`, update with `measurement = Some((heading, variance))`.
-    fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>) {
+    ///
+    /// `field_change`: the normalised change of |B| and dip, fast and slow ([`FieldChange`]).
+    /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used,
+    /// no manoeuvre is started, and one that started from rest within the last `HISTORY`
+    /// samples is undone. At rest (no manoeuvre for [`SETTLE_TIME`]) a manoeuvre that would
+    /// start now is postponed (holding meanwhile, so that the gate can catch a magnet first) by
+    /// up to [`MAX_POSTPONE`] samples unless the slow field change is below
+    /// [`FIELD_CHANGE_DOUBT`], and by up to [`MAX_SLOW_POSTPONE`] samples if its re-fitted rate
+    /// is slow.
+    fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
+        let suspect = field_change[0].max(field_change[1]) > FIELD_CHANGE_THRESHOLD;
+        let doubt = field_change[1] > FIELD_CHANGE_DOUBT;
+        if suspect
+            && !self.suspect
+            && self.manoeuvre_from_rest
+            && usize::from(self.manoeuvre_age) < HISTORY
+        {
+            // The field began to move just after a manoeuvre started: the "manoeuvre" is
+            // probably a magnet fading in. Undo it (the measurements stay for a re-fit, should
+            // it be a turn after all).
+            let history = self.history;
+            self.roll_back(dt);
+            self.history = history;
+        }
+        self.suspect = suspect;
+        self.manoeuvre_age = self.manoeuvre_age.saturating_add(1);
+        self.since_start_from_rest = self.since_start_from_rest.saturating_add(1);
         self.newest = (self.newest + 1) % HISTORY;
         self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
         self.past[self.newest] = (self.x, self.p);
+        let measurement = measurement.filter(|_| !suspect);
         let q = if self.manoeuvring {
             self.q[1]
         } else {
@@ -276,6 +367,30 @@ impl HeadingFilter {
         if let Some((z, r)) = measurement {
             let nu = angle_diff(z, self.x[0]);
             let s = self.p[(0, 0)] + r;
+            let detector = self.detector + alpha * (nu / libm::sqrtf(s) - self.detector);
+            if !self.manoeuvring && detector.abs() > MANOEUVRE_THRESHOLD {
+                // A manoeuvre would start. If the field is moving, or the re-fit says the
+                // heading stepped rather than turned (a slow rate, so that waiting costs
+                // little), hold this sample and keep the evidence: the next samples decide,
+                // and the gate may catch a magnet meanwhile. The re-fit still uses this one.
+                // (Not just after a turn: there a slow correction of the turn's end is normal.)
+                let settled = f32::from(self.manoeuvre_age) * dt > SETTLE_TIME;
+                let slow = settled
+                    && self
+                        .fit(dt)
+                        .is_some_and(|(x, _)| x[1].abs() < self.slow_rate);
+                let limit = if slow {
+                    MAX_SLOW_POSTPONE
+                } else {
+                    MAX_POSTPONE
+                };
+                if settled && (doubt || slow) && self.postponed < limit {
+                    self.postponed += 1;
+                    self.detector = detector;
+                    self.x[0] = wrap_2pi(self.x[0]);
+                    return;
+                }
+            }
             let k = Vector2::new(self.p[(0, 0)], self.p[(1, 0)]) / s;
             self.x += k * nu;
             // Joseph form keeps P symmetric and positive in f32.
@@ -286,8 +401,20 @@ impl HeadingFilter {
             // No information: the detector forgets.
             self.detector -= alpha * self.detector;
         }
-        let manoeuvring = self.detector.abs() > MANOEUVRE_THRESHOLD;
+        let manoeuvring = if suspect {
+            self.manoeuvring
+        } else {
+            self.detector.abs() > MANOEUVRE_THRESHOLD
+        };
+        if measurement.is_some() {
+            self.postponed = 0;
+        }
         if manoeuvring && !self.manoeuvring {
+            self.manoeuvre_from_rest = f32::from(self.manoeuvre_age) * dt > SETTLE_TIME;
+            if self.manoeuvre_from_rest {
+                self.since_start_from_rest = 0;
+            }
+            self.manoeuvre_age = 0;
             // The filter has lagged behind the manoeuvre while the detector built up: start
             // again from a straight-line fit to the last few measurements.
             self.refit(dt);
@@ -301,18 +428,31 @@ impl HeadingFilter {
     /// gate had not yet caught) and replaces them by holding.
     fn roll_back(&mut self, dt: f32) {
         let oldest = (self.newest + 1) % HISTORY;
-        let (x, p) = self.past[oldest];
+        let (mut x, p) = self.past[oldest];
+        if f32::from(self.since_start_from_rest) * dt < SETTLE_TIME {
+            // A "turn" that began from rest shortly before a disturbance was most likely the
+            // disturbance fading in: hold the heading, do not extrapolate its rate.
+            x[1] = 0.0;
+        }
         self.x = x;
         self.p = p;
         self.detector = 0.0;
         self.manoeuvring = false;
         for _ in 0..HISTORY {
-            self.step(dt, None);
+            self.step(dt, None, [0.0; 2]);
         }
     }
 
     /// Weighted least-squares fit of heading and rate to the recent measurements.
     fn refit(&mut self, dt: f32) {
+        if let Some((x, p)) = self.fit(dt) {
+            self.x = x;
+            self.p = p;
+        }
+    }
+
+    /// The re-fitted state and covariance, if the recent measurements allow a fit.
+    fn fit(&self, dt: f32) -> Option<(Vector2<f32>, Matrix2<f32>)> {
         let (z0, _) = self.history[self.newest];
         let (mut s0, mut s1, mut s2, mut y0, mut y1) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
         let mut n = 0;
@@ -333,7 +473,7 @@ impl HeadingFilter {
         }
         let det = s0 * s2 - s1 * s1;
         if n < 3 || det.is_nan() || det <= 0.0 || self.history[self.newest].1 <= 0.0 {
-            return;
+            return None;
         }
         // The fit, relative to the newest measurement z0.
         let fit = Vector2::new((s2 * y0 - s1 * y1) / det, (s0 * y1 - s1 * y0) / det);
@@ -350,17 +490,13 @@ impl HeadingFilter {
                 q * span,
             );
         let prior = Vector2::new(angle_diff(self.x[0], z0), self.x[1]);
-        let Some(prior_information) = widened.try_inverse() else {
-            return;
-        };
-        let Some(p) = (fit_information + prior_information).try_inverse() else {
-            return;
-        };
+        let prior_information = widened.try_inverse()?;
+        let p = (fit_information + prior_information).try_inverse()?;
         let x = p * (fit_information * fit + prior_information * prior);
-        if x.iter().chain(p.iter()).all(|v| v.is_finite()) {
-            self.x = Vector2::new(z0 + x[0], x[1]);
-            self.p = p;
-        }
+        x.iter()
+            .chain(p.iter())
+            .all(|v| v.is_finite())
+            .then(|| (Vector2::new(z0 + x[0], x[1]), p))
     }
 
     /// Heading (rad), its variance (rad²) and the turn rate (rad/s).
@@ -424,11 +560,81 @@ impl TiltFilter {
     }
 }
 
+/// Is |B| or the dip moving? A turn leaves both constant, a magnet that fades in does not.
+///
+/// For |B| and for the dip: the difference of a short exponential mean and a long one (the
+/// baseline, [`FIELD_CHANGE_LONG_TIME`]), in units of its standard deviation under white noise —
+/// a rate test that ignores a steady offset. Two short means, [`FIELD_CHANGE_FAST_TIME`] for a
+/// magnet that appears within a tenth of a second and [`FIELD_CHANGE_SLOW_TIME`] for one that
+/// fades in over a second (more samples, less noise); the statistic is the larger of the two
+/// root-sum-squares over |B| and dip (≈ χ with 2 degrees of freedom under white noise).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FieldChange {
+    /// Fast, slow and long means of `[|B| µT, dip rad]`; `None` before the first sample.
+    means: Option<[[f32; 2]; 3]>,
+    /// Smoothing factors of the fast, slow and long mean per sample.
+    alpha: [f32; 3],
+    /// Standard deviation of `fast − long` and of `slow − long` for unit white noise.
+    unit_sigma: [f32; 2],
+}
+
+impl FieldChange {
+    fn new(dt: f32) -> Self {
+        let alpha = [
+            dt / (dt + FIELD_CHANGE_FAST_TIME),
+            dt / (dt + FIELD_CHANGE_SLOW_TIME),
+            dt / (dt + FIELD_CHANGE_LONG_TIME),
+        ];
+        // var(short) + var(long) − 2 cov(short, long) of two exponential means of white noise.
+        let b = alpha[2];
+        let sigma = |a: f32| {
+            let var = a / (2.0 - a) + b / (2.0 - b) - 2.0 * a * b / (a + b - a * b);
+            libm::sqrtf(var.max(f32::MIN_POSITIVE))
+        };
+        Self {
+            means: None,
+            alpha,
+            unit_sigma: [sigma(alpha[0]), sigma(alpha[1])],
+        }
+    }
+
+    /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
+    fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
+        let Some(means) = self.means.as_mut() else {
+            self.means = Some([value; 3]);
+            return [0.0; 2];
+        };
+        for (mean, alpha) in means.iter_mut().zip(self.alpha) {
+            for i in 0..2 {
+                mean[i] += alpha * (value[i] - mean[i]);
+            }
+        }
+        let mut squares = [0.0f32; 2];
+        for ((short, unit), square) in means[..2].iter().zip(self.unit_sigma).zip(&mut squares) {
+            for i in 0..2 {
+                let z = (short[i] - means[2][i]) / (sigma[i] * unit).max(f32::MIN_POSITIVE);
+                *square += z * z;
+            }
+        }
+        [libm::sqrtf(squares[0]), libm::sqrtf(squares[1])]
+    }
+
+    /// Takes the present field as the baseline (while the gate holds the heading anyway, so
+    /// that the field's return to normal is not mistaken for a new change).
+    fn settle(&mut self) {
+        if let Some(means) = self.means.as_mut() {
+            means[1] = means[0];
+            means[2] = means[0];
+        }
+    }
+}
+
 /// The filters exist once the first valid sample has arrived.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Filters {
     heading: HeadingFilter,
     tilt: TiltFilter,
+    field_change: FieldChange,
 }
 
 /// The eCompass estimator. See the [module documentation](self) for the model.
@@ -590,15 +796,29 @@ impl ECompass {
                             .map_or(core::f32::consts::PI * core::f32::consts::PI, |m| m.1),
                         q_heading,
                         omega * omega,
+                        omega / 3.0,
                     ),
                     tilt: TiltFilter::new(measured_down, tilt_var, q_tilt),
+                    field_change: FieldChange::new(dt),
                 }
             }
             Some(mut f) => {
                 if mag_status.disturbed && !self.magnetic_gate.is_disturbed() {
                     f.heading.roll_back(dt);
                 }
-                f.heading.step(dt, heading_measurement);
+                // The dip is measured against the raw "down": its noise has both parts.
+                let dip_sigma = libm::sqrtf(
+                    sigma_mag * sigma_mag / (mag_status.field_strength * mag_status.field_strength)
+                        + down_var,
+                );
+                let change = f.field_change.update(
+                    [mag_status.field_strength, mag_status.dip],
+                    [sigma_mag, dip_sigma],
+                );
+                if mag_status.disturbed {
+                    f.field_change.settle();
+                }
+                f.heading.step(dt, heading_measurement, change);
                 f.tilt.step(dt, measured_down, tilt_var);
                 f
             }
@@ -676,13 +896,13 @@ mod tests {
             deg.to_radians()
         };
         let r = (1.5f32.to_radians()).powi(2);
-        let mut a = HeadingFilter::new(wrap_2pi(truth(0) + noise(0)), r, q, 1.0);
-        let mut b = HeadingFilter::new(wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0);
+        let mut a = HeadingFilter::new(wrap_2pi(truth(0) + noise(0)), r, q, 1.0, 0.5);
+        let mut b = HeadingFilter::new(wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0, 0.5);
         let mut worst = 0.0f32;
         for k in 1..700 {
             let z = truth(k) + noise(k);
-            a.step(0.02, Some((wrap_2pi(z), r)));
-            b.step(0.02, Some((wrap_2pi(z + PI), r)));
+            a.step(0.02, Some((wrap_2pi(z), r)), [0.0; 2]);
+            b.step(0.02, Some((wrap_2pi(z + PI), r)), [0.0; 2]);
             let (ha, va, ra) = a.estimate();
             let (hb, vb, rb) = b.estimate();
             assert!((0.0..core::f32::consts::TAU).contains(&ha));
@@ -695,6 +915,73 @@ mod tests {
         }
         // f32 rounding of angles near 0 vs near π only.
         assert!(worst < 1e-4, "{worst}");
+    }
+
+    /// A deterministic, roughly Gaussian pseudo-noise of unit σ (Irwin–Hall, 12 uniforms).
+    fn gaussian(state: &mut u32) -> f32 {
+        let mut sum = 0.0;
+        for _ in 0..12 {
+            *state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            sum += (*state >> 8) as f32 / (1u32 << 24) as f32;
+        }
+        sum - 6.0
+    }
+
+    /// The field-change statistic is normalised (≈ χ with 2 degrees of freedom under white
+    /// noise), rarely crosses its threshold on noise alone, sees a 0.2 s ramp of 4σ in |B| within
+    /// the ramp and forgets a steady offset.
+    #[test]
+    fn field_change_is_normalised_and_sees_a_ramp_but_not_an_offset() {
+        let dt = 0.02;
+        let sigma = [0.5, 0.011];
+        let mut fc = FieldChange::new(dt);
+        let mut state = 7u32;
+        let (mut mean_square, mut over, n) = ([0.0f32; 2], 0, 20_000);
+        let noise = |state: &mut u32| {
+            [
+                50.0 + sigma[0] * gaussian(state),
+                1.15 + sigma[1] * gaussian(state),
+            ]
+        };
+        fc.update(noise(&mut state), sigma);
+        for _ in 0..n {
+            let z = fc.update(noise(&mut state), sigma);
+            for i in 0..2 {
+                mean_square[i] += z[i] * z[i] / n as f32;
+            }
+            if z[0].max(z[1]) > FIELD_CHANGE_THRESHOLD {
+                over += 1;
+            }
+        }
+        for m in mean_square {
+            assert!((m - 2.0).abs() < 0.3, "E[χ²] {m}, expected 2");
+        }
+        let rate = over as f32 / n as f32;
+        assert!(rate < 0.03, "false alarms in {rate}");
+
+        // |B| ramps down by 2 µT (4σ) over 0.2 s (10 samples).
+        let mut seen = None;
+        for k in 1..=10 {
+            let mut v = noise(&mut state);
+            v[0] -= 0.2 * k as f32;
+            let z = fc.update(v, sigma);
+            if seen.is_none() && z[0].max(z[1]) > FIELD_CHANGE_THRESHOLD {
+                seen = Some(k);
+            }
+        }
+        assert!(seen.is_some(), "ramp not seen within the ramp");
+        // The new field stays: from 4 s on it is (about) as quiet as white noise.
+        let mut late_over = 0;
+        for k in 0..500 {
+            let mut v = noise(&mut state);
+            v[0] -= 2.0;
+            let z = fc.update(v, sigma);
+            if z[0].max(z[1]) > FIELD_CHANGE_THRESHOLD && k >= 200 {
+                late_over += 1;
+            }
+        }
+        let late_rate = late_over as f32 / 300.0;
+        assert!(late_rate < 2.0 * rate + 0.01, "{late_rate} vs {rate}");
     }
 
     #[test]
