@@ -159,9 +159,16 @@ impl Ekf {
             }
         }
         if let Some(var) = plan.mag {
-            let r = plan.heading;
-            if self.policy.accept_heading(&s, r - dx[2], self.cov[(2, 2)]) {
-                update(&mut self.cov, &mut dx, 2, r, var, HEADING_MASK);
+            // H = [h_x, h_y, 1, 0, 0, 0]: the heading residual also sees the tilt error (through
+            // the dip). The gain on the tilt stays masked (the magnetometer must not tilt), but
+            // the tilt's uncertainty and its correlation with the bias enter the update.
+            let [hx, hy] = plan.heading_tilt;
+            let p: Vector6<f32> =
+                self.cov.column(0) * hx + self.cov.column(1) * hy + self.cov.column(2);
+            let hph = hx * p[0] + hy * p[1] + p[2];
+            let nu = plan.heading - (hx * dx[0] + hy * dx[1] + dx[2]);
+            if self.policy.accept_heading(&s, nu, hph) {
+                scalar_update(&mut self.cov, &mut dx, &p, hph + var, nu, HEADING_MASK);
             }
         }
         condition(&mut self.cov);

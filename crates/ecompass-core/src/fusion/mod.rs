@@ -82,7 +82,8 @@ pub struct FusionSettings {
     pub gyro_scale_error: f32,
     /// Gyroscope bias random walk (bias stability), rad/s/√s.
     pub gyro_bias_random_walk: f32,
-    /// Standard deviation of the gyroscope bias before anything is learnt, rad/s.
+    /// Standard deviation of the gyroscope bias before anything is learnt, rad/s: the spread of
+    /// the turn-on zero-rate offset of the gyro type (default 3 °/s, consumer MEMS).
     pub gyro_bias_sigma: f32,
     /// Accelerometer white noise, standard deviation of one sample, m/s².
     pub acc_noise: f32,
@@ -141,6 +142,10 @@ impl FusionSettings {
             gyro_noise_density: 0.01 * DEG,
             gyro_scale_error: 0.005,
             gyro_bias_random_walk: 0.001 * DEG,
+            // Consumer MEMS gyros specify a zero-rate offset of ±1–3 °/s (some ±5) at turn-on:
+            // 1 °/s was a typical device, not the spread of the population. A prior that is too
+            // tight makes the bias covariance shrink on the first seconds' (weak) evidence and
+            // then learn a larger bias only slowly in motion (with no rest to measure it).
             gyro_bias_sigma: 1.0 * DEG,
             acc_noise: 0.05,
             linear_acceleration_allowance: 0.5,

@@ -131,6 +131,23 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
     Some((wrap_pi(phi_ref - phi), horizontal))
 }
 
+/// The sensitivity of [`heading_residual`] to the horizontal attitude error `(δθ_x, δθ_y)`:
+/// `r ≈ δθ_z + h_x·δθ_x + h_y·δθ_y` with `h = −B_z·B_h/|B_h|²`, `B = R(q)·m` the measured field in
+/// the earth frame. A tilt error about magnetic north swings the field's vertical part into the
+/// horizontal and turns the measured heading by `tan(dip)` times the tilt error (2.2× at a 66°
+/// dip): the magnetometer's heading is not independent of the tilt, and a filter that treats it
+/// as such mistakes tilt errors (and the gyro bias that causes them) for heading errors.
+/// `None` if the field has no horizontal part.
+pub fn heading_tilt_sensitivity(q: Quat, mag: Vec3) -> Option<[f32; 2]> {
+    let m = q * mag;
+    let h2 = m.x * m.x + m.y * m.y;
+    if h2.is_nan() || h2 <= 1e-12 * m.length_squared() || h2 <= 0.0 {
+        return None;
+    }
+    let f = -m.z / h2;
+    Some([f * m.x, f * m.y])
+}
+
 /// Checks one sample: finite and within physical range (the limits keep every intermediate
 /// product, e.g. `|a|²`, far from f32 overflow).
 pub(crate) fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<(), FusionError> {
@@ -298,6 +315,8 @@ pub(crate) struct Plan {
     pub mag: Option<f32>,
     /// The heading residual at the planning state, rad (when `mag` is `Some`).
     pub heading: f32,
+    /// Its sensitivity to the horizontal attitude error ([`heading_tilt_sensitivity`]).
+    pub heading_tilt: [f32; 2],
 }
 
 /// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating
@@ -377,6 +396,7 @@ impl Policy {
         });
 
         let mut heading = 0.0;
+        let mut heading_tilt = [0.0; 2];
         let mag_var = mag.and_then(|m| {
             // The dip is measured against "down": at rest the accelerometer gives it to its noise;
             // so it does, by assumption, while the gate learns the field right after start-up
@@ -395,6 +415,7 @@ impl Policy {
             let (residual, horizontal) =
                 heading_residual(q, m, settings.frame, settings.declination)?;
             heading = residual;
+            heading_tilt = heading_tilt_sensitivity(q, m).unwrap_or([0.0; 2]);
             let allowance = settings.mag_disturbance_allowance;
             let noise2 = settings.mag_noise * settings.mag_noise;
             let h2 = horizontal * horizontal;
@@ -413,6 +434,7 @@ impl Policy {
             gravity: filtered,
             mag: mag_var,
             heading,
+            heading_tilt,
         }
     }
 
