@@ -277,6 +277,12 @@ pub struct GravityFilter {
     q_inertial: Quat,
     stage1: Vec3,
     stage2: Vec3,
+    /// Linear acceleration that kept its direction over the disturbance time: the mean of
+    /// `specific force − filtered` (quasi-inertial frame) over that time, m/s².
+    sustained: Vec3,
+    /// Its magnitude, held at its peak and decaying over the filter time (as long as the
+    /// filtered vector remembers it), m/s².
+    level: f32,
     primed: bool,
 }
 
@@ -298,7 +304,19 @@ impl GravityFilter {
         let alpha = (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0);
         self.stage1 += (a_inertial - self.stage1) * alpha;
         self.stage2 += (self.stage1 - self.stage2) * alpha;
+        // Oscillating accelerations (steps, vibration) average out over the disturbance time and
+        // leave nothing behind the low-pass; an acceleration that keeps its direction does not.
+        let beta = (dt / settings.disturbance_time.max(dt)).min(1.0);
+        self.sustained += (a_inertial - self.stage2 - self.sustained) * beta;
+        let decay = (dt / settings.acc_filter_time.max(dt)).min(1.0);
+        self.level = self.sustained.length().max(self.level * (1.0 - decay));
         self.q_inertial.inverse() * self.stage2
+    }
+
+    /// The sustained linear acceleration seen recently, m/s² (see the field docs): how much of
+    /// the linear-acceleration allowance is really there.
+    pub fn linear_acceleration_level(&self) -> f32 {
+        self.level
     }
 }
 
@@ -331,6 +349,10 @@ pub(crate) struct Policy {
     heading_rejected_time: f32,
     /// Spread of the heading residual without the correlation inflation, rad² (for the gate).
     heading_spread: f32,
+    /// Mean square of the visible field error (strength and dip against the gate's reference),
+    /// µT², rising at once and decaying over the disturbance time: the evidence behind the
+    /// magnetometer's disturbance allowance.
+    mag_error_level: f32,
     /// Flags of the last sample.
     pub flags: Flags,
 }
@@ -355,6 +377,7 @@ impl Policy {
             gate: MagneticGate::new(settings.mag_gate),
             heading_rejected_time: 0.0,
             heading_spread: 0.0,
+            mag_error_level: 0.0,
             flags: Flags::default(),
         }
     }
@@ -387,7 +410,12 @@ impl Policy {
         let acc_var = (deviation <= settings.acc_rejection && filtered.length() > 0.0).then(|| {
             // The filtered vector's errors are correlated over the filter time.
             let inflation = (2.0 * settings.acc_filter_time * settings.sample_rate).max(1.0);
-            let allowance = settings.linear_acceleration_allowance;
+            // The allowance bounds the linear acceleration left after the low-pass; how much
+            // is left shows in the acceleration that kept its direction recently.
+            let allowance = self
+                .gravity
+                .linear_acceleration_level()
+                .min(settings.linear_acceleration_allowance);
             let sigma2 = (settings.acc_noise * settings.acc_noise
                 + allowance * allowance
                 + deviation * deviation)
@@ -416,7 +444,24 @@ impl Policy {
                 heading_residual(q, m, settings.frame, settings.declination)?;
             heading = residual;
             heading_tilt = heading_tilt_sensitivity(q, m).unwrap_or([0.0; 2]);
-            let allowance = settings.mag_disturbance_allowance;
+            // The allowance is an upper bound on the residual magnetic error; how much of it is
+            // there now shows in the part of the error the gate sees (strength and dip against
+            // its reference): an anomaly that turns the field also changes these. The level
+            // rises at once (a new anomaly is trusted less from its first sample) and decays
+            // over the disturbance time; while the gate is still learning, the full allowance.
+            let error2 = 2.0 * status.field_strength_error * status.field_strength_error;
+            let decay = (settings.dt() / settings.disturbance_time.max(settings.dt())).min(1.0);
+            self.mag_error_level = if error2 > self.mag_error_level {
+                error2
+            } else {
+                self.mag_error_level + (error2 - self.mag_error_level) * decay
+            };
+            let bound = settings.mag_disturbance_allowance;
+            let allowance = if status.learning {
+                bound
+            } else {
+                libm::sqrtf(self.mag_error_level).min(bound)
+            };
             let noise2 = settings.mag_noise * settings.mag_noise;
             let h2 = horizontal * horizontal;
             self.heading_spread = (noise2 + allowance * allowance) / h2;
