@@ -150,17 +150,21 @@ fn worst_after(f: &Figures, skip: usize) -> f32 {
     f.windows[skip..].iter().cloned().fold(0.0, f32::max)
 }
 
-// Thresholds: the goal of issue 7's follow-up (bias within 0.1 °/s in 30 s, heading within 3°
-// after the first seconds) is NOT met; the bounds below sit just above what the filters
-// achieve (see the bias note), so that they catch a regression and say what is measured.
+// Goal: a 1 °/s-per-axis bias within ~0.1 °/s in 30 s, heading within ~3° after the first
+// seconds. Met on the walk (bound 0.11 °/s: measured 0.074–0.097); NOT met on the tumble, whose
+// bound sits just above what the filters achieve (measured 0.155–0.176 °/s at 30 s).
 
-fn check(f: &Figures, bias_40s: f32, heading_after_5s: f32) {
+fn check(f: &Figures, bias_30s: f32, heading_after_5s: f32) {
     assert_eq!(f.windows.len(), 8);
     let worst = worst_after(f, 1);
     assert!(
-        f.bias_error[3] < bias_40s,
-        "worst-axis bias error at 40 s {} °/s",
-        f.bias_error[3]
+        f.bias_error[2] < bias_30s,
+        "worst-axis bias error at 30 s {} °/s",
+        f.bias_error[2]
+    );
+    assert!(
+        f.bias_error[3] < f.bias_error[0],
+        "the bias error did not shrink"
     );
     assert!(worst < heading_after_5s, "heading RMSE {worst}° after 5 s");
 }
@@ -168,37 +172,36 @@ fn check(f: &Figures, bias_40s: f32, heading_after_5s: f32) {
 #[test]
 fn ekf_learns_the_bias_while_walking_without_rest() {
     for frame in [Frame::Ned, Frame::Enu] {
-        check(&walk::<Ekf>(frame, [1.0, 0.7, -0.5]), 0.45, 7.5);
+        check(&walk::<Ekf>(frame, [1.0, 0.7, -0.5]), 0.11, 3.0);
     }
 }
 
 #[test]
 fn ukf_learns_the_bias_while_walking_without_rest() {
     for frame in [Frame::Ned, Frame::Enu] {
-        check(&walk::<Ukf>(frame, [1.0, 0.7, -0.5]), 0.45, 7.5);
+        check(&walk::<Ukf>(frame, [1.0, 0.7, -0.5]), 0.11, 3.0);
     }
 }
 
 #[test]
 fn ekf_learns_the_bias_while_tumbling_without_rest() {
     for frame in [Frame::Ned, Frame::Enu] {
-        check(&tumble::<Ekf>(frame, [1.0, -0.7, 0.5]), 0.45, 4.5);
+        check(&tumble::<Ekf>(frame, [1.0, -0.7, 0.5]), 0.2, 3.0);
     }
 }
 
 #[test]
 fn ukf_learns_the_bias_while_tumbling_without_rest() {
     for frame in [Frame::Ned, Frame::Enu] {
-        check(&tumble::<Ukf>(frame, [1.0, -0.7, 0.5]), 0.45, 4.5);
+        check(&tumble::<Ukf>(frame, [1.0, -0.7, 0.5]), 0.2, 3.0);
     }
 }
 
-/// A small bias (0.3, −0.2, 0.15) °/s on the walk: printed for the note (the UKF's z-bias was
-/// 0.04 °/s after 40 s before the fix of the EKF; the UKF was not changed).
+/// A small bias (0.3, −0.2, 0.15) °/s on the walk.
 #[test]
 fn small_bias_while_walking() {
     for frame in [Frame::Ned, Frame::Enu] {
-        check(&walk::<Ekf>(frame, [0.3, -0.2, 0.15]), 0.1, 1.5);
-        check(&walk::<Ukf>(frame, [0.3, -0.2, 0.15]), 0.1, 1.5);
+        check(&walk::<Ekf>(frame, [0.3, -0.2, 0.15]), 0.05, 1.0);
+        check(&walk::<Ukf>(frame, [0.3, -0.2, 0.15]), 0.05, 1.0);
     }
 }

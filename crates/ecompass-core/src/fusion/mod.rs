@@ -146,7 +146,11 @@ impl FusionSettings {
             // 1 °/s was a typical device, not the spread of the population. A prior that is too
             // tight makes the bias covariance shrink on the first seconds' (weak) evidence and
             // then learn a larger bias only slowly in motion (with no rest to measure it).
-            gyro_bias_sigma: 1.0 * DEG,
+            // Consumer MEMS gyros specify a turn-on zero-rate offset of ±1–3 °/s (some ±5):
+            // 1 °/s was a typical device, not the spread of the population. A prior that is too
+            // tight lets the bias covariance shrink on the first seconds' weak evidence, after
+            // which a larger bias is learnt only slowly in motion without rest.
+            gyro_bias_sigma: 2.0 * DEG,
             acc_noise: 0.05,
             linear_acceleration_allowance: 0.5,
             acc_filter_time: 3.0,
