@@ -240,13 +240,12 @@ fn ukf_1_m_s2_acceleration_bursts_tilt_less_than_1_deg() {
     }
 }
 
-// NOT MET for long pushes: a horizontal 1 m/s² held for 3 s (a 3 m/s velocity change, more a
-// sprint than a burst) barely changes |a| and reads, to the accelerometer, as a 5.8° tilt that the
-// 3 s low-pass does not average out; the filter follows part of it. Measured worst tilt (NED / ENU): EKF 2.45° / 2.88°, UKF
-// 2.36° / 2.23° (VQF 2.1.2 on the same ENU samples: 3.71°; on the 1 s bursts: 1.09°). Kept at the
-// issue's 1° bar and ignored, so it stays visible: `cargo test -- --ignored`.
+// Long pushes: a horizontal 1 m/s² held for 3 s (a 3 m/s velocity change) barely changes |a|
+// and reads, to the accelerometer, as a 5.8° tilt that the 3 s low-pass does not average out.
+// Not met before the accelerometer allowance followed the sustained linear acceleration
+// (EKF 2.45° / 2.88°, UKF 2.36° / 2.23°, NED / ENU; VQF 2.1.2 on the same ENU samples: 3.71°);
+// now met, with little margin (see the bias note).
 #[test]
-#[ignore = "not met for 3 s pushes: worst tilt 2.45° / 2.88° (EKF) > 1°, see the fusion note"]
 fn ekf_1_m_s2_pushes_of_3_s_tilt_less_than_1_deg() {
     let worst = [Frame::Ned, Frame::Enu].map(|frame| acceleration_bursts::<Ekf>(frame, 3.0));
     assert!(
@@ -256,7 +255,6 @@ fn ekf_1_m_s2_pushes_of_3_s_tilt_less_than_1_deg() {
 }
 
 #[test]
-#[ignore = "not met for 3 s pushes: worst tilt 2.36° / 2.23° (UKF) > 1°, see the fusion note"]
 fn ukf_1_m_s2_pushes_of_3_s_tilt_less_than_1_deg() {
     let worst = [Frame::Ned, Frame::Enu].map(|frame| acceleration_bursts::<Ukf>(frame, 3.0));
     assert!(
