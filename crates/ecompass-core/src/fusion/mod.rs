@@ -89,7 +89,10 @@ pub struct FusionSettings {
     pub acc_noise: f32,
     /// Linear acceleration left after the low-pass filter (a velocity change over the filter
     /// time), m/s² (RMS): extra measurement noise of the gravity direction, correlated over
-    /// [`acc_filter_time`](Self::acc_filter_time).
+    /// [`acc_filter_time`](Self::acc_filter_time). An upper bound: the filters use the smaller
+    /// linear acceleration that kept its direction over the recent
+    /// [`disturbance_time`](Self::disturbance_time) (oscillations such as walking steps average
+    /// out behind the low-pass and leave nothing).
     pub linear_acceleration_allowance: f32,
     /// Time constant of the low-pass filter of the specific force in a quasi-inertial frame, s
     /// (see [`models::GravityFilter`]): linear accelerations shorter than this average out.
@@ -100,7 +103,9 @@ pub struct FusionSettings {
     pub mag_noise: f32,
     /// Typical residual magnetic error after calibration (small anomalies, soft iron left over),
     /// µT (RMS): extra measurement noise of the heading, correlated over
-    /// [`disturbance_time`](Self::disturbance_time).
+    /// [`disturbance_time`](Self::disturbance_time). An upper bound: the filters use the recent
+    /// field-strength error against the magnetic gate's reference (×√2 for the direction error
+    /// it cannot see) when that is smaller; the full value while the gate is still learning.
     pub mag_disturbance_allowance: f32,
     /// Correlation time of the disturbances, s: how long a linear acceleration, a magnetic anomaly
     /// or a gyro scale error keeps its direction. A disturbance of RMS σ and correlation time τ
