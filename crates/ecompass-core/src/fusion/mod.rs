@@ -82,13 +82,17 @@ pub struct FusionSettings {
     pub gyro_scale_error: f32,
     /// Gyroscope bias random walk (bias stability), rad/s/√s.
     pub gyro_bias_random_walk: f32,
-    /// Standard deviation of the gyroscope bias before anything is learnt, rad/s.
+    /// Standard deviation of the gyroscope bias before anything is learnt, rad/s: the spread of
+    /// the turn-on zero-rate offset of the gyro type (default 3 °/s, consumer MEMS).
     pub gyro_bias_sigma: f32,
     /// Accelerometer white noise, standard deviation of one sample, m/s².
     pub acc_noise: f32,
     /// Linear acceleration left after the low-pass filter (a velocity change over the filter
     /// time), m/s² (RMS): extra measurement noise of the gravity direction, correlated over
-    /// [`acc_filter_time`](Self::acc_filter_time).
+    /// [`acc_filter_time`](Self::acc_filter_time). An upper bound: the filters use the smaller
+    /// linear acceleration that kept its direction over the recent
+    /// [`disturbance_time`](Self::disturbance_time) (oscillations such as walking steps average
+    /// out behind the low-pass and leave nothing).
     pub linear_acceleration_allowance: f32,
     /// Time constant of the low-pass filter of the specific force in a quasi-inertial frame, s
     /// (see [`models::GravityFilter`]): linear accelerations shorter than this average out.
@@ -99,7 +103,9 @@ pub struct FusionSettings {
     pub mag_noise: f32,
     /// Typical residual magnetic error after calibration (small anomalies, soft iron left over),
     /// µT (RMS): extra measurement noise of the heading, correlated over
-    /// [`disturbance_time`](Self::disturbance_time).
+    /// [`disturbance_time`](Self::disturbance_time). An upper bound: the filters use the recent
+    /// field-strength error against the magnetic gate's reference (×√2 for the direction error
+    /// it cannot see) when that is smaller; the full value while the gate is still learning.
     pub mag_disturbance_allowance: f32,
     /// Correlation time of the disturbances, s: how long a linear acceleration, a magnetic anomaly
     /// or a gyro scale error keeps its direction. A disturbance of RMS σ and correlation time τ
@@ -141,7 +147,15 @@ impl FusionSettings {
             gyro_noise_density: 0.01 * DEG,
             gyro_scale_error: 0.005,
             gyro_bias_random_walk: 0.001 * DEG,
-            gyro_bias_sigma: 1.0 * DEG,
+            // Consumer MEMS gyros specify a zero-rate offset of ±1–3 °/s (some ±5) at turn-on:
+            // 1 °/s was a typical device, not the spread of the population. A prior that is too
+            // tight makes the bias covariance shrink on the first seconds' (weak) evidence and
+            // then learn a larger bias only slowly in motion (with no rest to measure it).
+            // Consumer MEMS gyros specify a turn-on zero-rate offset of ±1–3 °/s (some ±5):
+            // 1 °/s was a typical device, not the spread of the population. A prior that is too
+            // tight lets the bias covariance shrink on the first seconds' weak evidence, after
+            // which a larger bias is learnt only slowly in motion without rest.
+            gyro_bias_sigma: 2.0 * DEG,
             acc_noise: 0.05,
             linear_acceleration_allowance: 0.5,
             acc_filter_time: 3.0,

@@ -131,6 +131,23 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
     Some((wrap_pi(phi_ref - phi), horizontal))
 }
 
+/// The sensitivity of [`heading_residual`] to the horizontal attitude error `(δθ_x, δθ_y)`:
+/// `r ≈ δθ_z + h_x·δθ_x + h_y·δθ_y` with `h = −B_z·B_h/|B_h|²`, `B = R(q)·m` the measured field in
+/// the earth frame. A tilt error about magnetic north swings the field's vertical part into the
+/// horizontal and turns the measured heading by `tan(dip)` times the tilt error (2.2× at a 66°
+/// dip): the magnetometer's heading is not independent of the tilt, and a filter that treats it
+/// as such mistakes tilt errors (and the gyro bias that causes them) for heading errors.
+/// `None` if the field has no horizontal part.
+pub fn heading_tilt_sensitivity(q: Quat, mag: Vec3) -> Option<[f32; 2]> {
+    let m = q * mag;
+    let h2 = m.x * m.x + m.y * m.y;
+    if h2.is_nan() || h2 <= 1e-12 * m.length_squared() || h2 <= 0.0 {
+        return None;
+    }
+    let f = -m.z / h2;
+    Some([f * m.x, f * m.y])
+}
+
 /// Checks one sample: finite and within physical range (the limits keep every intermediate
 /// product, e.g. `|a|²`, far from f32 overflow).
 pub(crate) fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<(), FusionError> {
@@ -260,6 +277,12 @@ pub struct GravityFilter {
     q_inertial: Quat,
     stage1: Vec3,
     stage2: Vec3,
+    /// Linear acceleration that kept its direction over the disturbance time: the mean of
+    /// `specific force − filtered` (quasi-inertial frame) over that time, m/s².
+    sustained: Vec3,
+    /// Its magnitude, held at its peak and decaying over the filter time (as long as the
+    /// filtered vector remembers it), m/s².
+    level: f32,
     primed: bool,
 }
 
@@ -281,7 +304,19 @@ impl GravityFilter {
         let alpha = (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0);
         self.stage1 += (a_inertial - self.stage1) * alpha;
         self.stage2 += (self.stage1 - self.stage2) * alpha;
+        // Oscillating accelerations (steps, vibration) average out over the disturbance time and
+        // leave nothing behind the low-pass; an acceleration that keeps its direction does not.
+        let beta = (dt / settings.disturbance_time.max(dt)).min(1.0);
+        self.sustained += (a_inertial - self.stage2 - self.sustained) * beta;
+        let decay = (dt / settings.acc_filter_time.max(dt)).min(1.0);
+        self.level = self.sustained.length().max(self.level * (1.0 - decay));
         self.q_inertial.inverse() * self.stage2
+    }
+
+    /// The sustained linear acceleration seen recently, m/s² (see the field docs): how much of
+    /// the linear-acceleration allowance is really there.
+    pub fn linear_acceleration_level(&self) -> f32 {
+        self.level
     }
 }
 
@@ -298,6 +333,8 @@ pub(crate) struct Plan {
     pub mag: Option<f32>,
     /// The heading residual at the planning state, rad (when `mag` is `Some`).
     pub heading: f32,
+    /// Its sensitivity to the horizontal attitude error ([`heading_tilt_sensitivity`]).
+    pub heading_tilt: [f32; 2],
 }
 
 /// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating
@@ -312,6 +349,10 @@ pub(crate) struct Policy {
     heading_rejected_time: f32,
     /// Spread of the heading residual without the correlation inflation, rad² (for the gate).
     heading_spread: f32,
+    /// Mean square of the visible field error (strength and dip against the gate's reference),
+    /// µT², rising at once and decaying over the disturbance time: the evidence behind the
+    /// magnetometer's disturbance allowance.
+    mag_error_level: f32,
     /// Flags of the last sample.
     pub flags: Flags,
 }
@@ -336,6 +377,7 @@ impl Policy {
             gate: MagneticGate::new(settings.mag_gate),
             heading_rejected_time: 0.0,
             heading_spread: 0.0,
+            mag_error_level: 0.0,
             flags: Flags::default(),
         }
     }
@@ -368,7 +410,12 @@ impl Policy {
         let acc_var = (deviation <= settings.acc_rejection && filtered.length() > 0.0).then(|| {
             // The filtered vector's errors are correlated over the filter time.
             let inflation = (2.0 * settings.acc_filter_time * settings.sample_rate).max(1.0);
-            let allowance = settings.linear_acceleration_allowance;
+            // The allowance bounds the linear acceleration left after the low-pass; how much
+            // is left shows in the acceleration that kept its direction recently.
+            let allowance = self
+                .gravity
+                .linear_acceleration_level()
+                .min(settings.linear_acceleration_allowance);
             let sigma2 = (settings.acc_noise * settings.acc_noise
                 + allowance * allowance
                 + deviation * deviation)
@@ -377,6 +424,7 @@ impl Policy {
         });
 
         let mut heading = 0.0;
+        let mut heading_tilt = [0.0; 2];
         let mag_var = mag.and_then(|m| {
             // The dip is measured against "down": at rest the accelerometer gives it to its noise;
             // so it does, by assumption, while the gate learns the field right after start-up
@@ -395,7 +443,25 @@ impl Policy {
             let (residual, horizontal) =
                 heading_residual(q, m, settings.frame, settings.declination)?;
             heading = residual;
-            let allowance = settings.mag_disturbance_allowance;
+            heading_tilt = heading_tilt_sensitivity(q, m).unwrap_or([0.0; 2]);
+            // The allowance is an upper bound on the residual magnetic error; how much of it is
+            // there now shows in the part of the error the gate sees (strength and dip against
+            // its reference): an anomaly that turns the field also changes these. The level
+            // rises at once (a new anomaly is trusted less from its first sample) and decays
+            // over the disturbance time; while the gate is still learning, the full allowance.
+            let error2 = 2.0 * status.field_strength_error * status.field_strength_error;
+            let decay = (settings.dt() / settings.disturbance_time.max(settings.dt())).min(1.0);
+            self.mag_error_level = if error2 > self.mag_error_level {
+                error2
+            } else {
+                self.mag_error_level + (error2 - self.mag_error_level) * decay
+            };
+            let bound = settings.mag_disturbance_allowance;
+            let allowance = if status.learning {
+                bound
+            } else {
+                libm::sqrtf(self.mag_error_level).min(bound)
+            };
             let noise2 = settings.mag_noise * settings.mag_noise;
             let h2 = horizontal * horizontal;
             self.heading_spread = (noise2 + allowance * allowance) / h2;
@@ -413,6 +479,7 @@ impl Policy {
             gravity: filtered,
             mag: mag_var,
             heading,
+            heading_tilt,
         }
     }
 
