@@ -114,9 +114,7 @@ def test_fusion_filters_track_the_truth_and_learn_the_gyro_bias(cls, frame):
     raw = wrap(ecompass.tilt_heading(log["acc"], log["mag"], frame=frame) - log["heading"])[500:]
     assert rms(err) < 0.5 * rms(raw)
     assert f.gyro_bias is not None
-    # Roll/pitch-axis bias is seen through gravity; the vertical one only through the heading,
-    # which converges more slowly in motion (a known limit, see the closing notes).
-    assert np.degrees(np.abs(np.asarray(f.gyro_bias) - log["gyro_bias"][-1]))[:2].max() < 0.1
+    assert np.degrees(np.abs(np.asarray(f.gyro_bias) - log["gyro_bias"][-1])).max() < 0.1
     assert np.all(np.isfinite(out["quat"])) and np.all(out["heading_sigma"] > 0)
 
 
