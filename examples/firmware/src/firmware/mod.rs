@@ -1,0 +1,108 @@
+//! The firmware proper: entry point, semihosting output, exit status, fault and panic handlers.
+mod bench;
+mod icount;
+mod stack;
+
+use core::fmt::Write;
+use core::panic::PanicInfo;
+
+use cortex_m_rt::{entry, exception, ExceptionFrame};
+use cortex_m_semihosting::{debug, hio};
+use ecompass_firmware::{log::Log, pipeline, report};
+
+/// Prints the pipeline's results to the host's stdout.
+struct Printer<'a>(&'a mut hio::HostStream);
+
+impl pipeline::Sink for Printer<'_> {
+    fn value(&mut self, name: &'static str, index: Option<u32>, value: f32) {
+        // A failed semihosting write cannot be reported anywhere; the host test sees the gap.
+        let _ = report::write_value(self.0, name, index, value);
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let status = match hio::hstdout() {
+        Ok(mut out) => run(&mut out),
+        Err(()) => debug::EXIT_FAILURE,
+    };
+    debug::exit(status);
+    #[allow(clippy::empty_loop)]
+    loop {}
+}
+
+fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
+    let Some(peripherals) = cortex_m::Peripherals::take() else {
+        let _ = writeln!(out, "# FAIL: core peripherals already taken");
+        return debug::EXIT_FAILURE;
+    };
+    let log = match Log::embedded() {
+        Ok(log) => log,
+        Err(e) => {
+            let _ = writeln!(out, "# FAIL: the embedded log is unreadable: {e:?}");
+            return debug::EXIT_FAILURE;
+        }
+    };
+    let _ = writeln!(
+        out,
+        "# ecompass firmware {} on a Cortex-M4F (thumbv7em-none-eabihf), log checksum 0x{:08x}",
+        env!("CARGO_PKG_VERSION"),
+        log.checksum()
+    );
+    let _ = writeln!(
+        out,
+        "# log: {} calibration + {} run samples at {} Hz",
+        log.header.calibration_samples,
+        log.header.run_samples,
+        log.header.sample_rate as u32
+    );
+
+    // The results, with the stack painted so that their peak stack is known too.
+    stack::paint();
+    let result = pipeline::run(&log, &mut Printer(out));
+    let pipeline_stack = stack::high_water();
+    let _ = writeln!(out, "@ stack pipeline_with_printing {pipeline_stack}");
+    if let Err(e) = result {
+        let _ = writeln!(out, "# FAIL: {e:?}");
+        return debug::EXIT_FAILURE;
+    }
+
+    let mut counter = icount::Counter::new(peripherals.SYST);
+    let Some(counter_check) = counter.calibrate() else {
+        let _ = writeln!(out, "# FAIL: SysTick does not count (is QEMU run with -icount?)");
+        return debug::EXIT_FAILURE;
+    };
+    let _ = writeln!(
+        out,
+        "@ clock instructions_per_tick {}",
+        counter_check.instructions_per_tick
+    );
+    let peak_bench_stack = bench::run_all(&log, &mut counter, out);
+    let _ = writeln!(
+        out,
+        "@ stack peak {}",
+        pipeline_stack.max(peak_bench_stack)
+    );
+    let _ = writeln!(out, "# done");
+    debug::EXIT_SUCCESS
+}
+
+#[panic_handler]
+fn panic(info: &PanicInfo) -> ! {
+    if let Ok(mut out) = hio::hstdout() {
+        let _ = writeln!(out, "# FAIL: panic: {info}");
+    }
+    debug::exit(debug::EXIT_FAILURE);
+    #[allow(clippy::empty_loop)]
+    loop {}
+}
+
+#[exception]
+unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
+    if let Ok(mut out) = hio::hstdout() {
+        let _ = writeln!(out, "# FAIL: hard fault at pc 0x{:08x}", frame.pc());
+    }
+    debug::exit(debug::EXIT_FAILURE);
+    #[allow(clippy::empty_loop)]
+    loop {}
+}
