@@ -3,7 +3,8 @@
 //! printed as IEEE-754 bit patterns next to it; this is for people.
 use core::fmt;
 
-/// `Fixed(value, decimals)`: `value` rounded to `decimals` (0–6) decimal places.
+/// `Fixed(value, decimals)`: `value` rounded to `decimals` (0–6) decimal places; `big` when
+/// `|value| · 10^decimals` does not fit in 32 bits.
 #[derive(Clone, Copy, Debug)]
 pub struct Fixed(pub f32, pub u32);
 
@@ -14,12 +15,13 @@ impl fmt::Display for Fixed {
         if value.is_nan() {
             return f.write_str("NaN");
         }
-        let scale = 10u64.pow(decimals);
+        // u32 arithmetic: u64 division would link a software divide routine for this alone.
+        let scale = 10u32.pow(decimals);
         let magnitude = value.abs() * scale as f32 + 0.5;
-        if !(magnitude < 1.8e19) {
-            return f.write_str(if value < 0.0 { "-inf" } else { "inf" });
+        if magnitude.is_nan() || magnitude >= 4.0e9 {
+            return f.write_str(if value < 0.0 { "-big" } else { "big" });
         }
-        let scaled = magnitude as u64;
+        let scaled = magnitude as u32;
         let sign = if value < 0.0 && scaled != 0 { "-" } else { "" };
         let (int, frac) = (scaled / scale, scaled % scale);
         if decimals == 0 {

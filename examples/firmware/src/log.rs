@@ -145,6 +145,17 @@ pub enum LogError {
     BadFrame(u32),
 }
 
+impl core::fmt::Display for LogError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            LogError::Truncated => f.write_str("truncated"),
+            LogError::BadMagic => f.write_str("not an ECLG log"),
+            LogError::UnsupportedVersion(v) => write!(f, "unsupported format version {v}"),
+            LogError::BadFrame(code) => write!(f, "unknown frame code {code}"),
+        }
+    }
+}
+
 /// A parsed log: its header and its records, decoded on access (the bytes stay in flash).
 #[derive(Clone, Copy, Debug)]
 pub struct Log<'a> {

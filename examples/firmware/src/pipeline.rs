@@ -39,6 +39,22 @@ pub enum PipelineError {
     },
 }
 
+impl core::fmt::Display for PipelineError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            PipelineError::Rejected { stage, index } => {
+                write!(f, "stage {stage} rejected sample {index}")
+            }
+            PipelineError::NonFinite { stage, index } => {
+                write!(
+                    f,
+                    "stage {stage} gave a non-finite output at sample {index}"
+                )
+            }
+        }
+    }
+}
+
 /// Heading error statistics of one stage against the simulator's truth, in f32 as on the target.
 #[derive(Clone, Copy, Debug, Default)]
 struct ErrorStats {
@@ -76,7 +92,7 @@ fn heading_output(
 ) {
     let error_deg = angle_diff(heading, record.heading).to_degrees();
     stats.add(error_deg);
-    if index % CHECKPOINT_EVERY == 0 {
+    if index.is_multiple_of(CHECKPOINT_EVERY) {
         sink.value(name, Some(index as u32), heading.to_degrees());
     }
 }

@@ -9,12 +9,7 @@ use core::fmt::{self, Write};
 use crate::fixed::Fixed;
 
 /// Writes one `=` result line.
-pub fn write_value(
-    w: &mut dyn Write,
-    name: &str,
-    index: Option<u32>,
-    value: f32,
-) -> fmt::Result {
+pub fn write_value(w: &mut dyn Write, name: &str, index: Option<u32>, value: f32) -> fmt::Result {
     match index {
         Some(i) => write!(w, "= {name}[{i}]")?,
         None => write!(w, "= {name}")?,

@@ -6,7 +6,7 @@ use cortex_m_semihosting::hio::HostStream;
 use ecompass_core::tilt::tilt_compensated_heading;
 use ecompass_firmware::log::{Log, Record};
 
-use super::icount::Counter;
+use super::icount::{spin, Counter};
 use super::stack;
 
 /// One stage's figures.
@@ -70,6 +70,18 @@ fn print(out: &mut HostStream, counter: &Counter, name: &str, f: &Figures) {
 /// Measures every stage; returns the largest stack high-water mark seen.
 pub fn run_all(log: &Log<'_>, counter: &mut Counter, out: &mut HostStream) -> usize {
     let mut peak = 0;
+
+    // A check of the method itself: a known 200-instruction loop (plus `bl`, `bx lr` and the
+    // loop counter's move) must measure ~203.
+    let reference = measure(
+        counter,
+        || log.run(),
+        |_| {
+            black_box(100u32);
+        },
+        |_| spin(black_box(100)),
+    );
+    print(out, counter, "reference_spin_100", &reference);
 
     let raw = measure(
         counter,

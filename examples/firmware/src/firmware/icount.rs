@@ -73,7 +73,7 @@ impl Counter {
 
 /// Exactly `2 n` instructions (plus the call): `n` iterations of `subs`, `bne`.
 #[inline(never)]
-fn spin(n: u32) {
+pub fn spin(n: u32) {
     // SAFETY: a register-only countdown loop; touches no memory and no stack.
     unsafe {
         core::arch::asm!(

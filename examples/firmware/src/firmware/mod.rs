@@ -39,7 +39,7 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
     let log = match Log::embedded() {
         Ok(log) => log,
         Err(e) => {
-            let _ = writeln!(out, "# FAIL: the embedded log is unreadable: {e:?}");
+            let _ = writeln!(out, "# FAIL: the embedded log is unreadable: {e}");
             return debug::EXIT_FAILURE;
         }
     };
@@ -52,9 +52,7 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
     let _ = writeln!(
         out,
         "# log: {} calibration + {} run samples at {} Hz",
-        log.header.calibration_samples,
-        log.header.run_samples,
-        log.header.sample_rate as u32
+        log.header.calibration_samples, log.header.run_samples, log.header.sample_rate as u32
     );
 
     // The results, with the stack painted so that their peak stack is known too.
@@ -63,13 +61,16 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
     let pipeline_stack = stack::high_water();
     let _ = writeln!(out, "@ stack pipeline_with_printing {pipeline_stack}");
     if let Err(e) = result {
-        let _ = writeln!(out, "# FAIL: {e:?}");
+        let _ = writeln!(out, "# FAIL: {e}");
         return debug::EXIT_FAILURE;
     }
 
     let mut counter = icount::Counter::new(peripherals.SYST);
     let Some(counter_check) = counter.calibrate() else {
-        let _ = writeln!(out, "# FAIL: SysTick does not count (is QEMU run with -icount?)");
+        let _ = writeln!(
+            out,
+            "# FAIL: SysTick does not count (is QEMU run with -icount?)"
+        );
         return debug::EXIT_FAILURE;
     };
     let _ = writeln!(
@@ -78,19 +79,22 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
         counter_check.instructions_per_tick
     );
     let peak_bench_stack = bench::run_all(&log, &mut counter, out);
-    let _ = writeln!(
-        out,
-        "@ stack peak {}",
-        pipeline_stack.max(peak_bench_stack)
-    );
+    let _ = writeln!(out, "@ stack peak {}", pipeline_stack.max(peak_bench_stack));
     let _ = writeln!(out, "# done");
     debug::EXIT_SUCCESS
 }
 
+/// Reports where the panic happened, not its message: formatting arbitrary messages would link
+/// `core::fmt`'s `Debug` machinery (escaping, Unicode tables: several KiB of flash) that nothing
+/// else needs. The library never panics on input; a panic here is a bug, and its location is
+/// enough to find it.
 #[panic_handler]
 fn panic(info: &PanicInfo) -> ! {
     if let Ok(mut out) = hio::hstdout() {
-        let _ = writeln!(out, "# FAIL: panic: {info}");
+        let _ = match info.location() {
+            Some(at) => writeln!(out, "# FAIL: panic at {}:{}", at.file(), at.line()),
+            None => writeln!(out, "# FAIL: panic"),
+        };
     }
     debug::exit(debug::EXIT_FAILURE);
     #[allow(clippy::empty_loop)]

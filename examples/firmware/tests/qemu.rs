@@ -1,0 +1,306 @@
+//! Host equivalence, footprint and instruction counts of the firmware.
+//!
+//! `cargo test --target x86_64-unknown-linux-gnu -- --nocapture` (in `examples/firmware`):
+//!
+//! 1. builds the firmware (`cargo build --release`, target `thumbv7em-none-eabihf`);
+//! 2. runs it in `qemu-system-arm -machine mps2-an386` (the runner of `.cargo/config.toml`) with a
+//!    timeout, and requires semihosting exit status 0;
+//! 3. runs the same pipeline over the same embedded log on the host and requires every result to
+//!    agree within f32 rounding ([`TOLERANCE_ULPS`]);
+//! 4. reads the ELF: flash (`.text` + `.rodata`), static RAM (`.data` + `.bss`), no allocator;
+//! 5. prints the firmware's measurements (instructions per call, stack) as a table.
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use ecompass_firmware::log::Log;
+use ecompass_firmware::{pipeline, report};
+
+const TARGET: &str = "thumbv7em-none-eabihf";
+/// The firmware needs well under a second of QEMU time; a hang (fault loop) ends here.
+const TIMEOUT: Duration = Duration::from_secs(120);
+/// Two builds of the same f32 code may round differently where the host uses SIMD (glam's SSE2
+/// `Quat`/`Vec4`) and the target scalar code, or where LLVM orders an expression differently:
+/// a few units in the last place per operation, which a filter carries forward. Anything beyond
+/// this is a real difference.
+const TOLERANCE_ULPS: u32 = 64;
+
+fn manifest_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Builds the firmware and returns the ELF's path.
+fn build_firmware() -> PathBuf {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(cargo)
+        .current_dir(manifest_dir())
+        .args(["build", "--release", "--target", TARGET])
+        .status()
+        .expect("run cargo build for the firmware");
+    assert!(status.success(), "the firmware build failed");
+    let target_dir = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| manifest_dir().join("target"));
+    let elf = target_dir.join(TARGET).join("release/ecompass-firmware");
+    assert!(elf.is_file(), "no firmware image at {}", elf.display());
+    elf
+}
+
+/// The QEMU command line: the runner of `.cargo/config.toml`, so that there is one definition.
+fn runner() -> Vec<String> {
+    let config = std::fs::read_to_string(manifest_dir().join(".cargo/config.toml"))
+        .expect("read .cargo/config.toml");
+    let line = config
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("runner = \""))
+        .expect("a runner line in .cargo/config.toml");
+    line.trim_end_matches('"')
+        .split_whitespace()
+        .map(String::from)
+        .collect()
+}
+
+/// Runs the image in QEMU; returns its stdout. Fails on timeout or a non-zero exit status.
+fn run_in_qemu(elf: &Path) -> String {
+    let runner = runner();
+    let mut child = Command::new(&runner[0])
+        .args(&runner[1..])
+        .arg(elf)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| {
+            panic!(
+                "cannot start {} (is qemu-system-arm installed?): {e}",
+                runner[0]
+            )
+        });
+    let mut stdout = child.stdout.take().expect("piped stdout");
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        stdout.read_to_string(&mut s).map(|_| s)
+    });
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait for QEMU") {
+            break status;
+        }
+        if start.elapsed() > TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("QEMU did not exit within {TIMEOUT:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let output = reader
+        .join()
+        .expect("stdout reader")
+        .expect("read QEMU's stdout");
+    let mut stderr = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut stderr);
+    }
+    assert!(
+        status.success(),
+        "the firmware failed in QEMU ({status}); its output:\n{output}\nstderr:\n{stderr}"
+    );
+    output
+}
+
+/// The host build's results, keyed as the firmware prints them.
+fn host_results() -> Vec<(String, f32)> {
+    struct Collect(Vec<(String, f32)>);
+    impl pipeline::Sink for Collect {
+        fn value(&mut self, name: &'static str, index: Option<u32>, value: f32) {
+            let key = match index {
+                Some(i) => format!("{name}[{i}]"),
+                None => name.to_string(),
+            };
+            self.0.push((key, value));
+        }
+    }
+    let log = Log::embedded().expect("the embedded log parses");
+    let mut sink = Collect(Vec::new());
+    pipeline::run(&log, &mut sink).expect("the host pipeline runs");
+    sink.0
+}
+
+/// Distance in units in the last place between two finite f32 (0 for identical bits).
+fn ulps(a: f32, b: f32) -> u32 {
+    fn ordered(x: f32) -> i64 {
+        let bits = x.to_bits() as i32 as i64;
+        if bits < 0 {
+            i32::MIN as i64 - bits
+        } else {
+            bits
+        }
+    }
+    (ordered(a) - ordered(b))
+        .unsigned_abs()
+        .min(u32::MAX as u64) as u32
+}
+
+/// Sizes of the ELF's sections, and whether an allocator is linked.
+struct Elf {
+    sections: BTreeMap<String, u64>,
+    allocator_symbols: Vec<String>,
+}
+
+fn read_elf(path: &Path) -> Elf {
+    let b = std::fs::read(path).expect("read the firmware ELF");
+    assert_eq!(&b[0..4], b"\x7fELF", "not an ELF file");
+    assert_eq!(b[4], 1, "not a 32-bit ELF");
+    let u16_at = |o: usize| u16::from_le_bytes([b[o], b[o + 1]]) as usize;
+    let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]) as usize;
+    let (shoff, shentsize, shnum, shstrndx) =
+        (u32_at(0x20), u16_at(0x2e), u16_at(0x30), u16_at(0x32));
+    let header = |i: usize| shoff + i * shentsize;
+    let name_at = |table: usize, offset: usize| {
+        let start = table + offset;
+        let end = start
+            + b[start..]
+                .iter()
+                .position(|&c| c == 0)
+                .expect("NUL-terminated name");
+        String::from_utf8_lossy(&b[start..end]).into_owned()
+    };
+    let shstrtab = u32_at(header(shstrndx) + 16);
+    let mut sections = BTreeMap::new();
+    let mut allocator_symbols = Vec::new();
+    for i in 0..shnum {
+        let h = header(i);
+        let (name, kind, offset, size, link) = (
+            u32_at(h),
+            u32_at(h + 4),
+            u32_at(h + 16),
+            u32_at(h + 20),
+            u32_at(h + 24),
+        );
+        sections.insert(name_at(shstrtab, name), size as u64);
+        if kind == 2 {
+            // SHT_SYMTAB: 16-byte entries, names in the section it links to.
+            let strtab = u32_at(header(link) + 16);
+            for entry in (offset..offset + size).step_by(16) {
+                let symbol = name_at(strtab, u32_at(entry));
+                // `__rust_alloc` and friends are the allocator shim; `__rg_`/`__rdl_` its
+                // implementations; mangled `alloc::alloc` paths would be the alloc crate.
+                if [
+                    "__rust_alloc",
+                    "__rust_dealloc",
+                    "__rg_alloc",
+                    "__rdl_alloc",
+                    "5alloc5alloc",
+                ]
+                .iter()
+                .any(|s| symbol.contains(s))
+                {
+                    allocator_symbols.push(symbol);
+                }
+            }
+        }
+    }
+    Elf {
+        sections,
+        allocator_symbols,
+    }
+}
+
+#[test]
+fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
+    let elf_path = build_firmware();
+    let output = run_in_qemu(&elf_path);
+
+    // Same data on both sides.
+    let log = Log::embedded().expect("the embedded log parses");
+    let checksum = format!("log checksum 0x{:08x}", log.checksum());
+    assert!(
+        output.lines().next().is_some_and(|l| l.contains(&checksum)),
+        "the firmware ran on other data than the host ({checksum}); its output:\n{output}"
+    );
+    assert!(
+        output.lines().any(|l| l == "# done"),
+        "the firmware did not finish:\n{output}"
+    );
+
+    // Equivalence: the same results, in the same order, within f32 rounding.
+    let firmware: Vec<(&str, f32)> = output.lines().filter_map(report::parse_value).collect();
+    let host = host_results();
+    assert_eq!(
+        firmware.iter().map(|(k, _)| *k).collect::<Vec<_>>(),
+        host.iter().map(|(k, _)| k.as_str()).collect::<Vec<_>>(),
+        "the firmware and the host report different results"
+    );
+    let mut worst = (0u32, String::new());
+    let mut identical = 0;
+    for ((key, fw), (_, h)) in firmware.iter().zip(&host) {
+        assert!(
+            fw.is_finite() && h.is_finite(),
+            "{key}: firmware {fw}, host {h}"
+        );
+        let d = ulps(*fw, *h);
+        identical += (d == 0) as usize;
+        if d > worst.0 {
+            worst = (d, key.to_string());
+        }
+        assert!(
+            d <= TOLERANCE_ULPS,
+            "{key}: firmware {fw:e} vs host {h:e}: {d} ulps apart (tolerance {TOLERANCE_ULPS})"
+        );
+    }
+    println!(
+        "host equivalence: {} results, {identical} bit-identical, largest difference {} ulp{}",
+        host.len(),
+        worst.0,
+        if worst.0 > 0 {
+            format!(" ({})", worst.1)
+        } else {
+            String::new()
+        }
+    );
+
+    // Footprint.
+    let elf = read_elf(&elf_path);
+    let size = |name: &str| elf.sections.get(name).copied().unwrap_or(0);
+    let (text, rodata, data, bss) = (size(".text"), size(".rodata"), size(".data"), size(".bss"));
+    let (vectors, log_bytes) = (size(".vector_table"), size(".ecompass_log"));
+    assert!(log_bytes > 0, "the log is not in its own section");
+    assert!(
+        elf.allocator_symbols.is_empty(),
+        "an allocator is linked: {:?}",
+        elf.allocator_symbols
+    );
+    let stack_peak: u64 = output
+        .lines()
+        .find_map(|l| l.strip_prefix("@ stack peak "))
+        .and_then(|v| v.trim().parse().ok())
+        .expect("the firmware reports its peak stack");
+    let flash = text + rodata;
+    let ram = data + bss;
+    println!("footprint ({}):", elf_path.display());
+    println!(
+        "  flash .text + .rodata       {:>7} B = {:>6.2} KiB  (goal ≤ 48 KiB)",
+        flash,
+        kib(flash)
+    );
+    println!("    .text {text} B, .rodata {rodata} B; also in flash: .vector_table {vectors} B, .data init {data} B");
+    println!("    embedded log (.ecompass_log, not counted) {log_bytes} B");
+    println!("  static RAM .data + .bss     {:>7} B", ram);
+    println!("  peak stack                  {:>7} B", stack_peak);
+    println!(
+        "  static RAM + peak stack     {:>7} B = {:>6.2} KiB  (goal ≤ 16 KiB)",
+        ram + stack_peak,
+        kib(ram + stack_peak)
+    );
+    println!("  allocator linked            no");
+    println!("measurements (QEMU mps2-an386, -icount shift=0):");
+    for line in output.lines().filter(|l| l.starts_with('@')) {
+        println!("  {line}");
+    }
+}
+
+fn kib(bytes: u64) -> f64 {
+    bytes as f64 / 1024.0
+}
