@@ -7,7 +7,9 @@
 //! |---|---|
 //! | [`calibration`] | magnetometer hard/soft iron (batch, streaming, planar), accelerometer, gyro bias, flash records |
 //! | [`conventions`] | units, NED/ENU frames, quaternion direction, heading, the Earth's field |
-//! | [`tilt`] | tilt-compensated heading from accelerometer + magnetometer |
+//! | [`tilt`] | roll, pitch and tilt-compensated heading from accelerometer + magnetometer |
+//! | [`ecompass`] | the eCompass estimator: Kalman-filtered (IMM) heading and tilt, σ, flags |
+//! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
 //! Public geometric types are [`glam`]'s (`Vec3`, `Quat`, f32); the linear algebra inside uses
@@ -34,6 +36,8 @@ extern crate std;
 
 pub mod calibration;
 pub mod conventions;
+pub mod ecompass;
+pub mod gating;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod tilt;
