@@ -10,6 +10,7 @@
 //! | [`tilt`] | roll, pitch and tilt-compensated heading from accelerometer + magnetometer |
 //! | [`ecompass`] | the eCompass estimator: Kalman-filtered (IMM) heading and tilt, σ, flags |
 //! | [`gating`] | magnetic-disturbance and acceleration detection, shared by the estimators |
+//! | [`fusion`] | gyro-aided orientation: error-state EKF and USQUE UKF with gyro-bias estimation, rest detection, disturbance rejection |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
 //! Public geometric types are [`glam`]'s (`Vec3`, `Quat`, f32); the linear algebra inside uses
@@ -37,6 +38,7 @@ extern crate std;
 pub mod calibration;
 pub mod conventions;
 pub mod ecompass;
+pub mod fusion;
 pub mod gating;
 #[cfg(feature = "sim")]
 pub mod sim;
