@@ -69,6 +69,8 @@ fn main() -> std::io::Result<()> {
         field,
         frame: device.frame,
         seed: SEED as u32,
+        hard_iron: device.mag.hard_iron.as_vec3(),
+        gyro_bias: device.gyr.bias.as_vec3(),
     };
     let mut bytes = header.to_bytes().to_vec();
     for s in calibration.iter().chain(&run) {

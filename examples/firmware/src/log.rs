@@ -8,7 +8,7 @@
 //!    compass asks for a figure-of-eight), for the streaming magnetometer calibration;
 //! 2. **run**: the device is carried and turned, for the heading estimators.
 //!
-//! Little-endian throughout. A 40-byte header, then one 40-byte record per sample:
+//! Little-endian throughout. A 64-byte header, then one 40-byte record per sample:
 //!
 //! | offset | header field | type |
 //! |---|---|---|
@@ -22,6 +22,8 @@
 //! | 28 | declination, rad | f32 |
 //! | 32 | frame: 0 = NED, 1 = ENU | u32 |
 //! | 36 | seed of the simulation | u32 |
+//! | 40 | true hard iron x, y, z, µT (what the calibration should find) | 3 × f32 |
+//! | 52 | true gyroscope bias x, y, z, rad/s (what the EKF/UKF should find) | 3 × f32 |
 //!
 //! A record: accelerometer (specific force, m/s²), gyroscope (rad/s), magnetometer (µT), each
 //! x, y, z as f32 in the body frame, then the true magnetic heading (rad, `[0, 2π)`), f32.
@@ -31,9 +33,9 @@ use ecompass_core::glam::Vec3;
 /// The first four bytes of a log.
 pub const MAGIC: [u8; 4] = *b"ECLG";
 /// The format version this crate reads and writes.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// Header length, bytes.
-pub const HEADER_LEN: usize = 40;
+pub const HEADER_LEN: usize = 64;
 /// Record length, bytes.
 pub const RECORD_LEN: usize = 40;
 
@@ -108,6 +110,10 @@ pub struct Header {
     pub frame: Frame,
     /// Seed of the simulation.
     pub seed: u32,
+    /// The simulated board's hard iron, µT, body frame (the truth behind the calibration).
+    pub hard_iron: Vec3,
+    /// The simulated gyroscope's bias, rad/s, body frame (the truth behind the EKF/UKF bias).
+    pub gyro_bias: Vec3,
 }
 
 impl Header {
@@ -128,6 +134,10 @@ impl Header {
         };
         out[32..36].copy_from_slice(&frame.to_le_bytes());
         out[36..40].copy_from_slice(&self.seed.to_le_bytes());
+        let vectors = [self.hard_iron, self.gyro_bias];
+        for (i, v) in vectors.iter().flat_map(|v| v.to_array()).enumerate() {
+            out[40 + 4 * i..44 + 4 * i].copy_from_slice(&v.to_le_bytes());
+        }
         out
     }
 }
@@ -161,6 +171,7 @@ impl core::fmt::Display for LogError {
 pub struct Log<'a> {
     /// The header.
     pub header: Header,
+    bytes: &'a [u8],
     records: &'a [u8],
 }
 
@@ -198,6 +209,8 @@ impl<'a> Log<'a> {
             },
             frame,
             seed: u32_at(bytes, 36),
+            hard_iron: Vec3::new(f32_at(bytes, 40), f32_at(bytes, 44), f32_at(bytes, 48)),
+            gyro_bias: Vec3::new(f32_at(bytes, 52), f32_at(bytes, 56), f32_at(bytes, 60)),
         };
         let count = header.calibration_samples as usize + header.run_samples as usize;
         let records = &bytes[HEADER_LEN..];
@@ -206,6 +219,7 @@ impl<'a> Log<'a> {
         }
         Ok(Log {
             header,
+            bytes: &bytes[..HEADER_LEN + count * RECORD_LEN],
             records: &records[..count * RECORD_LEN],
         })
     }
@@ -243,10 +257,10 @@ impl<'a> Log<'a> {
             .map(Record::from_bytes)
     }
 
-    /// FNV-1a (32-bit) of the record bytes: the firmware prints it so that the host test can check
-    /// that both sides ran on the same data.
+    /// FNV-1a (32-bit) of the header and the records: the firmware prints it so that the host
+    /// test can check that both sides ran on the same data.
     pub fn checksum(&self) -> u32 {
-        self.records.iter().fold(0x811c_9dc5u32, |h, &b| {
+        self.bytes.iter().fold(0x811c_9dc5u32, |h, &b| {
             (h ^ b as u32).wrapping_mul(0x0100_0193)
         })
     }

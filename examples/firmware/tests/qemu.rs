@@ -21,11 +21,16 @@ use ecompass_firmware::{pipeline, report};
 const TARGET: &str = "thumbv7em-none-eabihf";
 /// The firmware needs well under a second of QEMU time; a hang (fault loop) ends here.
 const TIMEOUT: Duration = Duration::from_secs(120);
-/// Two builds of the same f32 code may round differently where the host uses SIMD (glam's SSE2
-/// `Quat`/`Vec4`) and the target scalar code, or where LLVM orders an expression differently:
-/// a few units in the last place per operation, which a filter carries forward. Anything beyond
-/// this is a real difference.
-const TOLERANCE_ULPS: u32 = 64;
+/// With feature `host-scalar-math` the host's glam runs the same scalar code as the target, and
+/// every result must be bit-identical.
+const EXACT: bool = cfg!(feature = "host-scalar-math");
+/// Without it, glam's SSE2 paths on the host (`Quat`, `Vec4`) round differently from the target's
+/// scalar code: a few units in the last place per operation, which the EKF and UKF carry forward
+/// over 1000 steps (measured: up to 2·10⁻⁵ relative, a few hundred ulp, on the gyro-bias
+/// estimates; the calibration, tilt and eCompass results stay bit-identical). The firmware may
+/// differ from the host by this much relative to the result, or to 1 of its unit (°, µT, °/s)
+/// when the result is smaller: 5× the largest difference seen, 10⁻⁴° on a heading.
+const RELATIVE_TOLERANCE: f32 = 1e-4;
 
 fn manifest_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -110,8 +115,8 @@ fn run_in_qemu(elf: &Path) -> String {
     output
 }
 
-/// The host build's results, keyed as the firmware prints them.
-fn host_results() -> Vec<(String, f32)> {
+/// The host build's results on `log`, keyed as the firmware prints them.
+fn host_results(log: &Log<'_>) -> Vec<(String, f32)> {
     struct Collect(Vec<(String, f32)>);
     impl pipeline::Sink for Collect {
         fn value(&mut self, name: &'static str, index: Option<u32>, value: f32) {
@@ -122,9 +127,8 @@ fn host_results() -> Vec<(String, f32)> {
             self.0.push((key, value));
         }
     }
-    let log = Log::embedded().expect("the embedded log parses");
     let mut sink = Collect(Vec::new());
-    pipeline::run(&log, &mut sink).expect("the host pipeline runs");
+    pipeline::run(log, &mut sink).expect("the host pipeline runs");
     sink.0
 }
 
@@ -227,37 +231,49 @@ fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
 
     // Equivalence: the same results, in the same order, within f32 rounding.
     let firmware: Vec<(&str, f32)> = output.lines().filter_map(report::parse_value).collect();
-    let host = host_results();
+    let host = host_results(&log);
     assert_eq!(
         firmware.iter().map(|(k, _)| *k).collect::<Vec<_>>(),
         host.iter().map(|(k, _)| k.as_str()).collect::<Vec<_>>(),
         "the firmware and the host report different results"
     );
-    let mut worst = (0u32, String::new());
     let mut identical = 0;
+    let mut worst: Option<(f32, String)> = None;
     for ((key, fw), (_, h)) in firmware.iter().zip(&host) {
         assert!(
             fw.is_finite() && h.is_finite(),
             "{key}: firmware {fw}, host {h}"
         );
-        let d = ulps(*fw, *h);
-        identical += (d == 0) as usize;
-        if d > worst.0 {
-            worst = (d, key.to_string());
-        }
+        let diff = (fw - h).abs();
+        identical += (fw.to_bits() == h.to_bits()) as usize;
+        let scale = h.abs().max(1.0);
+        let tolerance = if EXACT {
+            0.0
+        } else {
+            RELATIVE_TOLERANCE * scale
+        };
         assert!(
-            d <= TOLERANCE_ULPS,
-            "{key}: firmware {fw:e} vs host {h:e}: {d} ulps apart (tolerance {TOLERANCE_ULPS})"
+            diff <= tolerance,
+            "{key}: firmware {fw:e} vs host {h:e}: {diff:e} apart ({} ulp), tolerance {tolerance:e}",
+            ulps(*fw, *h)
         );
+        let relative = diff / scale;
+        if diff > 0.0 && worst.as_ref().is_none_or(|(r, _)| relative > *r) {
+            let text = format!("{key}, {} ulp, {relative:.1e} relative", ulps(*fw, *h));
+            worst = Some((relative, text));
+        }
     }
     println!(
-        "host equivalence: {} results, {identical} bit-identical, largest difference {} ulp{}",
-        host.len(),
-        worst.0,
-        if worst.0 > 0 {
-            format!(" ({})", worst.1)
+        "host equivalence ({}): {} results, {identical} bit-identical{}",
+        if EXACT {
+            "host glam scalar-math: bit-exact required"
         } else {
-            String::new()
+            "default host build: within 1e-4 relative"
+        },
+        host.len(),
+        match &worst {
+            Some((_, w)) => format!("; largest difference: {w}"),
+            None => String::new(),
         }
     );
 

@@ -1,10 +1,14 @@
-//! Per-stage measurements: instructions per call (see [`super::icount`]) and peak stack.
+//! Per-stage measurements: instructions per call (see [`super::icount`]) and stack per call.
 use core::fmt::Write;
 use core::hint::black_box;
 
 use cortex_m_semihosting::hio::HostStream;
+use ecompass_core::calibration::{MagCalibration, MagCalibrator, MagModel};
+use ecompass_core::ecompass::ECompass;
+use ecompass_core::fusion::{Ekf, Ukf};
 use ecompass_core::tilt::tilt_compensated_heading;
 use ecompass_firmware::log::{Log, Record};
+use ecompass_firmware::pipeline;
 
 use super::icount::{spin, Counter};
 use super::stack;
@@ -12,90 +16,230 @@ use super::stack;
 /// One stage's figures.
 struct Figures {
     calls: u32,
-    stage_ticks: u32,
-    null_ticks: u32,
+    /// Ticks of all calls in one loop.
+    stage_ticks: u64,
+    /// Ticks of the same loop without the call.
+    null_ticks: u64,
+    /// Ticks of the slowest single call.
+    max_call_ticks: u64,
+    /// Stack used below the measuring loop by the calls, bytes.
     stack: usize,
 }
 
-/// Times `stage` once per record against the same loop running `null` (which must touch the
-/// same inputs through `black_box`), with the stack painted.
-fn measure<I: Iterator<Item = Record>>(
+/// Times `stage` once per record of `records` (on a state fresh from `init`) against the same
+/// loop running `null`, which must touch the same inputs through `black_box`; then times every
+/// call on its own (another fresh state) for the slowest one; and measures the stack the calls
+/// use.
+fn measure<S, I: Iterator<Item = Record>>(
     counter: &Counter,
     records: impl Fn() -> I,
-    mut null: impl FnMut(&Record),
-    mut stage: impl FnMut(&Record),
+    init: impl Fn() -> S,
+    null: impl Fn(&mut S, &Record),
+    stage: impl Fn(&mut S, &Record),
 ) -> Figures {
-    let mut calls = 0;
+    let mut state = init();
     let null_ticks = counter.ticks(|| {
         for r in records() {
-            null(&r);
+            null(&mut state, &r);
         }
     });
-    stack::paint();
+    let mut state = init();
+    let mut calls = 0;
+    let sp = stack::paint();
     let stage_ticks = counter.ticks(|| {
         for r in records() {
-            stage(&r);
+            stage(&mut state, &r);
             calls += 1;
         }
     });
+    let stack = stack::used_below(sp);
+    let mut state = init();
+    let mut max_call_ticks = 0;
+    for r in records() {
+        max_call_ticks = max_call_ticks.max(counter.ticks(|| stage(&mut state, &r)));
+    }
     Figures {
         calls,
         stage_ticks,
         null_ticks,
-        stack: stack::high_water(),
+        max_call_ticks,
+        stack,
+    }
+}
+
+/// `x100` as a decimal with two places.
+struct Hundredths(i64);
+
+impl core::fmt::Display for Hundredths {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let sign = if self.0 < 0 { "-" } else { "" };
+        let a = self.0.unsigned_abs();
+        write!(f, "{sign}{}.{:02}", a / 100, a % 100)
     }
 }
 
 fn print(out: &mut HostStream, counter: &Counter, name: &str, f: &Figures) {
-    let per_tick = counter.instructions_per_tick() as u64;
-    let calls = f.calls.max(1) as u64;
-    let net = (f.stage_ticks as i64 - f.null_ticks as i64) * per_tick as i64;
-    let per_call_x100 = net * 100 / calls as i64;
-    let overhead_x100 = f.null_ticks as u64 * per_tick * 100 / calls;
-    let resolution_x100 = 2 * per_tick * 100 / calls;
+    let per_tick = counter.instructions_per_tick() as i64;
+    let calls = f.calls.max(1) as i64;
+    let net = (f.stage_ticks as i64 - f.null_ticks as i64) * per_tick;
     let _ = writeln!(
         out,
-        "@ icount {name} calls {} instructions_per_call {}.{:02} loop_overhead_per_call {}.{:02} resolution {}.{:02}",
+        "@ icount {name} calls {} instructions_per_call {} loop_overhead_per_call {} resolution {} max_single_call {} stack_per_call {}",
         f.calls,
-        per_call_x100 / 100,
-        (per_call_x100 % 100).abs(),
-        overhead_x100 / 100,
-        overhead_x100 % 100,
-        resolution_x100 / 100,
-        resolution_x100 % 100,
+        Hundredths(net * 100 / calls),
+        Hundredths(f.null_ticks as i64 * per_tick * 100 / calls),
+        Hundredths(2 * per_tick * 100 / calls),
+        f.max_call_ticks as i64 * per_tick,
+        f.stack,
     );
-    let _ = writeln!(out, "@ stack {name} {}", f.stack);
 }
 
-/// Measures every stage; returns the largest stack high-water mark seen.
-pub fn run_all(log: &Log<'_>, counter: &mut Counter, out: &mut HostStream) -> usize {
-    let mut peak = 0;
+/// Measures every stage (out of line, so that its states stay off `main`'s frame).
+#[inline(never)]
+pub fn run_all(log: &Log<'_>, counter: &Counter, out: &mut HostStream) {
+    let _ = writeln!(
+        out,
+        "@ size MagCalibrator {} MagCalibration {} ECompass {} Ekf {} Ukf {}",
+        size_of::<MagCalibrator>(),
+        size_of::<MagCalibration>(),
+        size_of::<ECompass>(),
+        size_of::<Ekf>(),
+        size_of::<Ukf>(),
+    );
 
-    // A check of the method itself: a known 200-instruction loop (plus `bl`, `bx lr` and the
-    // loop counter's move) must measure ~203.
-    let reference = measure(
+    // A check of the method itself: a known 200-instruction loop (plus `movs`, `bl`, `bx lr`)
+    // must measure 203–204.
+    let f = measure(
         counter,
         || log.run(),
-        |_| {
+        || (),
+        |_, _| {
             black_box(100u32);
         },
-        |_| spin(black_box(100)),
+        |_, _| spin(black_box(100)),
     );
-    print(out, counter, "reference_spin_100", &reference);
+    print(out, counter, "reference_spin_100", &f);
 
-    let raw = measure(
+    // Streaming calibration: one sample in.
+    let settings = pipeline::calibration_settings(log);
+    let f = measure(
         counter,
-        || log.run(),
-        |r| {
-            black_box(r.acc);
+        || log.calibration(),
+        || MagCalibrator::new(settings),
+        |c, r| {
+            black_box(c);
             black_box(r.mag);
         },
-        |r| {
-            black_box(tilt_compensated_heading(black_box(r.acc), black_box(r.mag)));
+        |c, r| {
+            let _ = black_box(c.add(black_box(r.mag)));
         },
     );
-    print(out, counter, "tilt_compensated_heading", &raw);
-    peak = peak.max(raw.stack);
+    print(out, counter, "calibration.add", &f);
 
-    peak
+    // The fit on the full store (10 solves of the same calibrator).
+    let mut filled = MagCalibrator::new(settings);
+    for r in log.calibration() {
+        let _ = filled.add(r.mag);
+    }
+    let f = measure(
+        counter,
+        || log.calibration().take(10),
+        || &filled,
+        |c, _| {
+            black_box(c);
+        },
+        |c, _| {
+            let _ = black_box(black_box(&**c).solve(MagModel::Auto));
+        },
+    );
+    print(out, counter, "calibration.solve", &f);
+    let cal = filled.solve(MagModel::Auto).unwrap_or_default();
+
+    // Applying the calibration to one sample.
+    let f = measure(
+        counter,
+        || log.run(),
+        || (),
+        |_, r| {
+            black_box(r.mag);
+        },
+        |_, r| {
+            black_box(black_box(&cal).apply(black_box(r.mag)));
+        },
+    );
+    print(out, counter, "calibration.apply", &f);
+
+    let f = measure(
+        counter,
+        || log.run(),
+        || (),
+        |_, r| {
+            black_box(r.acc);
+            black_box(cal.apply(r.mag));
+        },
+        |_, r| {
+            let _ = black_box(tilt_compensated_heading(
+                black_box(r.acc),
+                black_box(cal.apply(r.mag)),
+            ));
+        },
+    );
+    print(out, counter, "tilt_compensated_heading", &f);
+
+    let ecompass_settings = pipeline::ecompass_settings(log);
+    let f = measure(
+        counter,
+        || log.run(),
+        || ECompass::new(ecompass_settings),
+        |c, r| {
+            black_box(c);
+            black_box(r.acc);
+            black_box(cal.apply(r.mag));
+        },
+        |c, r| {
+            let _ = black_box(c.update(black_box(r.acc), black_box(cal.apply(r.mag))));
+        },
+    );
+    print(out, counter, "ecompass.update", &f);
+
+    let fusion_settings = pipeline::fusion_settings(log);
+    let f = measure(
+        counter,
+        || log.run(),
+        || Ekf::new(fusion_settings),
+        |e, r| {
+            black_box(e);
+            black_box(r.gyr);
+            black_box(r.acc);
+            black_box(cal.apply(r.mag));
+        },
+        |e, r| {
+            let _ = black_box(e.update(
+                black_box(r.gyr),
+                black_box(r.acc),
+                Some(black_box(cal.apply(r.mag))),
+            ));
+        },
+    );
+    print(out, counter, "ekf.update_9d", &f);
+
+    let f = measure(
+        counter,
+        || log.run(),
+        || Ukf::new(fusion_settings),
+        |u, r| {
+            black_box(u);
+            black_box(r.gyr);
+            black_box(r.acc);
+            black_box(cal.apply(r.mag));
+        },
+        |u, r| {
+            let _ = black_box(u.update(
+                black_box(r.gyr),
+                black_box(r.acc),
+                Some(black_box(cal.apply(r.mag))),
+            ));
+        },
+    );
+    print(out, counter, "ukf.update_9d", &f);
 }

@@ -11,7 +11,22 @@
 //! the call replaced by `black_box` of its inputs (decoding a record from flash, loop control),
 //! times instructions per tick, divided by N. Each reading is ±1 tick, so a per-call figure is good
 //! to ±2 ticks / N (printed as `resolution`).
+//!
+//! SysTick's counter is 24 bits: 2²⁴ ticks are 671 M instructions, less than ten calibration
+//! solves. Its interrupt counts the wraps, which extends the counter to 56 bits; the handler costs
+//! a few instructions once every 671 M.
+use core::sync::atomic::{compiler_fence, AtomicU32, Ordering};
+
 use cortex_m::peripheral::{syst::SystClkSource, SYST};
+use cortex_m_rt::exception;
+
+/// SysTick wraps since [`Counter::new`].
+static WRAPS: AtomicU32 = AtomicU32::new(0);
+
+#[exception]
+fn SysTick() {
+    WRAPS.fetch_add(1, Ordering::Relaxed);
+}
 
 /// SysTick's counter is 24 bits wide.
 const MASK: u32 = 0x00FF_FFFF;
@@ -29,26 +44,44 @@ pub struct Calibration {
 }
 
 impl Counter {
-    /// Starts SysTick free-running from the core clock, with no interrupt.
+    /// Starts SysTick free-running from the core clock, its interrupt counting the wraps.
     pub fn new(mut syst: SYST) -> Self {
-        syst.disable_interrupt();
         syst.set_clock_source(SystClkSource::Core);
         syst.set_reload(MASK);
         syst.clear_current();
         syst.enable_counter();
+        // The counter reads 0 until its first tick loads the reload value; only then does
+        // `now()` (which reads 0 as the end of a period) count from zero.
+        while SYST::get_current() == 0 {}
+        syst.enable_interrupt();
+        WRAPS.store(0, Ordering::Relaxed);
         Counter {
             _syst: syst,
             instructions_per_tick: 0,
         }
     }
 
-    /// SysTick ticks that `f` took (SysTick counts down; one wrap at most, i.e. < 2²⁴ ticks).
+    /// Ticks since [`Counter::new`] (SysTick counts down from `MASK`; the wraps give the rest).
     #[inline(always)]
-    pub fn ticks(&self, f: impl FnOnce()) -> u32 {
-        let start = SYST::get_current();
+    fn now() -> u64 {
+        loop {
+            let wraps = WRAPS.load(Ordering::Relaxed);
+            let current = SYST::get_current();
+            // A wrap between the two reads (its interrupt taken at once) shows as a new count.
+            if WRAPS.load(Ordering::Relaxed) == wraps {
+                return ((wraps as u64) << 24) + (MASK - current) as u64;
+            }
+        }
+    }
+
+    /// SysTick ticks that `f` took.
+    #[inline(always)]
+    pub fn ticks(&self, f: impl FnOnce()) -> u64 {
+        let start = Self::now();
+        compiler_fence(Ordering::SeqCst);
         f();
-        let end = SYST::get_current();
-        start.wrapping_sub(end) & MASK
+        compiler_fence(Ordering::SeqCst);
+        Self::now() - start
     }
 
     /// Instructions per tick, from two loops of known length. `None` if SysTick does not move.
@@ -58,8 +91,8 @@ impl Counter {
         let short = self.ticks(|| spin(SHORT));
         let long = self.ticks(|| spin(LONG));
         let diff = long.checked_sub(short).filter(|&d| d > 0)?;
-        let instructions = 2 * (LONG - SHORT);
-        self.instructions_per_tick = (instructions + diff / 2) / diff;
+        let instructions = 2 * (LONG - SHORT) as u64;
+        self.instructions_per_tick = ((instructions + diff / 2) / diff) as u32;
         Some(Calibration {
             instructions_per_tick: self.instructions_per_tick,
         })
@@ -74,14 +107,15 @@ impl Counter {
 /// Exactly `2 n` instructions (plus the call): `n` iterations of `subs`, `bne`.
 #[inline(never)]
 pub fn spin(n: u32) {
-    // SAFETY: a register-only countdown loop; touches no memory and no stack.
+    // SAFETY: a register-only countdown loop. It is *not* marked `nomem`: that would let the
+    // compiler move it across the (volatile) SysTick reads that time it.
     unsafe {
         core::arch::asm!(
             "2:",
             "subs {n}, {n}, #1",
             "bne 2b",
             n = inout(reg) n => _,
-            options(nomem, nostack),
+            options(nostack),
         );
     }
 }

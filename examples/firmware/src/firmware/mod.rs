@@ -55,11 +55,13 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
         log.header.calibration_samples, log.header.run_samples, log.header.sample_rate as u32
     );
 
-    // The results, with the stack painted so that their peak stack is known too.
-    stack::paint();
-    let result = pipeline::run(&log, &mut Printer(out));
+    // The results, with the stack painted: this pass is the firmware proper (each stage's state
+    // on the stack while it runs, results printed as they come), so its high-water mark, from
+    // the top of the stack, is the peak stack the image needs.
+    let _ = stack::paint();
+    let result = run_pipeline(&log, out);
     let pipeline_stack = stack::high_water();
-    let _ = writeln!(out, "@ stack pipeline_with_printing {pipeline_stack}");
+    let _ = writeln!(out, "@ stack peak {pipeline_stack}");
     if let Err(e) = result {
         let _ = writeln!(out, "# FAIL: {e}");
         return debug::EXIT_FAILURE;
@@ -78,8 +80,7 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
         "@ clock instructions_per_tick {}",
         counter_check.instructions_per_tick
     );
-    let peak_bench_stack = bench::run_all(&log, &mut counter, out);
-    let _ = writeln!(out, "@ stack peak {}", pipeline_stack.max(peak_bench_stack));
+    bench::run_all(&log, &counter, out);
     let _ = writeln!(out, "# done");
     debug::EXIT_SUCCESS
 }
@@ -88,6 +89,12 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
 /// `core::fmt`'s `Debug` machinery (escaping, Unicode tables: several KiB of flash) that nothing
 /// else needs. The library never panics on input; a panic here is a bug, and its location is
 /// enough to find it.
+/// The pipeline pass, out of line: `main`'s own frame holds only what `main` needs.
+#[inline(never)]
+fn run_pipeline(log: &Log<'_>, out: &mut hio::HostStream) -> Result<(), pipeline::PipelineError> {
+    pipeline::run(log, &mut Printer(out))
+}
+
 #[panic_handler]
 fn panic(info: &PanicInfo) -> ! {
     if let Ok(mut out) = hio::hstdout() {

@@ -22,9 +22,10 @@ fn bounds() -> (usize, usize) {
     )
 }
 
-/// Paints the stack below the caller's frame.
+/// Paints the stack below the caller's frame; returns the stack pointer it painted below (for
+/// [`used_below`]).
 #[inline(never)]
-pub fn paint() {
+pub fn paint() -> usize {
     let (bottom, _) = bounds();
     let sp = cortex_m::register::msp::read() as usize;
     let mut p = bottom;
@@ -33,17 +34,29 @@ pub fn paint() {
         unsafe { write_volatile(p as *mut u32, PAINT) };
         p += 4;
     }
+    sp
 }
 
-/// Bytes of stack used since the last [`paint`] (from the top of the stack: the whole depth,
-/// including `main`'s own frame).
-#[inline(never)]
-pub fn high_water() -> usize {
+fn lowest_touched() -> usize {
     let (bottom, top) = bounds();
     let mut p = bottom;
     // SAFETY: reads within the stack region only.
     while p < top && unsafe { read_volatile(p as *const u32) } == PAINT {
         p += 4;
     }
-    top - p
+    p
+}
+
+/// Bytes of stack used since the last [`paint`] (from the top of the stack: the whole depth,
+/// including `main`'s own frame).
+#[inline(never)]
+pub fn high_water() -> usize {
+    bounds().1 - lowest_touched()
+}
+
+/// Bytes of stack used below `sp` (as returned by [`paint`]) since that paint: the depth of what
+/// the caller called, without the caller's own frame.
+#[inline(never)]
+pub fn used_below(sp: usize) -> usize {
+    sp.saturating_sub(lowest_touched())
 }
