@@ -36,18 +36,29 @@ fn manifest_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Builds the firmware and returns the ELF's path.
-fn build_firmware() -> PathBuf {
+/// Builds the firmware and returns the ELF's path: with `measure`, the image that also measures
+/// every stage; without, the pipeline alone (its own target directory, so that the two builds do
+/// not overwrite each other).
+fn build_firmware(measure: bool) -> PathBuf {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = Command::new(cargo)
-        .current_dir(manifest_dir())
-        .args(["build", "--release", "--target", TARGET])
-        .status()
-        .expect("run cargo build for the firmware");
-    assert!(status.success(), "the firmware build failed");
     let target_dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| manifest_dir().join("target"));
+    let target_dir = if measure {
+        target_dir
+    } else {
+        target_dir.join("pipeline-only")
+    };
+    let mut command = Command::new(cargo);
+    command
+        .current_dir(manifest_dir())
+        .args(["build", "--release", "--target", TARGET, "--target-dir"])
+        .arg(&target_dir);
+    if !measure {
+        command.arg("--no-default-features");
+    }
+    let status = command.status().expect("run cargo build for the firmware");
+    assert!(status.success(), "the firmware build failed");
     let elf = target_dir.join(TARGET).join("release/ecompass-firmware");
     assert!(elf.is_file(), "no firmware image at {}", elf.display());
     elf
@@ -151,6 +162,58 @@ fn ulps(a: f32, b: f32) -> u32 {
 struct Elf {
     sections: BTreeMap<String, u64>,
     allocator_symbols: Vec<String>,
+    /// Bytes of `.text` + `.rodata` symbols (functions and objects) by origin, see [`origin`].
+    flash_by_origin: BTreeMap<String, u64>,
+}
+
+/// Where a (legacy-mangled) symbol's code comes from: the crate, and for `ecompass_core` its
+/// module (`ecompass_core::fusion`). Functions are attributed with everything inlined into them.
+fn origin(symbol: &str) -> String {
+    let Some(mut rest) = symbol.strip_prefix("_ZN") else {
+        return if symbol.starts_with("_R") {
+            "other Rust (v0-mangled: panic, runtime)".into()
+        } else if symbol.starts_with(".L") {
+            "anonymous constants".into()
+        } else if symbol.starts_with("__") || symbol.ends_with('f') {
+            "compiler builtins (memcpy, f64 soft-float, fminf/fmaxf)".into()
+        } else {
+            "cortex-m-rt (reset, exception handlers)".into()
+        };
+    };
+    let mut idents = Vec::new();
+    while let Some(len_end) = rest.find(|c: char| !c.is_ascii_digit()).filter(|&e| e > 0) {
+        let len: usize = rest[..len_end].parse().unwrap_or(0);
+        let Some(ident) = rest.get(len_end..len_end + len) else {
+            break;
+        };
+        idents.push(ident);
+        rest = &rest[len_end + len..];
+    }
+    // `<T as Trait>::f` is mangled as one ident `_$LT$T$u20$as$u20$Trait$GT$`; its first path
+    // (`crate..module..`) names the crate.
+    let first = idents.first().copied().unwrap_or("");
+    let path_crate = |s: &str| {
+        s.split("$LT$")
+            .flat_map(|p| p.split("$u20$"))
+            .find_map(|p| {
+                p.split_once("..")
+                    .map(|(c, _)| c.trim_start_matches('_').to_string())
+            })
+    };
+    let krate = if first.starts_with("_$LT$") || first.starts_with("$LT$") {
+        path_crate(first).unwrap_or_else(|| "core".into())
+    } else {
+        first.to_string()
+    };
+    if krate == "ecompass_core" {
+        let module = idents.get(1).copied().unwrap_or("");
+        let module = path_crate(first)
+            .and(first.split("..").nth(1))
+            .unwrap_or(module);
+        format!("ecompass_core::{module}")
+    } else {
+        krate
+    }
 }
 
 fn read_elf(path: &Path) -> Elf {
@@ -172,8 +235,12 @@ fn read_elf(path: &Path) -> Elf {
         String::from_utf8_lossy(&b[start..end]).into_owned()
     };
     let shstrtab = u32_at(header(shstrndx) + 16);
+    let section_names: Vec<String> = (0..shnum)
+        .map(|i| name_at(shstrtab, u32_at(header(i))))
+        .collect();
     let mut sections = BTreeMap::new();
     let mut allocator_symbols = Vec::new();
+    let mut flash_by_origin = BTreeMap::new();
     for i in 0..shnum {
         let h = header(i);
         let (name, kind, offset, size, link) = (
@@ -189,6 +256,17 @@ fn read_elf(path: &Path) -> Elf {
             let strtab = u32_at(header(link) + 16);
             for entry in (offset..offset + size).step_by(16) {
                 let symbol = name_at(strtab, u32_at(entry));
+                let (size, kind, section) = (
+                    u32_at(entry + 8) as u64,
+                    b[entry + 12] & 0xf,
+                    u16_at(entry + 14),
+                );
+                let in_flash = section_names
+                    .get(section)
+                    .is_some_and(|n| n == ".text" || n == ".rodata");
+                if in_flash && (kind == 1 || kind == 2) && size > 0 {
+                    *flash_by_origin.entry(origin(&symbol)).or_insert(0) += size;
+                }
                 // `__rust_alloc` and friends are the allocator shim; `__rg_`/`__rdl_` its
                 // implementations; mangled `alloc::alloc` paths would be the alloc crate.
                 if [
@@ -209,37 +287,36 @@ fn read_elf(path: &Path) -> Elf {
     Elf {
         sections,
         allocator_symbols,
+        flash_by_origin,
     }
 }
 
-#[test]
-fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
-    let elf_path = build_firmware();
-    let output = run_in_qemu(&elf_path);
+/// Runs `elf` in QEMU and checks its results against the host's; returns its output.
+fn run_and_compare(elf: &Path, log: &Log<'_>, host: &[(String, f32)]) -> String {
+    let output = run_in_qemu(elf);
+    let name = elf.display();
 
     // Same data on both sides.
-    let log = Log::embedded().expect("the embedded log parses");
     let checksum = format!("log checksum 0x{:08x}", log.checksum());
     assert!(
         output.lines().next().is_some_and(|l| l.contains(&checksum)),
-        "the firmware ran on other data than the host ({checksum}); its output:\n{output}"
+        "{name} ran on other data than the host ({checksum}); its output:\n{output}"
     );
     assert!(
         output.lines().any(|l| l == "# done"),
-        "the firmware did not finish:\n{output}"
+        "{name} did not finish:\n{output}"
     );
 
     // Equivalence: the same results, in the same order, within f32 rounding.
     let firmware: Vec<(&str, f32)> = output.lines().filter_map(report::parse_value).collect();
-    let host = host_results(&log);
     assert_eq!(
         firmware.iter().map(|(k, _)| *k).collect::<Vec<_>>(),
         host.iter().map(|(k, _)| k.as_str()).collect::<Vec<_>>(),
-        "the firmware and the host report different results"
+        "{name} and the host report different results"
     );
     let mut identical = 0;
     let mut worst: Option<(f32, String)> = None;
-    for ((key, fw), (_, h)) in firmware.iter().zip(&host) {
+    for ((key, fw), (_, h)) in firmware.iter().zip(host) {
         assert!(
             fw.is_finite() && h.is_finite(),
             "{key}: firmware {fw}, host {h}"
@@ -264,7 +341,7 @@ fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
         }
     }
     println!(
-        "host equivalence ({}): {} results, {identical} bit-identical{}",
+        "host equivalence of {name} ({}): {} results, {identical} bit-identical{}",
         if EXACT {
             "host glam scalar-math: bit-exact required"
         } else {
@@ -276,6 +353,18 @@ fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
             None => String::new(),
         }
     );
+    output
+}
+
+#[test]
+fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
+    let log = Log::embedded().expect("the embedded log parses");
+    let host = host_results(&log);
+    // The image that measures, and the pipeline alone: both must compute what the host does.
+    let measuring = build_firmware(true);
+    let output = run_and_compare(&measuring, &log, &host);
+    let elf_path = build_firmware(false);
+    let pipeline_output = run_and_compare(&elf_path, &log, &host);
 
     // Footprint.
     let elf = read_elf(&elf_path);
@@ -288,14 +377,17 @@ fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
         "an allocator is linked: {:?}",
         elf.allocator_symbols
     );
-    let stack_peak: u64 = output
+    let stack_peak: u64 = pipeline_output
         .lines()
         .find_map(|l| l.strip_prefix("@ stack peak "))
         .and_then(|v| v.trim().parse().ok())
         .expect("the firmware reports its peak stack");
     let flash = text + rodata;
     let ram = data + bss;
-    println!("footprint ({}):", elf_path.display());
+    println!(
+        "footprint of the pipeline alone (--no-default-features: no measuring code), {}:",
+        elf_path.display()
+    );
     println!(
         "  flash .text + .rodata       {:>7} B = {:>6.2} KiB  (goal ≤ 48 KiB)",
         flash,
@@ -311,6 +403,12 @@ fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
         kib(ram + stack_peak)
     );
     println!("  allocator linked            no");
+    println!("  flash by origin (symbol sizes; a function counts with what is inlined into it):");
+    let mut by_size: Vec<_> = elf.flash_by_origin.iter().collect();
+    by_size.sort_by(|a, b| b.1.cmp(a.1));
+    for (origin, bytes) in by_size {
+        println!("    {:>7} B  {origin}", bytes);
+    }
     println!("measurements (QEMU mps2-an386, -icount shift=0):");
     for line in output.lines().filter(|l| l.starts_with('@')) {
         println!("  {line}");

@@ -1,5 +1,7 @@
 //! The firmware proper: entry point, semihosting output, exit status, fault and panic handlers.
+#[cfg(feature = "measure")]
 mod bench;
+#[cfg(feature = "measure")]
 mod icount;
 mod stack;
 
@@ -59,7 +61,11 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
     // on the stack while it runs, results printed as they come), so its high-water mark, from
     // the top of the stack, is the peak stack the image needs.
     let _ = stack::paint();
-    let result = run_pipeline(&log, out);
+    let result = if option_env!("ECOMPASS_FIRMWARE_ONLY").is_some() {
+        Ok(()) // profiling one stage: its measurement alone
+    } else {
+        run_pipeline(&log, out)
+    };
     let pipeline_stack = stack::high_water();
     let _ = writeln!(out, "@ stack peak {pipeline_stack}");
     if let Err(e) = result {
@@ -67,20 +73,12 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
         return debug::EXIT_FAILURE;
     }
 
-    let mut counter = icount::Counter::new(peripherals.SYST);
-    let Some(counter_check) = counter.calibrate() else {
-        let _ = writeln!(
-            out,
-            "# FAIL: SysTick does not count (is QEMU run with -icount?)"
-        );
-        return debug::EXIT_FAILURE;
-    };
-    let _ = writeln!(
-        out,
-        "@ clock instructions_per_tick {}",
-        counter_check.instructions_per_tick
-    );
-    bench::run_all(&log, &counter, out);
+    #[cfg(feature = "measure")]
+    if let Err(status) = measure(&log, peripherals.SYST, out) {
+        return status;
+    }
+    #[cfg(not(feature = "measure"))]
+    drop(peripherals);
     let _ = writeln!(out, "# done");
     debug::EXIT_SUCCESS
 }
@@ -89,6 +87,30 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
 /// `core::fmt`'s `Debug` machinery (escaping, Unicode tables: several KiB of flash) that nothing
 /// else needs. The library never panics on input; a panic here is a bug, and its location is
 /// enough to find it.
+/// Instructions per call and stack per call of every stage.
+#[cfg(feature = "measure")]
+fn measure(
+    log: &Log<'_>,
+    syst: cortex_m::peripheral::SYST,
+    out: &mut hio::HostStream,
+) -> Result<(), debug::ExitStatus> {
+    let mut counter = icount::Counter::new(syst);
+    let Some(counter_check) = counter.calibrate() else {
+        let _ = writeln!(
+            out,
+            "# FAIL: SysTick does not count (is QEMU run with -icount?)"
+        );
+        return Err(debug::EXIT_FAILURE);
+    };
+    let _ = writeln!(
+        out,
+        "@ clock instructions_per_tick {}",
+        counter_check.instructions_per_tick
+    );
+    bench::run_all(log, &counter, out);
+    Ok(())
+}
+
 /// The pipeline pass, out of line: `main`'s own frame holds only what `main` needs.
 #[inline(never)]
 fn run_pipeline(log: &Log<'_>, out: &mut hio::HostStream) -> Result<(), pipeline::PipelineError> {

@@ -57,6 +57,7 @@ pub fn high_water() -> usize {
 /// Bytes of stack used below `sp` (as returned by [`paint`]) since that paint: the depth of what
 /// the caller called, without the caller's own frame.
 #[inline(never)]
+#[cfg_attr(not(feature = "measure"), allow(dead_code))]
 pub fn used_below(sp: usize) -> usize {
     sp.saturating_sub(lowest_touched())
 }
