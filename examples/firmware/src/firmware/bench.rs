@@ -252,7 +252,7 @@ pub fn run_all(log: &Log<'_>, counter: &Counter, out: &mut HostStream) {
     if wanted("calibration.solve") {
         let f = measure(
             counter,
-            || log.calibration().take(LIMIT.min(10)),
+            || log.calibration().take(10),
             || &filled,
             |c, _| {
                 black_box(c);

@@ -78,7 +78,7 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
         return status;
     }
     #[cfg(not(feature = "measure"))]
-    drop(peripherals);
+    let _ = peripherals;
     let _ = writeln!(out, "# done");
     debug::EXIT_SUCCESS
 }
