@@ -27,6 +27,7 @@
 use super::batch::{fit_3d, to_physical};
 use super::convert::mat_from_na;
 use super::quadric::Shape;
+use super::samples::spread;
 use super::{CalibrationError, CalibrationSettings, MagModel};
 use crate::conventions::STANDARD_GRAVITY;
 use glam::{Mat3, Vec3};
@@ -42,7 +43,8 @@ pub struct AccelSettings {
     pub tolerance: f32,
     /// Thinnest pose cloud accepted (see [`CalibrationSettings::min_thickness`]; default 0.2).
     pub min_thickness: f32,
-    /// Scale of the robust loss in units of the residual σ (default 2.385).
+    /// Scale of the robust loss in units of the residual σ (default 4, see
+    /// [`CalibrationSettings::outlier_scale`]).
     pub outlier_scale: f32,
 }
 
@@ -52,7 +54,7 @@ impl Default for AccelSettings {
             gravity: STANDARD_GRAVITY,
             tolerance: 0.2,
             min_thickness: 0.2,
-            outlier_scale: 2.385,
+            outlier_scale: 4.0,
         }
     }
 }
@@ -120,13 +122,18 @@ pub fn calibrate_accel(
         // A handful of poses cannot cover many regions; the thickness check guards the fit.
         min_coverage: 0.0,
         min_coverage_full: 0.0,
+        // Static poses fit to ~0.01 %; 2 % means a moving or disturbed pose.
+        max_fit_error: 2.0,
         outlier_scale: settings.outlier_scale,
         ..CalibrationSettings::default()
     };
-    let fit = fit_3d(poses, shape, &fit_settings, 1)?.ok_or(CalibrationError::Planar {
-        thickness: 0.0,
-        min: settings.min_thickness,
-    })?;
+    let Some(fit) = fit_3d(poses, shape, &fit_settings, 1)? else {
+        // Only reached for planar poses (all with one axis horizontal, say).
+        return Err(CalibrationError::Planar {
+            thickness: spread(poses).map_or(0.0, |s| s.thickness()),
+            min: settings.min_thickness,
+        });
+    };
     let (bias, w, radius) = to_physical(&fit.ellipsoid, &fit.spread)?;
     let model = match fit.shape {
         Shape::HardIron => MagModel::HardIron,
