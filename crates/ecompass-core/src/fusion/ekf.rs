@@ -2,7 +2,7 @@
 //!
 //! Prediction integrates the bias-corrected gyro and propagates the covariance in closed form
 //! (`F = [[I, −R·dt], [0, I]]` for the earth-frame attitude error). Every measurement of
-//! [`models`](super::models) has a one-hot measurement matrix, so each update is a sequence of
+//! [`models`] has a one-hot measurement matrix, so each update is a sequence of
 //! scalar updates (no matrix inverse); the gain masks keep the magnetometer off roll and pitch and
 //! the accelerometer off the heading.
 //!
@@ -12,15 +12,19 @@
 //! use glam::Vec3;
 //!
 //! let mut ekf = Ekf::new(FusionSettings::new(200.0, Frame::Enu));
-//! // Level, x pointing north-east, 6-D (no magnetometer): heading starts at 0.
-//! let e = ekf.update(Vec3::ZERO, Vec3::new(0.0, 0.0, 9.81), None).unwrap();
-//! assert!(e.quaternion.angle_between(glam::Quat::IDENTITY) < 1e-3 || e.euler.yaw.abs() < 1e-3);
-//! assert!(e.mag_disturbed);
+//! // 6-D (no magnetometer), pitched up 10°: the first sample initialises roll and pitch, the
+//! // heading starts at 0 and is flagged as unknown.
+//! let pitch = 10f32.to_radians();
+//! let acc = Vec3::new(pitch.sin(), 0.0, pitch.cos()) * 9.81; // +g on the axes that point up
+//! let e = ekf.update(Vec3::ZERO, acc, None).unwrap();
+//! assert!((e.euler.pitch - pitch).abs() < 1e-4 && e.euler.roll.abs() < 1e-4);
+//! assert!(e.euler.yaw.abs() < 1e-4 || (e.euler.yaw - core::f32::consts::TAU).abs() < 1e-4);
+//! assert!(e.mag_disturbed && e.heading_sigma > 0.5);
 //! ```
 use super::models::{
-    self, apply_correction, condition, heading_residual, initial_covariance, initial_orientation,
-    integrate, process_noise, scalar_update, tilt_residual, Covariance, Policy, FULL_MASK,
-    HEADING_MASK, TILT_MASK,
+    self, apply_correction, condition, increment, initial_covariance, initial_orientation,
+    process_noise, scalar_update, tilt_residual, Covariance, Policy, FULL_MASK, HEADING_MASK,
+    TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
 use glam::{Mat3, Quat, Vec3};
@@ -45,7 +49,7 @@ impl Ekf {
             q: Quat::IDENTITY,
             bias: Vec3::ZERO,
             cov: initial_covariance(&settings, true),
-            policy: Policy::default(),
+            policy: Policy::new(&settings),
             initialised: false,
         }
     }
@@ -68,28 +72,36 @@ impl Ekf {
     /// Fuses one sample: gyroscope (rad/s), accelerometer (m/s², specific force) and, for 9-D,
     /// magnetometer (µT, calibrated), all in the body frame of the settings' frame.
     ///
-    /// A non-finite component returns [`FusionError::NonFiniteInput`] and leaves the state as it
-    /// was.
-    pub fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
-        if !(models::finite(gyr) && models::finite(acc) && mag.is_none_or(models::finite)) {
-            return Err(FusionError::NonFiniteInput);
-        }
+    /// A non-finite component returns [`FusionError::NonFiniteInput`], an absurd one
+    /// [`FusionError::OutOfRange`]; either leaves the state exactly as it was.
+    pub fn update(
+        &mut self,
+        gyr: Vec3,
+        acc: Vec3,
+        mag: Option<Vec3>,
+    ) -> Result<Estimate, FusionError> {
+        models::check_sample(gyr, acc, mag)?;
         if !self.initialised {
-            let q = initial_orientation(acc, mag, self.settings.frame).ok_or(FusionError::CannotInitialise)?;
+            let q = initial_orientation(acc, mag, self.settings.frame)
+                .ok_or(FusionError::CannotInitialise)?;
             self.q = q;
             self.bias = Vec3::ZERO;
             self.cov = initial_covariance(&self.settings, mag.is_some());
-            self.policy = Policy::default();
-            self.policy.initialise(&self.settings, q, mag);
+            self.policy.initialise(&self.settings, acc, mag);
             self.initialised = true;
             return Ok(self.estimate());
         }
-        self.predict(gyr);
-        self.correct(gyr, acc, mag);
+        let backup = self.clone();
+        let increment = self.predict(gyr);
+        self.correct(increment, gyr, acc, mag);
+        if !models::state_finite(self.q, self.bias, &self.cov) {
+            *self = backup;
+            return Err(FusionError::NumericalFailure);
+        }
         Ok(self.estimate())
     }
 
-    fn predict(&mut self, gyr: Vec3) {
+    fn predict(&mut self, gyr: Vec3) -> Quat {
         let s = &self.settings;
         let dt = s.dt();
         let omega = gyr - self.bias;
@@ -106,20 +118,28 @@ impl Ekf {
         let c_new = c + Matrix3::identity() * q_bias;
         self.cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&a_new);
         self.cov.fixed_view_mut::<3, 3>(0, 3).copy_from(&b_new);
-        self.cov.fixed_view_mut::<3, 3>(3, 0).copy_from(&b_new.transpose());
+        self.cov
+            .fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&b_new.transpose());
         self.cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&c_new);
-        self.q = integrate(self.q, omega, dt);
+        let increment = increment(omega, dt);
+        self.q = (self.q * increment).normalize();
+        increment
     }
 
-    fn correct(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
+    fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
         let s = self.settings;
-        let plan = self.policy.plan(&s, self.q, self.bias, gyr, acc, mag);
+        let tilt_sigma = libm::sqrtf(0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]));
+        let plan = self
+            .policy
+            .plan(&s, self.q, self.bias, tilt_sigma, increment, gyr, acc, mag);
         let mut dx = Vector6::zeros();
-        let update = |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
-            let p: Vector6<f32> = cov.column(j).into_owned();
-            let sj = p[j] + var;
-            scalar_update(cov, dx, &p, sj, r - dx[j], mask);
-        };
+        let update =
+            |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
+                let p: Vector6<f32> = cov.column(j).into_owned();
+                let sj = p[j] + var;
+                scalar_update(cov, dx, &p, sj, r - dx[j], mask);
+            };
         if let Some(var) = plan.rest {
             let r = gyr - self.bias;
             for (i, ri) in r.to_array().into_iter().enumerate() {
@@ -132,13 +152,10 @@ impl Ekf {
                 update(&mut self.cov, &mut dx, 1, ry, var, TILT_MASK);
             }
         }
-        if let (Some(var), Some(m)) = (plan.mag, mag) {
-            if let Some((r, _)) = heading_residual(self.q, m, s.frame, s.declination) {
-                let nu = r - dx[2];
-                let sj = self.cov[(2, 2)] + var;
-                if self.policy.accept_heading(&s, nu, sj) {
-                    update(&mut self.cov, &mut dx, 2, r, var, HEADING_MASK);
-                }
+        if let Some(var) = plan.mag {
+            let r = plan.heading;
+            if self.policy.accept_heading(&s, r - dx[2], self.cov[(2, 2)]) {
+                update(&mut self.cov, &mut dx, 2, r, var, HEADING_MASK);
             }
         }
         condition(&mut self.cov);
@@ -149,7 +166,13 @@ impl Ekf {
 
     /// The current estimate.
     pub fn estimate(&self) -> Estimate {
-        models::estimate(&self.settings, self.q, self.bias, &self.cov, self.policy.flags)
+        models::estimate(
+            &self.settings,
+            self.q,
+            self.bias,
+            &self.cov,
+            self.policy.flags,
+        )
     }
 
     /// The current orientation (body → earth).

@@ -2,13 +2,26 @@
 //! and the gyroscope bias from gyroscope, accelerometer and (optionally) magnetometer.
 //!
 //! Both filters share one process model and one set of measurement models and policies
-//! ([`models`]): gyro integration; the accelerometer as a measurement of the gravity direction,
-//! down-weighted by the deviation of `|a|` from g and skipped under strong linear acceleration; the
-//! magnetometer as a *heading-only* measurement (its gain on roll and pitch is zero, so a magnet
-//! cannot tilt the estimate), gated by field norm and dip ([`mag_gate`]) with a recovery policy;
-//! rest detection ([`rest`]) that turns "the device is still" into a measurement of the gyro bias;
-//! initialisation from accelerometer and magnetometer; a 6-D mode when no magnetometer sample
-//! is given; NED and ENU.
+//! ([`models`]), written once:
+//!
+//! * gyro integration, with a process noise from the gyro's noise density, its scale error times
+//!   the turn rate, and its bias random walk;
+//! * the accelerometer as a measurement of the gravity direction, after a low-pass filter in a
+//!   quasi-inertial frame ([`models::GravityFilter`], the idea of VQF) that averages linear
+//!   acceleration out; down-weighted by the deviation of its `|a|` from g, skipped beyond
+//!   [`FusionSettings::acc_rejection`]; it never turns the heading;
+//! * the magnetometer as a *heading-only* measurement (its gain on roll and pitch is zero, so a
+//!   magnet cannot tilt the estimate), gated by field strength and dip with hold, recovery and
+//!   re-learning (the crate's shared [`MagneticGate`](crate::gating::MagneticGate)) and by its
+//!   heading innovation;
+//! * rest detection ([`rest`]) that turns "the device is still" into a measurement of the bias;
+//! * initialisation from one accelerometer (+ magnetometer) sample; a 6-D mode when no
+//!   magnetometer sample is given (the heading σ then says the heading is unknown); NED and ENU.
+//!
+//! Disturbances (linear acceleration, magnetic anomalies, the scale error) are not white: the
+//! settings give their RMS and a correlation time, and the filters weigh `N` correlated samples
+//! as what they are worth ([`FusionSettings::disturbance_time`]). The behaviour therefore does
+//! not change with the sample rate.
 //!
 //! The state is the orientation `q` (body → earth) and the gyro bias `b` (body frame, rad/s). The
 //! 6-state error is `[δθ, δb]` with `q_true = exp(δθ) ⊗ q` (the attitude error in the **earth**
@@ -39,10 +52,10 @@
 //! assert_eq!(ekf.estimate(), estimate);
 //! ```
 use crate::conventions::{EulerAngles, Frame};
+use crate::gating::MagneticGateSettings;
 use glam::{Quat, Vec3};
 
 pub mod ekf;
-pub mod mag_gate;
 pub mod models;
 pub mod rest;
 pub mod ukf;
@@ -95,17 +108,13 @@ pub struct FusionSettings {
     pub disturbance_time: f32,
     /// Magnetic declination, rad, east positive: with it the heading is true, without it magnetic.
     pub declination: f32,
-    /// Relative deviation of the field strength from its reference above which the magnetometer
-    /// is considered disturbed (0.1 = 10 %).
-    pub field_norm_tolerance: f32,
-    /// Deviation of the field's dip angle from its reference above which the magnetometer is
-    /// considered disturbed, rad.
-    pub dip_tolerance: f32,
-    /// Time a new, steady field (norm and dip) must persist before it is accepted as the new
-    /// reference, s. Recovery after a long disturbance, e.g. a magnet that stays.
-    pub new_field_time: f32,
-    /// Heading innovation, in standard deviations of its prediction, above which a magnetometer
-    /// sample is treated as disturbed even if its norm and dip look right.
+    /// Magnetic disturbance gate: field strength and dip tolerances, learning, recovery and
+    /// re-learning times (the shared [`MagneticGateSettings`]; its `relearn_time` also ends a
+    /// rejection by the heading innovation gate).
+    pub mag_gate: MagneticGateSettings,
+    /// Heading innovation, in standard deviations of its real spread (heading σ, magnetometer noise
+    /// and disturbance allowance), above which a magnetometer sample is treated as disturbed
+    /// even if its norm and dip look right.
     pub heading_gate: f32,
     /// Gyroscope deviation from its recent mean below which the device may be at rest, rad/s.
     pub rest_gyro_threshold: f32,
@@ -141,10 +150,14 @@ impl FusionSettings {
             mag_disturbance_allowance: 3.0,
             disturbance_time: 1.0,
             declination: 0.0,
-            field_norm_tolerance: 0.05,
-            dip_tolerance: 5.0 * DEG,
-            new_field_time: 20.0,
-            heading_gate: 4.0,
+            // 10 % of a 50 µT field: wider than the gyro-less eCompass's 2.5 µT, because here the
+            // gyro carries the heading, the disturbance allowance down-weights a bent field and
+            // the heading innovation gate catches what turns it.
+            mag_gate: MagneticGateSettings {
+                field_strength_tolerance: 5.0,
+                ..MagneticGateSettings::default()
+            },
+            heading_gate: 3.0,
             rest_gyro_threshold: 2.0 * DEG,
             rest_acc_threshold: 0.5,
             rest_time: 1.5,
@@ -173,9 +186,10 @@ impl FusionSettings {
             self.mag_noise,
             self.mag_disturbance_allowance,
             self.disturbance_time,
-            self.field_norm_tolerance,
-            self.dip_tolerance,
-            self.new_field_time,
+            self.mag_gate.field_strength_tolerance,
+            self.mag_gate.dip_tolerance,
+            self.mag_gate.learning_time,
+            self.mag_gate.recovery_time,
             self.heading_gate,
             self.rest_gyro_threshold,
             self.rest_acc_threshold,
@@ -198,6 +212,13 @@ impl FusionSettings {
 pub enum FusionError {
     /// A gyroscope, accelerometer or magnetometer component is NaN or infinite. Nothing changed.
     NonFiniteInput,
+    /// A reading is finite but beyond any physical range (|ω| > 10⁴ rad/s, |a| > 10⁵ m/s²,
+    /// |m| > 10⁶ µT). Nothing changed.
+    OutOfRange,
+    /// The arithmetic of this sample did not stay finite; the sample was undone. Nothing changed.
+    NumericalFailure,
+    /// [`Fusion::update_batch`] got slices of different lengths. Nothing changed.
+    LengthMismatch,
     /// The filter is not yet initialised and this accelerometer sample (near zero, free fall)
     /// cannot give the gravity direction. Nothing changed.
     CannotInitialise,
@@ -206,7 +227,16 @@ pub enum FusionError {
 impl core::fmt::Display for FusionError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            FusionError::NonFiniteInput => f.write_str("non-finite sensor sample (state unchanged)"),
+            FusionError::NonFiniteInput => {
+                f.write_str("non-finite sensor sample (state unchanged)")
+            }
+            FusionError::OutOfRange => {
+                f.write_str("sensor sample beyond any physical range (state unchanged)")
+            }
+            FusionError::NumericalFailure => {
+                f.write_str("non-finite arithmetic, sample undone (state unchanged)")
+            }
+            FusionError::LengthMismatch => f.write_str("batch slices of different lengths"),
             FusionError::CannotInitialise => {
                 f.write_str("accelerometer sample too small to initialise the orientation")
             }
@@ -234,4 +264,75 @@ pub struct Estimate {
     pub mag_disturbed: bool,
     /// The last accelerometer sample was rejected as dominated by linear acceleration.
     pub accelerating: bool,
+}
+
+/// What both filters do: one sample at a time, or a whole log.
+///
+/// ```
+/// use ecompass_core::conventions::Frame;
+/// use ecompass_core::fusion::{Fusion, FusionSettings, Ukf};
+/// use glam::{Quat, Vec3};
+///
+/// // A level device at rest, 6-D: heading 0 (x north), i.e. the identity in NED.
+/// let gyr = [Vec3::ZERO; 50];
+/// let acc = [Vec3::new(0.0, 0.0, -9.81); 50];
+/// let mut out = [Quat::IDENTITY; 50];
+/// let mut ukf = Ukf::new(FusionSettings::new(50.0, Frame::Ned));
+/// let rejected = ukf.update_batch(&gyr, &acc, None, &mut out).unwrap();
+/// assert_eq!(rejected, 0);
+/// assert!(out[49].angle_between(Quat::IDENTITY) < 1e-3);
+/// ```
+pub trait Fusion {
+    /// Fuses one sample; see [`Ekf::update`].
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError>;
+
+    /// The current orientation (body → earth).
+    fn quaternion(&self) -> Quat;
+
+    /// Fuses a log: `out[i]` is the orientation after sample `i` (for a rejected sample, the
+    /// unchanged previous one; identity before initialisation). Returns how many samples were
+    /// rejected. All slices must have the same length ([`FusionError::LengthMismatch`]
+    /// otherwise, before anything is fused).
+    fn update_batch(
+        &mut self,
+        gyr: &[Vec3],
+        acc: &[Vec3],
+        mag: Option<&[Vec3]>,
+        out: &mut [Quat],
+    ) -> Result<usize, FusionError> {
+        let n = gyr.len();
+        if acc.len() != n || out.len() != n || mag.is_some_and(|m| m.len() != n) {
+            return Err(FusionError::LengthMismatch);
+        }
+        let mut rejected = 0;
+        for i in 0..n {
+            let m = mag.map(|m| m[i]);
+            out[i] = match self.update(gyr[i], acc[i], m) {
+                Ok(e) => e.quaternion,
+                Err(_) => {
+                    rejected += 1;
+                    self.quaternion()
+                }
+            };
+        }
+        Ok(rejected)
+    }
+}
+
+impl Fusion for Ekf {
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+        Ekf::update(self, gyr, acc, mag)
+    }
+    fn quaternion(&self) -> Quat {
+        Ekf::quaternion(self)
+    }
+}
+
+impl Fusion for Ukf {
+    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
+        Ukf::update(self, gyr, acc, mag)
+    }
+    fn quaternion(&self) -> Quat {
+        Ukf::quaternion(self)
+    }
 }

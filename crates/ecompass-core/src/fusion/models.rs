@@ -30,8 +30,9 @@
 //! assert!(rx.abs() < 1e-5 && ry.abs() < 1e-5);
 //! assert!(heading_residual(truth, mag, frame, 0.0).unwrap().0.abs() < 1e-5);
 //! ```
-use super::{mag_gate::MagGate, rest::RestDetector, Estimate, FusionSettings};
+use super::{rest::RestDetector, Estimate, FusionError, FusionSettings};
 use crate::conventions::{wrap_pi, EulerAngles, Frame, STANDARD_GRAVITY};
+use crate::gating::MagneticGate;
 use glam::{Mat3, Quat, Vec3};
 use nalgebra::{Matrix3, Matrix6, Vector6};
 
@@ -45,10 +46,16 @@ pub fn to_na(m: Mat3) -> Matrix3<f32> {
 
 /// `exp` of a rotation vector (rad) as a unit quaternion.
 pub fn exp(v: Vec3) -> Quat {
-    let angle = v.length();
-    if angle < 1e-12 {
-        return Quat::from_xyzw(0.5 * v.x, 0.5 * v.y, 0.5 * v.z, 1.0).normalize();
+    let angle2 = v.length_squared();
+    if angle2 < 0.04 {
+        // |v| < 0.2 rad (every gyro step and correction): Taylor series of cos(|v|/2) and
+        // sin(|v|/2)/|v|, exact to f32 precision there and far cheaper than sin/cos.
+        let h2 = 0.25 * angle2;
+        let c = 1.0 - h2 * (0.5 - h2 * (1.0 / 24.0 - h2 / 720.0));
+        let s = 0.5 * (1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0 - h2 / 5040.0)));
+        return Quat::from_xyzw(s * v.x, s * v.y, s * v.z, c).normalize();
     }
+    let angle = libm::sqrtf(angle2);
     Quat::from_axis_angle(v / angle, angle)
 }
 
@@ -67,6 +74,11 @@ pub fn log(q: Quat) -> Vec3 {
 /// Gyro integration over one sample: `q ⊗ exp(ω·dt)`, ω the bias-corrected body rate.
 pub fn integrate(q: Quat, omega: Vec3, dt: f32) -> Quat {
     (q * exp(omega * dt)).normalize()
+}
+
+/// The body rotation over one sample, `exp(ω·dt)`, to be applied as `q ⊗ increment`.
+pub fn increment(omega: Vec3, dt: f32) -> Quat {
+    exp(omega * dt)
 }
 
 /// The orientation (body → earth in `frame`) from one accelerometer sample and, if given, one
@@ -109,7 +121,7 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
     let left = Vec3::Z.cross(north); // 90° counter-clockwise about +z from north
     let (mn, ml) = (m.dot(north), m.dot(left));
     let horizontal = libm::sqrtf(mn * mn + ml * ml);
-    if !(horizontal > 1e-6 * m.length()) || horizontal <= 0.0 {
+    if horizontal.is_nan() || horizontal <= 1e-6 * m.length() || horizontal <= 0.0 {
         return None;
     }
     let phi = libm::atan2f(ml, mn);
@@ -118,20 +130,27 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
     Some((wrap_pi(phi_ref - phi), horizontal))
 }
 
-/// Dip of the measured field below the horizon (rad) for orientation `q`.
-pub fn dip(q: Quat, mag: Vec3, frame: Frame) -> f32 {
-    let m = q * mag;
-    let n = m.length();
-    if n > 0.0 {
-        libm::asinf((m.dot(frame.down()) / n).clamp(-1.0, 1.0))
-    } else {
-        0.0
+/// Checks one sample: finite and within physical range (the limits keep every intermediate
+/// product, e.g. `|a|²`, far from f32 overflow).
+pub fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<(), FusionError> {
+    let finite = gyr.is_finite() && acc.is_finite() && mag.is_none_or(|m| m.is_finite());
+    if !finite {
+        return Err(FusionError::NonFiniteInput);
     }
+    let in_range = gyr.abs().max_element() <= 1e4
+        && acc.abs().max_element() <= 1e5
+        && mag.is_none_or(|m| m.abs().max_element() <= 1e6);
+    if !in_range {
+        return Err(FusionError::OutOfRange);
+    }
+    Ok(())
 }
 
-/// Whether every component is finite.
-pub fn finite(v: Vec3) -> bool {
-    v.is_finite()
+/// Whether a state is finite (the last line of defence: a sample that breaks it is undone).
+pub fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
+    // A NaN or infinity anywhere makes the sum non-finite (the range check on the inputs keeps
+    // finite entries far from overflow): one pass of additions instead of 36 tests.
+    q.is_finite() && bias.is_finite() && cov.sum().is_finite()
 }
 
 /// The covariance right after initialisation.
@@ -180,7 +199,7 @@ pub fn scalar_update(
     innovation: f32,
     gain_mask: [bool; 6],
 ) {
-    if !(s > 0.0) {
+    if s.is_nan() || s <= 0.0 {
         return;
     }
     let mut k = *p / s;
@@ -190,18 +209,34 @@ pub fn scalar_update(
         }
     }
     *dx += k * innovation;
-    // P − K pᵀ − p Kᵀ + s K Kᵀ (equals P − p pᵀ / s for the optimal gain).
-    let kp = k * p.transpose();
-    *cov += -kp - kp.transpose() + k * k.transpose() * s;
+    // P − K pᵀ − p Kᵀ + s K Kᵀ (equals P − p pᵀ / s for the optimal gain), on the upper
+    // triangle and mirrored: 21 entries, the result exactly symmetric.
+    for a in 0..6 {
+        for b in a..6 {
+            let d = k[a] * (s * k[b] - p[b]) - p[a] * k[b];
+            let v = cov[(a, b)] + d;
+            cov[(a, b)] = v;
+            cov[(b, a)] = v;
+        }
+    }
 }
 
-/// Keeps the covariance symmetric with a non-negative diagonal (f32 round-off).
+/// Makes the covariance exactly symmetric (after sums of outer products in f32).
+pub fn symmetrize(cov: &mut Covariance) {
+    for a in 0..6 {
+        for b in a + 1..6 {
+            let v = 0.5 * (cov[(a, b)] + cov[(b, a)]);
+            cov[(a, b)] = v;
+            cov[(b, a)] = v;
+        }
+    }
+}
+
+/// Keeps the covariance's diagonal positive (f32 round-off).
 pub fn condition(cov: &mut Covariance) {
-    let sym = (*cov + cov.transpose()) * 0.5;
-    *cov = sym;
     for i in 0..6 {
         let floor = if i < 3 { 1e-12 } else { 1e-16 };
-        if !(cov[(i, i)] > floor) {
+        if cov[(i, i)].is_nan() || cov[(i, i)] <= floor {
             cov[(i, i)] = floor;
         }
     }
@@ -228,9 +263,9 @@ pub struct GravityFilter {
 }
 
 impl GravityFilter {
-    /// Feeds one sample (bias-corrected rate, rad/s; specific force, m/s²); returns the filtered
-    /// specific force in the current body frame, m/s².
-    pub fn update(&mut self, settings: &FusionSettings, omega: Vec3, acc: Vec3) -> Vec3 {
+    /// Feeds one sample (the body rotation over the sample, [`increment`]; specific force,
+    /// m/s²); returns the filtered specific force in the current body frame, m/s².
+    pub fn update(&mut self, settings: &FusionSettings, increment: Quat, acc: Vec3) -> Vec3 {
         if !self.primed {
             self.q_inertial = Quat::IDENTITY;
             self.stage1 = acc;
@@ -239,7 +274,7 @@ impl GravityFilter {
             return acc;
         }
         let dt = settings.dt();
-        self.q_inertial = integrate(self.q_inertial, omega, dt);
+        self.q_inertial = (self.q_inertial * increment).normalize();
         let a_inertial = self.q_inertial * acc;
         // Two first-order stages of τ/2 each: a critically damped second-order low-pass.
         let alpha = (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0);
@@ -260,16 +295,22 @@ pub struct Plan {
     pub gravity: Vec3,
     /// Variance of the heading residual, rad², unless the field is disturbed (norm, dip).
     pub mag: Option<f32>,
+    /// The heading residual at the planning state, rad (when `mag` is `Some`).
+    pub heading: f32,
 }
 
-/// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating
+/// (the crate's shared [`MagneticGate`]: field strength and dip against a learnt reference,
+/// hold, recovery and re-learning of a new steady field).
+#[derive(Clone, Debug, PartialEq)]
 pub struct Policy {
     rest: RestDetector,
     gravity: GravityFilter,
-    gate: MagGate,
+    gate: MagneticGate,
     /// Time the heading has been rejected by the innovation gate, s.
     heading_rejected_time: f32,
+    /// Spread of the heading residual without the correlation inflation, rad² (for the gate).
+    heading_spread: f32,
     /// Flags of the last sample.
     pub flags: Flags,
 }
@@ -286,23 +327,42 @@ pub struct Flags {
 }
 
 impl Policy {
-    /// Decides which measurements this sample gives (state `q`, `bias` before the update).
+    /// The policies in their initial state.
+    pub fn new(settings: &FusionSettings) -> Self {
+        Self {
+            rest: RestDetector::default(),
+            gravity: GravityFilter::default(),
+            gate: MagneticGate::new(settings.mag_gate),
+            heading_rejected_time: 0.0,
+            heading_spread: 0.0,
+            flags: Flags::default(),
+        }
+    }
+
+    /// Decides which measurements this sample gives (state `q`, `bias` after the prediction,
+    /// `tilt_sigma` the per-axis σ of its tilt, rad; `increment` the gyro rotation of this
+    /// sample, [`increment`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn plan(
         &mut self,
         settings: &FusionSettings,
         q: Quat,
         bias: Vec3,
+        tilt_sigma: f32,
+        increment: Quat,
         gyr: Vec3,
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Plan {
         let rest = self.rest.update(gyr, acc, bias, settings);
-        let filtered = self.gravity.update(settings, gyr - bias, acc);
+        let filtered = self.gravity.update(settings, increment, acc);
         let rest_var = rest.then(|| {
-            let white = settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
+            let white =
+                settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
             white + settings.rest_rate_allowance * settings.rest_rate_allowance
         });
 
+        // Evidence of linear acceleration left after the filter: its |a| differs from g.
         let deviation = libm::fabsf(filtered.length() - STANDARD_GRAVITY);
         let acc_var = (deviation <= settings.acc_rejection && filtered.length() > 0.0).then(|| {
             // The filtered vector's errors are correlated over the filter time.
@@ -315,20 +375,30 @@ impl Policy {
             sigma2 / (STANDARD_GRAVITY * STANDARD_GRAVITY)
         });
 
+        let mut heading = 0.0;
         let mag_var = mag.and_then(|m| {
-            let norm = m.length();
-            if !(norm > 0.0) {
+            // The dip is measured against "down": at rest the accelerometer gives it to its noise;
+            // so it does, by assumption, while the gate learns the field right after start-up
+            // (as the initialisation trusts the first accelerometer sample); in motion the
+            // filter's own estimate does (not the raw accelerometer, which linear acceleration
+            // bends), its uncertainty widening the dip tolerance.
+            let (down, down_sigma) = if rest || self.gate.reference().is_none() {
+                (-acc, settings.acc_noise / STANDARD_GRAVITY)
+            } else {
+                (q.inverse() * settings.frame.down(), tilt_sigma)
+            };
+            let status = self.gate.update(settings.dt(), m, down, down_sigma).ok()?;
+            if status.disturbed || status.weight <= 0.0 {
                 return None;
             }
-            let usable = self.gate.check(norm, dip(q, m, settings.frame), settings);
-            if !usable {
-                return None;
-            }
-            let (_, horizontal) = heading_residual(q, m, settings.frame, settings.declination)?;
+            let (residual, horizontal) =
+                heading_residual(q, m, settings.frame, settings.declination)?;
+            heading = residual;
             let allowance = settings.mag_disturbance_allowance;
-            let sigma2 = settings.mag_noise * settings.mag_noise
-                + allowance * allowance * correlation(settings);
-            Some(sigma2 / (horizontal * horizontal))
+            let noise2 = settings.mag_noise * settings.mag_noise;
+            let h2 = horizontal * horizontal;
+            self.heading_spread = (noise2 + allowance * allowance) / h2;
+            Some((noise2 + allowance * allowance * correlation(settings)) / (h2 * status.weight))
         });
 
         self.flags = Flags {
@@ -341,18 +411,21 @@ impl Policy {
             acc: acc_var,
             gravity: filtered,
             mag: mag_var,
+            heading,
         }
     }
 
-    /// The innovation gate of the heading: whether a heading innovation `nu` (rad) with predicted
-    /// variance `s` (rad²) is used. A heading that stays rejected for `new_field_time` is used
-    /// again (the filter's heading σ has grown by then, so it converges to the magnetometer).
-    pub fn accept_heading(&mut self, settings: &FusionSettings, nu: f32, s: f32) -> bool {
+    /// The innovation gate of the heading: whether a heading innovation `nu` (rad) is used, given
+    /// the predicted heading variance `p_heading` (rad²). The gate compares `nu` with the spread
+    /// one sample really has (heading variance + magnetometer noise + disturbance allowance, not
+    /// the correlation-inflated weight). A heading that stays rejected for the gate's `relearn_time` is
+    /// used again (the filter's heading σ has grown by then, so it converges to the magnetometer).
+    pub fn accept_heading(&mut self, settings: &FusionSettings, nu: f32, p_heading: f32) -> bool {
         let gate = settings.heading_gate;
-        if nu * nu <= gate * gate * s {
+        if nu * nu <= gate * gate * (p_heading + self.heading_spread) {
             self.heading_rejected_time = 0.0;
             true
-        } else if self.heading_rejected_time >= settings.new_field_time {
+        } else if self.heading_rejected_time >= settings.mag_gate.relearn_time {
             // Rejected for long: trust the magnetometer again until its innovations are normal.
             true
         } else {
@@ -362,13 +435,14 @@ impl Policy {
         }
     }
 
-    /// Seeds the magnetometer reference from the initialising sample.
-    pub fn initialise(&mut self, settings: &FusionSettings, q: Quat, mag: Option<Vec3>) {
+    /// Starts afresh from the initialising sample, which is also the gate's first sample for
+    /// learning the field's strength and dip.
+    pub fn initialise(&mut self, settings: &FusionSettings, acc: Vec3, mag: Option<Vec3>) {
+        *self = Self::new(settings);
         if let Some(m) = mag {
-            let norm = m.length();
-            if norm > 0.0 {
-                self.gate.check(norm, dip(q, m, settings.frame), settings);
-            }
+            let down_sigma = settings.acc_noise / STANDARD_GRAVITY;
+            // A zero field or accelerometer is simply not learnt from.
+            let _ = self.gate.update(settings.dt(), m, -acc, down_sigma);
         }
         self.flags = Flags {
             rest: false,
@@ -386,7 +460,13 @@ pub fn apply_correction(q: Quat, bias: Vec3, dx: &Vector6<f32>) -> (Quat, Vec3) 
 }
 
 /// The public estimate from the state.
-pub fn estimate(settings: &FusionSettings, q: Quat, bias: Vec3, cov: &Covariance, flags: Flags) -> Estimate {
+pub fn estimate(
+    settings: &FusionSettings,
+    q: Quat,
+    bias: Vec3,
+    cov: &Covariance,
+    flags: Flags,
+) -> Estimate {
     let sqrt = |v: f32| libm::sqrtf(v.max(0.0));
     Estimate {
         quaternion: q,

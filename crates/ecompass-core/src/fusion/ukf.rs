@@ -22,9 +22,9 @@
 //! assert!(ukf.quaternion().angle_between(q).to_degrees() < 0.5);
 //! ```
 use super::models::{
-    self, apply_correction, condition, exp, heading_residual, initial_covariance, initial_orientation,
-    integrate, log, process_noise, tilt_residual, Covariance, Policy, FULL_MASK, HEADING_MASK,
-    TILT_MASK,
+    self, apply_correction, condition, exp, heading_residual, increment, initial_covariance,
+    initial_orientation, integrate, log, process_noise, symmetrize, tilt_residual, Covariance,
+    Policy, FULL_MASK, HEADING_MASK, TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
 use crate::conventions::wrap_pi;
@@ -76,7 +76,7 @@ impl Ukf {
             q: Quat::IDENTITY,
             bias: Vec3::ZERO,
             cov: initial_covariance(&settings, true),
-            policy: Policy::default(),
+            policy: Policy::new(&settings),
             initialised: false,
         }
     }
@@ -97,28 +97,37 @@ impl Ukf {
     }
 
     /// Fuses one sample; see [`Ekf::update`](super::Ekf::update) for units and errors.
-    pub fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
-        if !(models::finite(gyr) && models::finite(acc) && mag.is_none_or(models::finite)) {
-            return Err(FusionError::NonFiniteInput);
-        }
+    pub fn update(
+        &mut self,
+        gyr: Vec3,
+        acc: Vec3,
+        mag: Option<Vec3>,
+    ) -> Result<Estimate, FusionError> {
+        models::check_sample(gyr, acc, mag)?;
         if !self.initialised {
-            let q = initial_orientation(acc, mag, self.settings.frame).ok_or(FusionError::CannotInitialise)?;
+            let q = initial_orientation(acc, mag, self.settings.frame)
+                .ok_or(FusionError::CannotInitialise)?;
             self.q = q;
             self.bias = Vec3::ZERO;
             self.cov = initial_covariance(&self.settings, mag.is_some());
-            self.policy = Policy::default();
-            self.policy.initialise(&self.settings, q, mag);
+            self.policy.initialise(&self.settings, acc, mag);
             self.initialised = true;
             return Ok(self.estimate());
         }
-        self.predict(gyr);
-        self.correct(gyr, acc, mag);
+        let backup = self.clone();
+        let increment = self.predict(gyr);
+        self.correct(increment, gyr, acc, mag);
+        if !models::state_finite(self.q, self.bias, &self.cov) {
+            *self = backup;
+            return Err(FusionError::NumericalFailure);
+        }
         Ok(self.estimate())
     }
 
-    fn predict(&mut self, gyr: Vec3) {
+    fn predict(&mut self, gyr: Vec3) -> Quat {
         let dt = self.settings.dt();
-        let centre = integrate(self.q, gyr - self.bias, dt);
+        let increment = increment(gyr - self.bias, dt);
+        let centre = (self.q * increment).normalize();
         let centre_inv = centre.conjugate();
         let offsets = sigma_offsets(&self.cov);
         let mut propagated = [Vector6::zeros(); POINTS];
@@ -140,11 +149,13 @@ impl Ukf {
             cov[(i, i)] += q_angle;
             cov[(3 + i, 3 + i)] += q_bias;
         }
+        symmetrize(&mut cov);
         condition(&mut cov);
         self.cov = cov;
         let (q, bias) = apply_correction(centre, self.bias, &mean);
         self.q = q;
         self.bias = bias;
+        increment
     }
 
     /// One unscented update of an `M`-dimensional residual `r(q, b)` (with `r(x̂) ≈ δx` on the
@@ -198,6 +209,7 @@ impl Ukf {
         }
         let kp = k * pxz.transpose();
         self.cov += -kp - kp.transpose() + k * pzz * k.transpose();
+        symmetrize(&mut self.cov);
         condition(&mut self.cov);
         let dx = k * nu;
         let (q, bias) = apply_correction(self.q, self.bias, &dx);
@@ -206,9 +218,12 @@ impl Ukf {
         true
     }
 
-    fn correct(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
+    fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
         let s = self.settings;
-        let plan = self.policy.plan(&s, self.q, self.bias, gyr, acc, mag);
+        let tilt_sigma = libm::sqrtf(0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]));
+        let plan = self
+            .policy
+            .plan(&s, self.q, self.bias, tilt_sigma, increment, gyr, acc, mag);
         if let Some(var) = plan.rest {
             self.unscented_update::<3>(
                 var,
@@ -234,16 +249,25 @@ impl Ukf {
             self.unscented_update::<1>(
                 var,
                 HEADING_MASK,
-                |q, _| heading_residual(q, m, s.frame, s.declination).map(|(r, _)| SVector::<f32, 1>::new(r)),
+                |q, _| {
+                    heading_residual(q, m, s.frame, s.declination)
+                        .map(|(r, _)| SVector::<f32, 1>::new(r))
+                },
                 true,
-                |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[(0, 0)]),
+                |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[(0, 0)] - var),
             );
         }
     }
 
     /// The current estimate.
     pub fn estimate(&self) -> Estimate {
-        models::estimate(&self.settings, self.q, self.bias, &self.cov, self.policy.flags)
+        models::estimate(
+            &self.settings,
+            self.q,
+            self.bias,
+            &self.cov,
+            self.policy.flags,
+        )
     }
 
     /// The current orientation (body → earth).
