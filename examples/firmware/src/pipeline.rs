@@ -13,6 +13,11 @@
 //! Stages 3–5 run on the run segment with the calibration of stage 2. Each reports its heading
 //! every [`CHECKPOINT_EVERY`] samples and its RMS and largest heading error against the
 //! simulator's truth over the whole segment (all in f32, as on the target).
+// The `skip-*` footprint knobs leave helpers unused.
+#![cfg_attr(
+    any(feature = "skip-ecompass", feature = "skip-ekf", feature = "skip-ukf"),
+    allow(dead_code, unused_imports)
+)]
 use ecompass_core::calibration::{CalibrationSettings, MagCalibration, MagCalibrator, MagModel};
 use ecompass_core::conventions::{angle_diff, heading, Frame};
 use ecompass_core::ecompass::{ECompass, ECompassSettings};
@@ -151,9 +156,13 @@ pub fn run(log: &Log<'_>, sink: &mut dyn Sink) -> Result<(), PipelineError> {
     raw(log, sink)?;
     let calibration = calibrate(log, sink)?;
     tilt(log, &calibration, sink)?;
+    #[cfg(not(feature = "skip-ecompass"))]
     ecompass(log, &calibration, sink)?;
+    #[cfg(not(feature = "skip-ekf"))]
     ekf(log, &calibration, sink)?;
-    ukf(log, &calibration, sink)
+    #[cfg(not(feature = "skip-ukf"))]
+    ukf(log, &calibration, sink)?;
+    Ok(())
 }
 
 /// Stage `raw`: tilt compensation on the uncalibrated magnetometer.
@@ -249,6 +258,7 @@ fn tilt(log: &Log<'_>, cal: &MagCalibration, sink: &mut dyn Sink) -> Result<(), 
 }
 
 /// Stage `ecompass`: the eCompass estimator.
+#[cfg(not(feature = "skip-ecompass"))]
 #[inline(never)] // one frame per stage: their states never share the stack
 fn ecompass(log: &Log<'_>, cal: &MagCalibration, sink: &mut dyn Sink) -> Result<(), PipelineError> {
     let mut compass = ECompass::new(ecompass_settings(log));
@@ -333,6 +343,7 @@ fn fusion(
 }
 
 /// Stage `ekf`: the error-state EKF.
+#[cfg(not(feature = "skip-ekf"))]
 fn ekf(log: &Log<'_>, cal: &MagCalibration, sink: &mut dyn Sink) -> Result<(), PipelineError> {
     let names = FusionNames {
         stage: "ekf",
@@ -351,6 +362,7 @@ fn ekf(log: &Log<'_>, cal: &MagCalibration, sink: &mut dyn Sink) -> Result<(), P
 }
 
 /// Stage `ukf`: the USQUE UKF.
+#[cfg(not(feature = "skip-ukf"))]
 fn ukf(log: &Log<'_>, cal: &MagCalibration, sink: &mut dyn Sink) -> Result<(), PipelineError> {
     let names = FusionNames {
         stage: "ukf",
