@@ -49,10 +49,11 @@
 //!
 //! How the batch fit works: the samples are centred and scaled (so that f32 suffices), the
 //! corrected general quadric is fitted by algebraic least squares (with the trace constraint
-//! `a + b + c = 3`), then refined by robust Levenberg–Marquardt on the geometric residual
-//! `|W (m − v)| − B` (a Cauchy loss, so outliers do not drag it). Before any of this the data
-//! must be finite, spread in 3-D (not a point, line or plane) and cover enough of the sphere
-//! for the model; after it, `W` must be positive definite and the field strength plausible.
+//! `a + b + c = 3`), then refined by robust Levenberg–Marquardt on the distance of the samples
+//! from the ellipsoid `|W (m − v)| = B` (a Cauchy loss, so outliers do not drag it). Before any
+//! of this the data must be finite, spread in 3-D (not a point, line or plane) and cover enough
+//! of the sphere for the model; after it, `W` must be positive definite, the field strength
+//! plausible and the fit error below the limit.
 //! Every failure is a [`CalibrationError`] saying why.
 // `!(x > y)` is used on purpose throughout: unlike `x <= y` it is also true when `x` is NaN,
 // so a NaN can never pass a validity check.
@@ -61,6 +62,7 @@
 mod accel;
 mod batch;
 mod convert;
+mod eigen;
 mod error;
 mod gyro_bias;
 mod planar;
@@ -133,8 +135,9 @@ pub struct MagCalibration {
     pub soft_iron: Mat3,
     /// The field strength `B` the corrected readings have, µT: `|W (m − v)| ≈ B`.
     pub field_strength: f32,
-    /// Fit error: robust RMS-equivalent (1.4826 × median absolute) of the geometric residual
-    /// `|W (m − v)| − B`, in **percent** of `B`. About `100 · σ_noise / B` for a good fit.
+    /// Fit error: robust RMS-equivalent (1.4826 × median absolute) of the samples' distance
+    /// from the fitted ellipsoid (≈ `|W (m − v)| − B`), in **percent** of `B`. About
+    /// `100 · σ_noise / B` for a good fit (planar model: percent of the horizontal intensity).
     pub fit_error: f32,
     /// The model that was fitted (never `Auto`).
     pub model: MagModel,
@@ -187,8 +190,9 @@ pub struct CalibrationSettings {
     /// disturbed or non-ellipsoidal data set is refused with [`CalibrationError::PoorFit`]).
     pub max_fit_error: f32,
     /// Largest accepted fit error of the planar model, % of the horizontal intensity (default
-    /// 15: a tilt wobble of θ mixes `tan(dip) · θ` of the vertical field into the horizontal
-    /// circle, about 7 % RMS for ±3° at a 66° dip and 12 % for ±5°).
+    /// 35: a tilt wobble mixes the vertical field into the horizontal circle, about
+    /// `tan(dip) · θ_rms` — 7 % for a ±3° wobble at a 66° dip, 26 % for ±8° — which spreads the
+    /// residuals but hardly biases a level heading).
     pub max_planar_fit_error: f32,
     /// Scale of the Cauchy loss in units of the robust residual σ (default 4: 98 % efficiency
     /// on Gaussian noise; a sample 10 σ off the ellipsoid keeps 14 % of the weight of a good
@@ -212,7 +216,7 @@ impl Default for CalibrationSettings {
             min_coverage_full: 0.35,
             min_planar_coverage: 0.75,
             max_fit_error: 5.0,
-            max_planar_fit_error: 15.0,
+            max_planar_fit_error: 35.0,
             outlier_scale: 4.0,
             known_field: None,
             frame: Frame::Ned,
