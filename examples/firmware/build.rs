@@ -1,4 +1,6 @@
-//! Puts `memory.x` where cortex-m-rt's `link.x` looks for it (firmware builds only).
+//! Firmware builds only: puts `memory.x` where cortex-m-rt's `link.x` looks for it and links
+//! with `link.x` (here rather than in `.cargo/config.toml`'s `rustflags`, which a `RUSTFLAGS`
+//! environment variable would silently replace).
 use std::{env, fs, path::PathBuf};
 
 fn main() {
@@ -10,4 +12,5 @@ fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     fs::write(out.join("memory.x"), include_bytes!("memory.x")).expect("write memory.x");
     println!("cargo:rustc-link-search={}", out.display());
+    println!("cargo:rustc-link-arg-bins=-Tlink.x");
 }
