@@ -83,10 +83,6 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
     debug::EXIT_SUCCESS
 }
 
-/// Reports where the panic happened, not its message: formatting arbitrary messages would link
-/// `core::fmt`'s `Debug` machinery (escaping, Unicode tables: several KiB of flash) that nothing
-/// else needs. The library never panics on input; a panic here is a bug, and its location is
-/// enough to find it.
 /// Instructions per call and stack per call of every stage.
 #[cfg(feature = "measure")]
 fn measure(
@@ -117,6 +113,10 @@ fn run_pipeline(log: &Log<'_>, out: &mut hio::HostStream) -> Result<(), pipeline
     pipeline::run(log, &mut Printer(out))
 }
 
+/// Reports where the panic happened, not its message: formatting arbitrary messages would link
+/// `core::fmt`'s `Debug` machinery (escaping, Unicode tables: several KiB of flash) that nothing
+/// else needs. The library never panics on input; a panic here is a bug, and its location is
+/// enough to find it.
 #[panic_handler]
 fn panic(info: &PanicInfo) -> ! {
     if let Ok(mut out) = hio::hstdout() {
