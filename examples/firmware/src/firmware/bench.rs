@@ -151,7 +151,8 @@ pub fn run_all(log: &Log<'_>, counter: &Counter, out: &mut HostStream) {
     );
 
     // A check of the method itself: a known 200-instruction loop (plus `movs`, `bl`, `bx lr`)
-    // must measure 203–204.
+    // must measure 203, give or take the few instructions by which the compiler's code for the
+    // two loops differs (206 today): the systematic uncertainty of every figure.
     if wanted("reference_spin_100") {
         let f = measure(
             counter,

@@ -3,7 +3,7 @@
 //! With `-icount shift=0` QEMU advances its virtual clock by exactly 1 ns per guest instruction,
 //! and every timer of the board runs on that clock. SysTick, clocked from the core clock (25 MHz on
 //! MPS2), therefore ticks once every 40 instructions. (QEMU does not model the DWT cycle counter:
-//! `CYCCNT` reads zero.) [`Counter::calibrate`] measures the ratio instead of assuming it: it times
+//! `CYCCNT` reads zero even when enabled.) [`Counter::calibrate`] measures the ratio instead of assuming it: it times
 //! loops of exactly 2 instructions per iteration (`subs`; `bne`) of two lengths and divides the
 //! difference in instructions by the difference in ticks.
 //!
