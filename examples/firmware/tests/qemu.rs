@@ -2,13 +2,15 @@
 //!
 //! `cargo test --target x86_64-unknown-linux-gnu -- --nocapture` (in `examples/firmware`):
 //!
-//! 1. builds the firmware (`cargo build --release`, target `thumbv7em-none-eabihf`);
-//! 2. runs it in `qemu-system-arm -machine mps2-an386` (the runner of `.cargo/config.toml`) with a
-//!    timeout, and requires semihosting exit status 0;
+//! 1. builds two firmware images (`cargo build --release`, target `thumbv7em-none-eabihf`): the
+//!    pipeline alone (`--no-default-features`) and the one that also measures every stage;
+//! 2. runs each in `qemu-system-arm -machine mps2-an386` (the runner of `.cargo/config.toml`)
+//!    with a timeout, and requires semihosting exit status 0;
 //! 3. runs the same pipeline over the same embedded log on the host and requires every result to
-//!    agree within f32 rounding ([`TOLERANCE_ULPS`]);
-//! 4. reads the ELF: flash (`.text` + `.rodata`), static RAM (`.data` + `.bss`), no allocator;
-//! 5. prints the firmware's measurements (instructions per call, stack) as a table.
+//!    agree: bit-identical with `--features host-scalar-math`, else within [`RELATIVE_TOLERANCE`];
+//! 4. reads the pipeline image's ELF: flash (`.text` + `.rodata`), static RAM (`.data` + `.bss`),
+//!    no allocator, flash by origin;
+//! 5. prints the firmware's measurements (instructions per call, stack).
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -29,7 +31,7 @@ const EXACT: bool = cfg!(feature = "host-scalar-math");
 /// over 1000 steps (measured: up to 2·10⁻⁵ relative, a few hundred ulp, on the gyro-bias
 /// estimates; the calibration, tilt and eCompass results stay bit-identical). The firmware may
 /// differ from the host by this much relative to the result, or to 1 of its unit (°, µT, °/s)
-/// when the result is smaller: 5× the largest difference seen, 10⁻⁴° on a heading.
+/// when the result is smaller: 5× the largest difference seen (0.01° on a 100° heading).
 const RELATIVE_TOLERANCE: f32 = 1e-4;
 
 fn manifest_dir() -> PathBuf {
