@@ -105,7 +105,7 @@ use crate::gating::{
     AccelerationGate, AccelerationGateSettings, MagneticGate, MagneticGateSettings,
     MagneticReference,
 };
-use crate::tilt::{earth_axes_in_body, roll_pitch_from_down, SampleError};
+use crate::tilt::{earth_axes_and_lengths, roll_pitch_from_down, SampleError, Sensor};
 use core::f32::consts::FRAC_PI_2;
 use glam::{Quat, Vec3};
 use nalgebra::{Matrix2, Vector2};
@@ -255,6 +255,34 @@ const MAX_SLOW_POSTPONE: u8 = 5;
 /// Slow manoeuvres are postponed only this long after the last manoeuvre started, s.
 const SETTLE_TIME: f32 = 2.0;
 
+/// [`wrap_2pi`] without `fmodf` for the angles the filters produce (within (−2π, 4π)), and the
+/// general version otherwise. Bit for bit the same value: for `angle` in [2π, 4π) the
+/// subtraction is exact (Sterbenz), as is `fmodf`; below 0 both add 2π once.
+#[inline]
+fn wrap(angle: f32) -> f32 {
+    use core::f32::consts::TAU;
+    if (0.0..TAU).contains(&angle) {
+        angle + 0.0
+    } else if (TAU..2.0 * TAU).contains(&angle) {
+        angle - TAU
+    } else if (-TAU..0.0).contains(&angle) {
+        let wrapped = angle + TAU;
+        if wrapped >= TAU {
+            0.0
+        } else {
+            wrapped
+        }
+    } else {
+        wrap_2pi(angle)
+    }
+}
+
+/// [`angle_diff`] through [`wrap`]: the same value bit for bit.
+#[inline]
+fn diff(a: f32, b: f32) -> f32 {
+    wrap(a - b + core::f32::consts::PI) - core::f32::consts::PI
+}
+
 /// The heading filter: constant turn rate, process noise raised during manoeuvres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct HeadingFilter {
@@ -267,6 +295,14 @@ struct HeadingFilter {
     manoeuvring: bool,
     /// Angular-acceleration noise densities while holding and while turning, rad²/s³.
     q: [f32; 2],
+    /// Sample interval, s.
+    dt: f32,
+    /// Per-sample process noise `[dt³/3, dt²/2, dt]·q` while holding and while turning.
+    q_step: [[f32; 3]; 2],
+    /// Per-sample rate decay while holding without a measurement.
+    hold_decay: f32,
+    /// Smoothing factor of the manoeuvre detector per sample.
+    alpha: f32,
     /// The last measurements `(heading rad, variance rad²)`; variance 0 marks a gap.
     history: [(f32, f32); HISTORY],
     /// The state before each of those measurements.
@@ -288,7 +324,14 @@ struct HeadingFilter {
 }
 
 impl HeadingFilter {
-    fn new(heading: f32, variance: f32, q: [f32; 2], rate_variance: f32, slow_rate: f32) -> Self {
+    fn new(
+        dt: f32,
+        heading: f32,
+        variance: f32,
+        q: [f32; 2],
+        rate_variance: f32,
+        slow_rate: f32,
+    ) -> Self {
         let mut history = [(0.0, 0.0); HISTORY];
         history[0] = (heading, variance);
         let x = Vector2::new(heading, 0.0);
@@ -300,6 +343,10 @@ impl HeadingFilter {
             detector: 0.0,
             manoeuvring: false,
             q,
+            dt,
+            q_step: q.map(|q| [q * dt * dt * dt / 3.0, q * dt * dt / 2.0, q * dt]),
+            hold_decay: libm::expf(-dt / HOLD_RATE_TIME),
+            alpha: dt / (dt + MANOEUVRE_TIME_CONSTANT),
             history,
             newest: 0,
             postponed: 0,
@@ -321,7 +368,11 @@ impl HeadingFilter {
     /// up to [`MAX_POSTPONE`] samples unless the slow field change is below
     /// [`FIELD_CHANGE_DOUBT`], and by up to [`MAX_SLOW_POSTPONE`] samples if its re-fitted rate
     /// is slow.
-    fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
+    ///
+    /// The 2×2 products are written out (with `F = [[1, dt], [0, decay]]` and the Joseph form's
+    /// `I − KH = [[1 − k₀, 0], [−k₁, 1]]`); they give the same values as the full products.
+    fn step(&mut self, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
+        let dt = self.dt;
         let suspect = field_change[0].max(field_change[1]) > FIELD_CHANGE_THRESHOLD;
         let doubt = field_change[1] > FIELD_CHANGE_DOUBT;
         if suspect
@@ -333,7 +384,7 @@ impl HeadingFilter {
             // probably a magnet fading in. Undo it (the measurements stay for a re-fit, should
             // it be a turn after all).
             let history = self.history;
-            self.roll_back(dt);
+            self.roll_back();
             self.history = history;
         }
         self.suspect = suspect;
@@ -343,31 +394,31 @@ impl HeadingFilter {
         self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
         self.past[self.newest] = (self.x, self.p);
         let measurement = measurement.filter(|_| !suspect);
-        let q = if self.manoeuvring {
-            self.q[1]
-        } else {
-            self.q[0]
-        };
+        let q = self.q_step[usize::from(self.manoeuvring)];
         // Holding without a measurement: the rate decays (a Gauss-Markov rate).
-        let rate_decay = if measurement.is_some() {
+        let decay = if measurement.is_some() {
             1.0
         } else {
-            libm::expf(-dt / HOLD_RATE_TIME)
+            self.hold_decay
         };
-        let f = Matrix2::new(1.0, dt, 0.0, rate_decay);
-        let q_mat = Matrix2::new(
-            q * dt * dt * dt / 3.0,
-            q * dt * dt / 2.0,
-            q * dt * dt / 2.0,
-            q * dt,
+        // x ← F x, P ← F P Fᵀ + Q.
+        let (x0, x1) = (self.x[0], self.x[1]);
+        self.x = Vector2::new(x0 + dt * x1, decay * x1);
+        let p = &self.p;
+        let (a00, a01) = (p[(0, 0)] + dt * p[(1, 0)], p[(0, 1)] + dt * p[(1, 1)]);
+        let (a10, a11) = (decay * p[(1, 0)], decay * p[(1, 1)]);
+        self.p = Matrix2::new(
+            a00 + a01 * dt + q[0],
+            a01 * decay + q[1],
+            a10 + a11 * dt + q[1],
+            a11 * decay + q[2],
         );
-        self.x = f * self.x;
-        self.p = f * self.p * f.transpose() + q_mat;
-        let alpha = dt / (dt + MANOEUVRE_TIME_CONSTANT);
+        let alpha = self.alpha;
         if let Some((z, r)) = measurement {
-            let nu = angle_diff(z, self.x[0]);
+            let nu = diff(z, self.x[0]);
             let s = self.p[(0, 0)] + r;
-            let detector = self.detector + alpha * (nu / libm::sqrtf(s) - self.detector);
+            let normalised = nu / libm::sqrtf(s);
+            let detector = self.detector + alpha * (normalised - self.detector);
             if !self.manoeuvring && detector.abs() > MANOEUVRE_THRESHOLD {
                 // A manoeuvre would start. If the field is moving, or the re-fit says the
                 // heading stepped rather than turned (a slow rate, so that waiting costs
@@ -375,10 +426,7 @@ impl HeadingFilter {
                 // and the gate may catch a magnet meanwhile. The re-fit still uses this one.
                 // (Not just after a turn: there a slow correction of the turn's end is normal.)
                 let settled = f32::from(self.manoeuvre_age) * dt > SETTLE_TIME;
-                let slow = settled
-                    && self
-                        .fit(dt)
-                        .is_some_and(|(x, _)| x[1].abs() < self.slow_rate);
+                let slow = settled && self.fit().is_some_and(|(x, _)| x[1].abs() < self.slow_rate);
                 let limit = if slow {
                     MAX_SLOW_POSTPONE
                 } else {
@@ -387,16 +435,23 @@ impl HeadingFilter {
                 if settled && (doubt || slow) && self.postponed < limit {
                     self.postponed += 1;
                     self.detector = detector;
-                    self.x[0] = wrap_2pi(self.x[0]);
+                    self.x[0] = wrap(self.x[0]);
                     return;
                 }
             }
-            let k = Vector2::new(self.p[(0, 0)], self.p[(1, 0)]) / s;
-            self.x += k * nu;
+            let (k0, k1) = (self.p[(0, 0)] / s, self.p[(1, 0)] / s);
+            self.x = Vector2::new(self.x[0] + k0 * nu, self.x[1] + k1 * nu);
             // Joseph form keeps P symmetric and positive in f32.
-            let i_kh = Matrix2::new(1.0 - k[0], 0.0, -k[1], 1.0);
-            self.p = i_kh * self.p * i_kh.transpose() + k * k.transpose() * r;
-            self.detector += alpha * (nu / libm::sqrtf(s) - self.detector);
+            let p = &self.p;
+            let (c00, c01) = ((1.0 - k0) * p[(0, 0)], (1.0 - k0) * p[(0, 1)]);
+            let (c10, c11) = (-k1 * p[(0, 0)] + p[(1, 0)], -k1 * p[(0, 1)] + p[(1, 1)]);
+            self.p = Matrix2::new(
+                c00 * (1.0 - k0) + k0 * k0 * r,
+                c00 * -k1 + c01 + k0 * k1 * r,
+                c10 * (1.0 - k0) + k1 * k0 * r,
+                c10 * -k1 + c11 + k1 * k1 * r,
+            );
+            self.detector = detector;
         } else {
             // No information: the detector forgets.
             self.detector -= alpha * self.detector;
@@ -417,16 +472,19 @@ impl HeadingFilter {
             self.manoeuvre_age = 0;
             // The filter has lagged behind the manoeuvre while the detector built up: start
             // again from a straight-line fit to the last few measurements.
-            self.refit(dt);
+            self.refit();
         }
         self.manoeuvring = manoeuvring;
-        self.x[0] = wrap_2pi(self.x[0]);
-        self.p = (self.p + self.p.transpose()) * 0.5;
+        self.x[0] = wrap(self.x[0]);
+        let off_diagonal = (self.p[(0, 1)] + self.p[(1, 0)]) * 0.5;
+        self.p[(0, 1)] = off_diagonal;
+        self.p[(1, 0)] = off_diagonal;
     }
 
     /// Undoes the last `HISTORY` samples (they were taken while a disturbance built up that the
     /// gate had not yet caught) and replaces them by holding.
-    fn roll_back(&mut self, dt: f32) {
+    fn roll_back(&mut self) {
+        let dt = self.dt;
         let oldest = (self.newest + 1) % HISTORY;
         let (mut x, p) = self.past[oldest];
         if f32::from(self.since_start_from_rest) * dt < SETTLE_TIME {
@@ -439,20 +497,21 @@ impl HeadingFilter {
         self.detector = 0.0;
         self.manoeuvring = false;
         for _ in 0..HISTORY {
-            self.step(dt, None, [0.0; 2]);
+            self.step(None, [0.0; 2]);
         }
     }
 
     /// Weighted least-squares fit of heading and rate to the recent measurements.
-    fn refit(&mut self, dt: f32) {
-        if let Some((x, p)) = self.fit(dt) {
+    fn refit(&mut self) {
+        if let Some((x, p)) = self.fit() {
             self.x = x;
             self.p = p;
         }
     }
 
     /// The re-fitted state and covariance, if the recent measurements allow a fit.
-    fn fit(&self, dt: f32) -> Option<(Vector2<f32>, Matrix2<f32>)> {
+    fn fit(&self) -> Option<(Vector2<f32>, Matrix2<f32>)> {
+        let dt = self.dt;
         let (z0, _) = self.history[self.newest];
         let (mut s0, mut s1, mut s2, mut y0, mut y1) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
         let mut n = 0;
@@ -736,19 +795,28 @@ impl ECompass {
     /// The estimator's state is then exactly as before the call.
     pub fn update(&mut self, acc: Vec3, mag: Vec3) -> Result<ECompassOutput, SampleError> {
         // Everything that can fail happens before any state changes.
-        let [north, east, measured_down] = earth_axes_in_body(acc, mag)?;
+        let ([north, east, measured_down], acc_length, mag_length) =
+            earth_axes_and_lengths(acc, mag)?;
+        // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`), on the
+        // lengths already computed: everything else they check is known to hold here.
+        if acc_length <= f32::MIN_POSITIVE {
+            return Err(SampleError::ZeroLength(Sensor::Accelerometer));
+        }
+        if mag.length_squared() <= f32::MIN_POSITIVE {
+            return Err(SampleError::ZeroLength(Sensor::Magnetometer));
+        }
         let dt = self.dt;
         let s = self.settings;
         let mut acceleration_gate = self.acceleration_gate.clone();
         let mut magnetic_gate = self.magnetic_gate.clone();
-        let acc_status = acceleration_gate
-            .update(dt, acc)
-            .map_err(|_| SampleError::ZeroLength(crate::tilt::Sensor::Accelerometer))?;
+        let acc_status = acceleration_gate.update_magnitude(dt, acc_length);
         let gravity = s.acceleration_gate.gravity;
         let down_sigma = acc_status.down_sigma(s.accelerometer_noise, gravity);
-        let mag_status = magnetic_gate
-            .update(dt, mag, measured_down, down_sigma)
-            .map_err(|_| SampleError::ZeroLength(crate::tilt::Sensor::Magnetometer))?;
+        // As `MagneticGate::update` measures them (its `down` is normalised once more).
+        let down_unit = measured_down.try_normalize().unwrap_or(measured_down);
+        let strength = mag_length;
+        let dip = libm::asinf((mag.dot(down_unit) / strength).clamp(-1.0, 1.0));
+        let mag_status = magnetic_gate.update_measured(dt, strength, dip, down_sigma);
 
         let measured_heading = libm::atan2f(east.x, north.x);
         // Measurement variance of the heading (see the module docs).
@@ -775,7 +843,9 @@ impl ECompass {
         let heading_measurement =
             (mag_status.weight > 0.0).then(|| (measured_heading, r_heading / mag_status.weight));
 
-        let filters = match self.filters {
+        // The filters change in place; a copy is kept only for the defensive check below.
+        let backup = self.filters;
+        match self.filters.as_mut() {
             None => {
                 let omega = s.expected_angular_rate;
                 let q_heading = [
@@ -788,8 +858,9 @@ impl ECompass {
                     s.rest_tilt_rate * s.rest_tilt_rate,
                     4.0 * omega * omega * dt,
                 ];
-                Filters {
+                self.filters = Some(Filters {
                     heading: HeadingFilter::new(
+                        dt,
                         wrap_2pi(measured_heading),
                         // Until the first clean sample the heading is unknown.
                         heading_measurement
@@ -800,11 +871,11 @@ impl ECompass {
                     ),
                     tilt: TiltFilter::new(measured_down, tilt_var, q_tilt),
                     field_change: FieldChange::new(dt),
-                }
+                });
             }
-            Some(mut f) => {
+            Some(f) => {
                 if mag_status.disturbed && !self.magnetic_gate.is_disturbed() {
-                    f.heading.roll_back(dt);
+                    f.heading.roll_back();
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
                 let dip_sigma = libm::sqrtf(
@@ -818,17 +889,20 @@ impl ECompass {
                 if mag_status.disturbed {
                     f.field_change.settle();
                 }
-                f.heading.step(dt, heading_measurement, change);
+                f.heading.step(heading_measurement, change);
                 f.tilt.step(dt, measured_down, tilt_var);
-                f
             }
-        };
-        let out = self.compose(&filters, mag_status.disturbed, acc_status.accelerating);
-        if !out.orientation.is_finite() || !out.heading_sigma.is_finite() {
-            // Defensive: never let NaN into the state. Unreachable for validated input.
-            return Err(SampleError::NotFinite(crate::tilt::Sensor::Magnetometer));
         }
-        self.filters = Some(filters);
+        let out = self
+            .filters
+            .as_ref()
+            .map(|f| self.compose(f, mag_status.disturbed, acc_status.accelerating))
+            .filter(|out| out.orientation.is_finite() && out.heading_sigma.is_finite());
+        let Some(out) = out else {
+            // Defensive: never let NaN into the state. Unreachable for validated input.
+            self.filters = backup;
+            return Err(SampleError::NotFinite(Sensor::Magnetometer));
+        };
         self.acceleration_gate = acceleration_gate;
         self.magnetic_gate = magnetic_gate;
         self.last = Some(out);
@@ -896,13 +970,13 @@ mod tests {
             deg.to_radians()
         };
         let r = (1.5f32.to_radians()).powi(2);
-        let mut a = HeadingFilter::new(wrap_2pi(truth(0) + noise(0)), r, q, 1.0, 0.5);
-        let mut b = HeadingFilter::new(wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0, 0.5);
+        let mut a = HeadingFilter::new(0.02, wrap_2pi(truth(0) + noise(0)), r, q, 1.0, 0.5);
+        let mut b = HeadingFilter::new(0.02, wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0, 0.5);
         let mut worst = 0.0f32;
         for k in 1..700 {
             let z = truth(k) + noise(k);
-            a.step(0.02, Some((wrap_2pi(z), r)), [0.0; 2]);
-            b.step(0.02, Some((wrap_2pi(z + PI), r)), [0.0; 2]);
+            a.step(Some((wrap_2pi(z), r)), [0.0; 2]);
+            b.step(Some((wrap_2pi(z + PI), r)), [0.0; 2]);
             let (ha, va, ra) = a.estimate();
             let (hb, vb, rb) = b.estimate();
             assert!((0.0..core::f32::consts::TAU).contains(&ha));

@@ -97,7 +97,7 @@ impl MagneticReference {
 }
 
 /// Measures |B| (µT) and the dip (rad) of `mag` relative to the unit vector `down`.
-fn strength_and_dip(mag: Vec3, down_unit: Vec3) -> (f32, f32) {
+pub(crate) fn strength_and_dip(mag: Vec3, down_unit: Vec3) -> (f32, f32) {
     let strength = mag.length();
     let sin_dip = (mag.dot(down_unit) / strength).clamp(-1.0, 1.0);
     (strength, libm::asinf(sin_dip))
@@ -279,6 +279,18 @@ impl MagneticGate {
             return Err(GateError::ZeroLength);
         }
         let (strength, dip) = strength_and_dip(mag, down_unit);
+        Ok(self.update_measured(dt, strength, dip, down_sigma))
+    }
+
+    /// [`MagneticGate::update`] after validation, from the measured |B| (µT) and dip (rad):
+    /// for callers that have already checked their input and computed both (the eCompass).
+    pub(crate) fn update_measured(
+        &mut self,
+        dt: f32,
+        strength: f32,
+        dip: f32,
+        down_sigma: f32,
+    ) -> MagneticStatus {
         let s = &self.settings;
         let down_sigma = down_sigma.abs();
         let dip_tolerance =
@@ -292,7 +304,7 @@ impl MagneticGate {
             if self.learning.time + 0.5 * dt >= s.learning_time {
                 self.reference = self.learning.reference();
             }
-            return Ok(MagneticStatus {
+            return MagneticStatus {
                 disturbed: false,
                 weight: 1.0,
                 learning: true,
@@ -300,7 +312,7 @@ impl MagneticGate {
                 dip,
                 field_strength_error: 0.0,
                 dip_error: 0.0,
-            });
+            };
         };
 
         let strength_error = strength - reference.field_strength;
@@ -329,7 +341,7 @@ impl MagneticGate {
         } else {
             (2.0 - 2.0 * deviation).clamp(0.0, 1.0)
         };
-        Ok(MagneticStatus {
+        MagneticStatus {
             disturbed: self.disturbed,
             weight,
             learning: false,
@@ -337,7 +349,7 @@ impl MagneticGate {
             dip,
             field_strength_error: strength_error,
             dip_error,
-        })
+        }
     }
 
     /// While disturbed: follows the new field; if it stays steady for `relearn_time`, adopts it.
@@ -473,6 +485,12 @@ impl AccelerationGate {
         if magnitude <= f32::MIN_POSITIVE {
             return Err(GateError::ZeroLength);
         }
+        Ok(self.update_magnitude(dt, magnitude))
+    }
+
+    /// [`AccelerationGate::update`] after validation, from the measured |a| (m/s², > 0): for
+    /// callers that have already checked their input and computed it (the eCompass).
+    pub(crate) fn update_magnitude(&mut self, dt: f32, magnitude: f32) -> AccelerationStatus {
         let s = &self.settings;
         let deviation = magnitude - s.gravity;
         let square = deviation * deviation;
@@ -491,13 +509,13 @@ impl AccelerationGate {
             let r = tolerance / worst;
             r * r
         };
-        Ok(AccelerationStatus {
+        AccelerationStatus {
             deviation,
             level,
             accelerating: worst > tolerance,
             weight,
             magnitude,
-        })
+        }
     }
 }
 

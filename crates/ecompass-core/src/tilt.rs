@@ -72,6 +72,20 @@ impl fmt::Display for SampleError {
 impl core::error::Error for SampleError {}
 
 /// Checks one sample of a sensor and returns its unit vector.
+/// [`unit`] and the length of `v`: the same unit vector as `try_normalize` (`v · (1/|v|)`).
+fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> {
+    if !v.is_finite() {
+        return Err(SampleError::NotFinite(sensor));
+    }
+    let length = v.length();
+    let recip = 1.0 / length;
+    if recip.is_finite() && recip > 0.0 {
+        Ok((v * recip, length))
+    } else {
+        Err(SampleError::ZeroLength(sensor))
+    }
+}
+
 pub(crate) fn unit(v: Vec3, sensor: Sensor) -> Result<Vec3, SampleError> {
     if !v.is_finite() {
         return Err(SampleError::NotFinite(sensor));
@@ -87,8 +101,18 @@ pub(crate) fn unit(v: Vec3, sensor: Sensor) -> Result<Vec3, SampleError> {
 /// # Errors
 /// See [`SampleError`].
 pub fn earth_axes_in_body(acc: Vec3, mag: Vec3) -> Result<[Vec3; 3], SampleError> {
-    let down = -unit(acc, Sensor::Accelerometer)?;
-    let mag = unit(mag, Sensor::Magnetometer)?;
+    earth_axes_and_lengths(acc, mag).map(|(axes, _, _)| axes)
+}
+
+/// [`earth_axes_in_body`] and the lengths |acc|, |mag| it computed on the way (the eCompass's
+/// gates need them; computing them once saves two square roots per sample).
+pub(crate) fn earth_axes_and_lengths(
+    acc: Vec3,
+    mag: Vec3,
+) -> Result<([Vec3; 3], f32, f32), SampleError> {
+    let (down, acc_length) = unit_and_length(acc, Sensor::Accelerometer)?;
+    let down = -down;
+    let (mag, mag_length) = unit_and_length(mag, Sensor::Magnetometer)?;
     let east = down.cross(mag);
     // |down × mag| = cos(dip); below ~0.06° from vertical the direction of east is noise.
     let east = if east.length_squared() > 1e-6 {
@@ -97,7 +121,7 @@ pub fn earth_axes_in_body(acc: Vec3, mag: Vec3) -> Result<[Vec3; 3], SampleError
         return Err(SampleError::FieldAlongGravity);
     };
     let north = east.cross(down);
-    Ok([north, east, down])
+    Ok(([north, east, down], acc_length, mag_length))
 }
 
 /// Magnetic heading of the body x axis, radians in `[0, 2π)`, from a specific-force sample `acc`
