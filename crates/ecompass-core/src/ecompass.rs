@@ -100,12 +100,12 @@
 //! // Bad input is refused and changes nothing.
 //! assert!(compass.update(acc, glam::Vec3::ZERO).is_err());
 //! ```
-use crate::conventions::{angle_diff, wrap_2pi, EulerAngles, Frame};
+use crate::conventions::{angle_diff, wrap_2pi, Frame};
 use crate::gating::{
     AccelerationGate, AccelerationGateSettings, MagneticGate, MagneticGateSettings,
     MagneticReference,
 };
-use crate::tilt::{earth_axes_and_lengths, roll_pitch_from_down, SampleError, Sensor};
+use crate::tilt::{earth_axes_and_lengths, SampleError, Sensor};
 use core::f32::consts::FRAC_PI_2;
 use glam::{Quat, Vec3};
 use nalgebra::{Matrix2, Vector2};
@@ -275,6 +275,62 @@ fn wrap(angle: f32) -> f32 {
     } else {
         wrap_2pi(angle)
     }
+}
+
+/// `(sin a/2, cos a/2)` of the angle `a ∈ (−π, π]` with `cos a = c`, `sin a = s` (`c² + s² = 1`),
+/// without trigonometry: the well-conditioned one of `√((1 ± c)/2)` first, the other from
+/// `sin a = 2 sin(a/2) cos(a/2)`. `cos a/2 ≥ 0`; the sign of `sin a/2` is that of `s` (that of
+/// the angle, as `atan2(s, c)` gives it, also for `s = ±0`).
+#[inline]
+fn half_angle(c: f32, s: f32) -> (f32, f32) {
+    if c >= 0.0 {
+        let cos_half = libm::sqrtf(0.5 * (1.0 + c));
+        (s / (2.0 * cos_half), cos_half)
+    } else {
+        let sin_half = libm::sqrtf(0.5 * (1.0 - c)).copysign(s);
+        (sin_half, s / (2.0 * sin_half))
+    }
+}
+
+/// `atan2(y, x)` for the estimator's inner loop: octant reduction to |u| ≤ tan(π/8) and an
+/// odd degree-11 polynomial (least-squares fit with Lawson iterations; error 3·10⁻⁸ rad on
+/// the reduced range, ≤ 5·10⁻⁷ rad (2 ulp of π) overall, checked against `libm::atan2f` in
+/// a unit test) — about a third of `libm::atan2f`'s instructions. Zero, infinite and NaN
+/// arguments go to `libm::atan2f`, so its conventions hold exactly there.
+#[inline]
+fn atan2(y: f32, x: f32) -> f32 {
+    use core::f32::consts::{FRAC_PI_4, PI};
+    /// tan(π/8).
+    const TAN_PI_8: f32 = 0.414_213_57;
+    const C: [f32; 6] = [
+        1.0,
+        -0.333_333_05,
+        0.199_981_32,
+        -0.142_394_6,
+        0.105_730_65,
+        -0.060_405_85,
+    ];
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
+    if !(den > 0.0 && den < f32::INFINITY) {
+        return libm::atan2f(y, x);
+    }
+    let t = num / den;
+    let (u, base) = if t > TAN_PI_8 {
+        ((t - 1.0) / (t + 1.0), FRAC_PI_4)
+    } else {
+        (t, 0.0)
+    };
+    let z = u * u;
+    let poly = C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5]))));
+    let mut a = base + u * poly;
+    if ay > ax {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 {
+        a = PI - a;
+    }
+    a.copysign(y)
 }
 
 /// [`angle_diff`] through [`wrap`]: the same value bit for bit.
@@ -812,16 +868,17 @@ impl ECompass {
         let acc_status = acceleration_gate.update_magnitude(dt, acc_length);
         let gravity = s.acceleration_gate.gravity;
         let down_sigma = acc_status.down_sigma(s.accelerometer_noise, gravity);
-        // As `MagneticGate::update` measures them (its `down` is normalised once more).
-        let down_unit = measured_down.try_normalize().unwrap_or(measured_down);
-        let strength = mag_length;
-        let dip = libm::asinf((mag.dot(down_unit) / strength).clamp(-1.0, 1.0));
-        let mag_status = magnetic_gate.update_measured(dt, strength, dip, down_sigma);
-
-        let measured_heading = libm::atan2f(east.x, north.x);
-        // Measurement variance of the heading (see the module docs).
+        // |B| and the dip as `MagneticGate::update` measures them; the dip as atan2 of the
+        // vertical and horizontal components (the same angle as its asin of the vertical
+        // fraction, better conditioned near ±90°, and needed for `R` below anyway).
         let vertical = mag.dot(measured_down);
         let horizontal = (mag - measured_down * vertical).length().max(1e-6);
+        let strength = mag_length;
+        let dip = atan2(vertical, horizontal);
+        let mag_status = magnetic_gate.update_measured(dt, strength, dip, down_sigma);
+
+        let measured_heading = atan2(east.x, north.x);
+        // Measurement variance of the heading (see the module docs).
         let tan_dip = vertical / horizontal;
         let dx = measured_down.x;
         let cos2_pitch = (1.0 - dx * dx).max(MIN_COS_PITCH * MIN_COS_PITCH);
@@ -918,14 +975,26 @@ impl ECompass {
         let frame = self.settings.frame;
         let (psi, var, rate) = f.heading.estimate();
         let heading = wrap_2pi(psi + self.settings.declination);
-        let down_frd = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
-        let (roll, pitch) = roll_pitch_from_down(down_frd);
-        let orientation = EulerAngles {
-            roll,
-            pitch,
-            yaw: heading,
-        }
-        .to_quat(frame);
+        let d = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
+        // Roll and pitch as `roll_pitch_from_down`; the quaternion as `EulerAngles::to_quat`
+        // (yaw · pitch · roll), with the half-angle sines and cosines of roll and pitch taken
+        // from the down vector itself (half-angle formulas) instead of two `sincosf` calls.
+        let rho = libm::sqrtf(d.y * d.y + d.z * d.z);
+        let roll = atan2(d.y, d.z);
+        let pitch = atan2(-d.x, rho);
+        let (sin_half_roll, cos_half_roll) = if rho > 0.0 {
+            half_angle(d.z / rho, d.y / rho)
+        } else {
+            (0.0, 1.0)
+        };
+        // cos pitch = ρ ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
+        let cos_half_pitch = libm::sqrtf(0.5 * (1.0 + rho));
+        let sin_half_pitch = -d.x / (2.0 * cos_half_pitch);
+        let (sin_half_yaw, cos_half_yaw) = libm::sincosf(heading * 0.5);
+        let ned = Quat::from_xyzw(0.0, 0.0, sin_half_yaw, cos_half_yaw)
+            * Quat::from_xyzw(0.0, sin_half_pitch, 0.0, cos_half_pitch)
+            * Quat::from_xyzw(sin_half_roll, 0.0, 0.0, cos_half_roll);
+        let orientation = Frame::Ned.convert_orientation(ned, frame);
         ECompassOutput {
             orientation,
             heading,
@@ -1056,6 +1125,80 @@ mod tests {
         }
         let late_rate = late_over as f32 / 300.0;
         assert!(late_rate < 2.0 * rate + 0.01, "{late_rate} vs {rate}");
+    }
+
+    /// The inner-loop `atan2` agrees with `libm::atan2f` to 2 ulp of π over all octants, and
+    /// to 1 ulp (with the same sign) on the axes, the diagonals and at zero.
+    #[test]
+    fn fast_atan2_matches_libm() {
+        let mut worst = 0.0f32;
+        let mut state = 11u32;
+        for k in 0..200_000 {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let angle = (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 * PI - PI;
+            let radius = 1e-3 + (k % 97) as f32 * 3.1;
+            let (y, x) = (radius * libm::sinf(angle), radius * libm::cosf(angle));
+            worst = worst.max((atan2(y, x) - libm::atan2f(y, x)).abs());
+        }
+        assert!(worst <= 5e-7, "{worst}");
+        for (y, x) in [
+            (0.0, 1.0),
+            (-0.0, 1.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+            (-0.0, -0.0),
+            (1.0, 1.0),
+            (-1.0, -1.0),
+        ] {
+            let (fast, exact) = (atan2(y, x), libm::atan2f(y, x));
+            assert!(
+                (fast - exact).abs() <= 1.2e-7
+                    && fast.is_sign_negative() == exact.is_sign_negative(),
+                "{y} {x}: {fast} vs {exact}"
+            );
+        }
+    }
+
+    /// The composed quaternion is the one `EulerAngles::to_quat` gives (to f32 rounding), also
+    /// upside down and at pitch ±90°.
+    #[test]
+    fn composed_orientation_matches_euler_angles() {
+        use crate::conventions::EulerAngles;
+        for frame in [Frame::Ned, Frame::Enu] {
+            let mut compass = ECompass::new(ECompassSettings::new(50.0, frame));
+            let mut state = 5u32;
+            for _ in 0..5000 {
+                let mut draw = |scale: f32| {
+                    state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    ((state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * scale
+                };
+                let euler = EulerAngles {
+                    roll: draw(PI),
+                    pitch: draw(FRAC_PI_2),
+                    yaw: wrap_2pi(draw(PI)),
+                };
+                let q = euler.to_quat(frame);
+                let acc = q.inverse() * frame.gravity_specific_force();
+                let mag = q.inverse() * crate::conventions::EarthField::default().vector(frame);
+                compass.reset();
+                let out = compass.update(acc, mag).unwrap();
+                let expected = EulerAngles {
+                    roll: out.roll,
+                    pitch: out.pitch,
+                    yaw: out.heading,
+                }
+                .to_quat(frame);
+                assert!(
+                    out.orientation.dot(expected).abs() > 1.0 - 1e-6,
+                    "{euler:?}"
+                );
+                assert!((out.orientation.length() - 1.0).abs() < 1e-6);
+                assert!(out.orientation.dot(q).abs() > 1.0 - 1e-5, "{euler:?}");
+            }
+        }
     }
 
     #[test]
