@@ -764,6 +764,9 @@ pub struct ECompass {
     acceleration_gate: AccelerationGate,
     filters: Option<Filters>,
     last: Option<ECompassOutput>,
+    /// Variance of the measured down direction at rest (|a| within the acceleration gate's
+    /// tolerance), rad²: `(σ_acc / g)²`.
+    rest_tilt_var: f32,
 }
 
 impl ECompass {
@@ -803,6 +806,13 @@ impl ECompass {
             acceleration_gate: AccelerationGate::new(s.acceleration_gate),
             filters: None,
             last: None,
+            rest_tilt_var: {
+                let excess = 0.0f32;
+                let tilt_sigma =
+                    libm::sqrtf(s.accelerometer_noise * s.accelerometer_noise + excess * excess)
+                        / s.acceleration_gate.gravity;
+                tilt_sigma * tilt_sigma
+            },
         }
     }
 
@@ -891,9 +901,16 @@ impl ECompass {
         // Only bumps beyond the tolerance are down-weighted.
         let excess =
             (acc_status.deviation.abs() - s.acceleration_gate.acceleration_tolerance).max(0.0);
-        let tilt_sigma =
-            libm::sqrtf(s.accelerometer_noise * s.accelerometer_noise + excess * excess) / gravity;
-        let tilt_var = tilt_sigma * tilt_sigma;
+        // Within the tolerance (nearly always) the variance is the settings' constant, taken
+        // from `new`: the same expression, hence the same value, without the square root.
+        let tilt_var = if excess > 0.0 {
+            let tilt_sigma =
+                libm::sqrtf(s.accelerometer_noise * s.accelerometer_noise + excess * excess)
+                    / gravity;
+            tilt_sigma * tilt_sigma
+        } else {
+            self.rest_tilt_var
+        };
         let sigma_mag = s.magnetometer_noise;
         let r_heading = sigma_mag * sigma_mag / (horizontal * horizontal)
             + down_var * (tan_dip * tan_dip + tan2_pitch);
@@ -974,7 +991,7 @@ impl ECompass {
     ) -> ECompassOutput {
         let frame = self.settings.frame;
         let (psi, var, rate) = f.heading.estimate();
-        let heading = wrap_2pi(psi + self.settings.declination);
+        let heading = wrap(psi + self.settings.declination);
         let d = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
         // Roll and pitch as `roll_pitch_from_down`; the quaternion as `EulerAngles::to_quat`
         // (yaw · pitch · roll), with the half-angle sines and cosines of roll and pitch taken
