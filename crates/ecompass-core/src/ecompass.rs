@@ -100,12 +100,12 @@
 //! // Bad input is refused and changes nothing.
 //! assert!(compass.update(acc, glam::Vec3::ZERO).is_err());
 //! ```
-use crate::conventions::{angle_diff, wrap_2pi, EulerAngles, Frame};
+use crate::conventions::{angle_diff, wrap_2pi, Frame};
 use crate::gating::{
     AccelerationGate, AccelerationGateSettings, MagneticGate, MagneticGateSettings,
     MagneticReference,
 };
-use crate::tilt::{earth_axes_in_body, roll_pitch_from_down, SampleError};
+use crate::tilt::{earth_axes_and_lengths, SampleError, Sensor};
 use core::f32::consts::FRAC_PI_2;
 use glam::{Quat, Vec3};
 use nalgebra::{Matrix2, Vector2};
@@ -255,6 +255,90 @@ const MAX_SLOW_POSTPONE: u8 = 5;
 /// Slow manoeuvres are postponed only this long after the last manoeuvre started, s.
 const SETTLE_TIME: f32 = 2.0;
 
+/// [`wrap_2pi`] without `fmodf` for the angles the filters produce (within (−2π, 4π)), and the
+/// general version otherwise. Bit for bit the same value: for `angle` in [2π, 4π) the
+/// subtraction is exact (Sterbenz), as is `fmodf`; below 0 both add 2π once.
+#[inline]
+fn wrap(angle: f32) -> f32 {
+    use core::f32::consts::TAU;
+    if (0.0..TAU).contains(&angle) {
+        angle + 0.0
+    } else if (TAU..2.0 * TAU).contains(&angle) {
+        angle - TAU
+    } else if (-TAU..0.0).contains(&angle) {
+        let wrapped = angle + TAU;
+        if wrapped >= TAU {
+            0.0
+        } else {
+            wrapped
+        }
+    } else {
+        wrap_2pi(angle)
+    }
+}
+
+/// `(sin a/2, cos a/2)` of the angle `a ∈ (−π, π]` with `cos a = c`, `sin a = s` (`c² + s² = 1`),
+/// without trigonometry: the well-conditioned one of `√((1 ± c)/2)` first, the other from
+/// `sin a = 2 sin(a/2) cos(a/2)`. `cos a/2 ≥ 0`; the sign of `sin a/2` is that of `s` (that of
+/// the angle, as `atan2(s, c)` gives it, also for `s = ±0`).
+#[inline]
+fn half_angle(c: f32, s: f32) -> (f32, f32) {
+    if c >= 0.0 {
+        let cos_half = libm::sqrtf(0.5 * (1.0 + c));
+        (s / (2.0 * cos_half), cos_half)
+    } else {
+        let sin_half = libm::sqrtf(0.5 * (1.0 - c)).copysign(s);
+        (sin_half, s / (2.0 * sin_half))
+    }
+}
+
+/// `atan2(y, x)` for the estimator's inner loop: octant reduction to |u| ≤ tan(π/8) and an
+/// odd degree-11 polynomial (least-squares fit with Lawson iterations; error 3·10⁻⁸ rad on
+/// the reduced range, ≤ 5·10⁻⁷ rad (2 ulp of π) overall, checked against `libm::atan2f` in
+/// a unit test) — about a third of `libm::atan2f`'s instructions. Zero, infinite and NaN
+/// arguments go to `libm::atan2f`, so its conventions hold exactly there.
+#[inline]
+fn atan2(y: f32, x: f32) -> f32 {
+    use core::f32::consts::{FRAC_PI_4, PI};
+    /// tan(π/8).
+    const TAN_PI_8: f32 = 0.414_213_57;
+    const C: [f32; 6] = [
+        1.0,
+        -0.333_333_05,
+        0.199_981_32,
+        -0.142_394_6,
+        0.105_730_65,
+        -0.060_405_85,
+    ];
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
+    if !(den > 0.0 && den < f32::INFINITY) {
+        return libm::atan2f(y, x);
+    }
+    let t = num / den;
+    let (u, base) = if t > TAN_PI_8 {
+        ((t - 1.0) / (t + 1.0), FRAC_PI_4)
+    } else {
+        (t, 0.0)
+    };
+    let z = u * u;
+    let poly = C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5]))));
+    let mut a = base + u * poly;
+    if ay > ax {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 {
+        a = PI - a;
+    }
+    a.copysign(y)
+}
+
+/// [`angle_diff`] through [`wrap`]: the same value bit for bit.
+#[inline]
+fn diff(a: f32, b: f32) -> f32 {
+    wrap(a - b + core::f32::consts::PI) - core::f32::consts::PI
+}
+
 /// The heading filter: constant turn rate, process noise raised during manoeuvres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct HeadingFilter {
@@ -267,6 +351,14 @@ struct HeadingFilter {
     manoeuvring: bool,
     /// Angular-acceleration noise densities while holding and while turning, rad²/s³.
     q: [f32; 2],
+    /// Sample interval, s.
+    dt: f32,
+    /// Per-sample process noise `[dt³/3, dt²/2, dt]·q` while holding and while turning.
+    q_step: [[f32; 3]; 2],
+    /// Per-sample rate decay while holding without a measurement.
+    hold_decay: f32,
+    /// Smoothing factor of the manoeuvre detector per sample.
+    alpha: f32,
     /// The last measurements `(heading rad, variance rad²)`; variance 0 marks a gap.
     history: [(f32, f32); HISTORY],
     /// The state before each of those measurements.
@@ -288,7 +380,14 @@ struct HeadingFilter {
 }
 
 impl HeadingFilter {
-    fn new(heading: f32, variance: f32, q: [f32; 2], rate_variance: f32, slow_rate: f32) -> Self {
+    fn new(
+        dt: f32,
+        heading: f32,
+        variance: f32,
+        q: [f32; 2],
+        rate_variance: f32,
+        slow_rate: f32,
+    ) -> Self {
         let mut history = [(0.0, 0.0); HISTORY];
         history[0] = (heading, variance);
         let x = Vector2::new(heading, 0.0);
@@ -300,6 +399,10 @@ impl HeadingFilter {
             detector: 0.0,
             manoeuvring: false,
             q,
+            dt,
+            q_step: q.map(|q| [q * dt * dt * dt / 3.0, q * dt * dt / 2.0, q * dt]),
+            hold_decay: libm::expf(-dt / HOLD_RATE_TIME),
+            alpha: dt / (dt + MANOEUVRE_TIME_CONSTANT),
             history,
             newest: 0,
             postponed: 0,
@@ -321,7 +424,11 @@ impl HeadingFilter {
     /// up to [`MAX_POSTPONE`] samples unless the slow field change is below
     /// [`FIELD_CHANGE_DOUBT`], and by up to [`MAX_SLOW_POSTPONE`] samples if its re-fitted rate
     /// is slow.
-    fn step(&mut self, dt: f32, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
+    ///
+    /// The 2×2 products are written out (with `F = [[1, dt], [0, decay]]` and the Joseph form's
+    /// `I − KH = [[1 − k₀, 0], [−k₁, 1]]`); they give the same values as the full products.
+    fn step(&mut self, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
+        let dt = self.dt;
         let suspect = field_change[0].max(field_change[1]) > FIELD_CHANGE_THRESHOLD;
         let doubt = field_change[1] > FIELD_CHANGE_DOUBT;
         if suspect
@@ -333,7 +440,7 @@ impl HeadingFilter {
             // probably a magnet fading in. Undo it (the measurements stay for a re-fit, should
             // it be a turn after all).
             let history = self.history;
-            self.roll_back(dt);
+            self.roll_back();
             self.history = history;
         }
         self.suspect = suspect;
@@ -343,31 +450,31 @@ impl HeadingFilter {
         self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
         self.past[self.newest] = (self.x, self.p);
         let measurement = measurement.filter(|_| !suspect);
-        let q = if self.manoeuvring {
-            self.q[1]
-        } else {
-            self.q[0]
-        };
+        let q = self.q_step[usize::from(self.manoeuvring)];
         // Holding without a measurement: the rate decays (a Gauss-Markov rate).
-        let rate_decay = if measurement.is_some() {
+        let decay = if measurement.is_some() {
             1.0
         } else {
-            libm::expf(-dt / HOLD_RATE_TIME)
+            self.hold_decay
         };
-        let f = Matrix2::new(1.0, dt, 0.0, rate_decay);
-        let q_mat = Matrix2::new(
-            q * dt * dt * dt / 3.0,
-            q * dt * dt / 2.0,
-            q * dt * dt / 2.0,
-            q * dt,
+        // x ← F x, P ← F P Fᵀ + Q.
+        let (x0, x1) = (self.x[0], self.x[1]);
+        self.x = Vector2::new(x0 + dt * x1, decay * x1);
+        let p = &self.p;
+        let (a00, a01) = (p[(0, 0)] + dt * p[(1, 0)], p[(0, 1)] + dt * p[(1, 1)]);
+        let (a10, a11) = (decay * p[(1, 0)], decay * p[(1, 1)]);
+        self.p = Matrix2::new(
+            a00 + a01 * dt + q[0],
+            a01 * decay + q[1],
+            a10 + a11 * dt + q[1],
+            a11 * decay + q[2],
         );
-        self.x = f * self.x;
-        self.p = f * self.p * f.transpose() + q_mat;
-        let alpha = dt / (dt + MANOEUVRE_TIME_CONSTANT);
+        let alpha = self.alpha;
         if let Some((z, r)) = measurement {
-            let nu = angle_diff(z, self.x[0]);
+            let nu = diff(z, self.x[0]);
             let s = self.p[(0, 0)] + r;
-            let detector = self.detector + alpha * (nu / libm::sqrtf(s) - self.detector);
+            let normalised = nu / libm::sqrtf(s);
+            let detector = self.detector + alpha * (normalised - self.detector);
             if !self.manoeuvring && detector.abs() > MANOEUVRE_THRESHOLD {
                 // A manoeuvre would start. If the field is moving, or the re-fit says the
                 // heading stepped rather than turned (a slow rate, so that waiting costs
@@ -375,10 +482,7 @@ impl HeadingFilter {
                 // and the gate may catch a magnet meanwhile. The re-fit still uses this one.
                 // (Not just after a turn: there a slow correction of the turn's end is normal.)
                 let settled = f32::from(self.manoeuvre_age) * dt > SETTLE_TIME;
-                let slow = settled
-                    && self
-                        .fit(dt)
-                        .is_some_and(|(x, _)| x[1].abs() < self.slow_rate);
+                let slow = settled && self.fit().is_some_and(|(x, _)| x[1].abs() < self.slow_rate);
                 let limit = if slow {
                     MAX_SLOW_POSTPONE
                 } else {
@@ -387,16 +491,23 @@ impl HeadingFilter {
                 if settled && (doubt || slow) && self.postponed < limit {
                     self.postponed += 1;
                     self.detector = detector;
-                    self.x[0] = wrap_2pi(self.x[0]);
+                    self.x[0] = wrap(self.x[0]);
                     return;
                 }
             }
-            let k = Vector2::new(self.p[(0, 0)], self.p[(1, 0)]) / s;
-            self.x += k * nu;
+            let (k0, k1) = (self.p[(0, 0)] / s, self.p[(1, 0)] / s);
+            self.x = Vector2::new(self.x[0] + k0 * nu, self.x[1] + k1 * nu);
             // Joseph form keeps P symmetric and positive in f32.
-            let i_kh = Matrix2::new(1.0 - k[0], 0.0, -k[1], 1.0);
-            self.p = i_kh * self.p * i_kh.transpose() + k * k.transpose() * r;
-            self.detector += alpha * (nu / libm::sqrtf(s) - self.detector);
+            let p = &self.p;
+            let (c00, c01) = ((1.0 - k0) * p[(0, 0)], (1.0 - k0) * p[(0, 1)]);
+            let (c10, c11) = (-k1 * p[(0, 0)] + p[(1, 0)], -k1 * p[(0, 1)] + p[(1, 1)]);
+            self.p = Matrix2::new(
+                c00 * (1.0 - k0) + k0 * k0 * r,
+                c00 * -k1 + c01 + k0 * k1 * r,
+                c10 * (1.0 - k0) + k1 * k0 * r,
+                c10 * -k1 + c11 + k1 * k1 * r,
+            );
+            self.detector = detector;
         } else {
             // No information: the detector forgets.
             self.detector -= alpha * self.detector;
@@ -417,16 +528,19 @@ impl HeadingFilter {
             self.manoeuvre_age = 0;
             // The filter has lagged behind the manoeuvre while the detector built up: start
             // again from a straight-line fit to the last few measurements.
-            self.refit(dt);
+            self.refit();
         }
         self.manoeuvring = manoeuvring;
-        self.x[0] = wrap_2pi(self.x[0]);
-        self.p = (self.p + self.p.transpose()) * 0.5;
+        self.x[0] = wrap(self.x[0]);
+        let off_diagonal = (self.p[(0, 1)] + self.p[(1, 0)]) * 0.5;
+        self.p[(0, 1)] = off_diagonal;
+        self.p[(1, 0)] = off_diagonal;
     }
 
     /// Undoes the last `HISTORY` samples (they were taken while a disturbance built up that the
     /// gate had not yet caught) and replaces them by holding.
-    fn roll_back(&mut self, dt: f32) {
+    fn roll_back(&mut self) {
+        let dt = self.dt;
         let oldest = (self.newest + 1) % HISTORY;
         let (mut x, p) = self.past[oldest];
         if f32::from(self.since_start_from_rest) * dt < SETTLE_TIME {
@@ -439,20 +553,21 @@ impl HeadingFilter {
         self.detector = 0.0;
         self.manoeuvring = false;
         for _ in 0..HISTORY {
-            self.step(dt, None, [0.0; 2]);
+            self.step(None, [0.0; 2]);
         }
     }
 
     /// Weighted least-squares fit of heading and rate to the recent measurements.
-    fn refit(&mut self, dt: f32) {
-        if let Some((x, p)) = self.fit(dt) {
+    fn refit(&mut self) {
+        if let Some((x, p)) = self.fit() {
             self.x = x;
             self.p = p;
         }
     }
 
     /// The re-fitted state and covariance, if the recent measurements allow a fit.
-    fn fit(&self, dt: f32) -> Option<(Vector2<f32>, Matrix2<f32>)> {
+    fn fit(&self) -> Option<(Vector2<f32>, Matrix2<f32>)> {
+        let dt = self.dt;
         let (z0, _) = self.history[self.newest];
         let (mut s0, mut s1, mut s2, mut y0, mut y1) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
         let mut n = 0;
@@ -649,6 +764,9 @@ pub struct ECompass {
     acceleration_gate: AccelerationGate,
     filters: Option<Filters>,
     last: Option<ECompassOutput>,
+    /// Variance of the measured down direction at rest (|a| within the acceleration gate's
+    /// tolerance), rad²: `(σ_acc / g)²`.
+    rest_tilt_var: f32,
 }
 
 impl ECompass {
@@ -688,6 +806,13 @@ impl ECompass {
             acceleration_gate: AccelerationGate::new(s.acceleration_gate),
             filters: None,
             last: None,
+            rest_tilt_var: {
+                let excess = 0.0f32;
+                let tilt_sigma =
+                    libm::sqrtf(s.accelerometer_noise * s.accelerometer_noise + excess * excess)
+                        / s.acceleration_gate.gravity;
+                tilt_sigma * tilt_sigma
+            },
         }
     }
 
@@ -736,24 +861,34 @@ impl ECompass {
     /// The estimator's state is then exactly as before the call.
     pub fn update(&mut self, acc: Vec3, mag: Vec3) -> Result<ECompassOutput, SampleError> {
         // Everything that can fail happens before any state changes.
-        let [north, east, measured_down] = earth_axes_in_body(acc, mag)?;
+        let ([north, east, measured_down], acc_length, mag_length) =
+            earth_axes_and_lengths(acc, mag)?;
+        // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`), on the
+        // lengths already computed: everything else they check is known to hold here.
+        if acc_length <= f32::MIN_POSITIVE {
+            return Err(SampleError::ZeroLength(Sensor::Accelerometer));
+        }
+        if mag.length_squared() <= f32::MIN_POSITIVE {
+            return Err(SampleError::ZeroLength(Sensor::Magnetometer));
+        }
         let dt = self.dt;
         let s = self.settings;
         let mut acceleration_gate = self.acceleration_gate.clone();
         let mut magnetic_gate = self.magnetic_gate.clone();
-        let acc_status = acceleration_gate
-            .update(dt, acc)
-            .map_err(|_| SampleError::ZeroLength(crate::tilt::Sensor::Accelerometer))?;
+        let acc_status = acceleration_gate.update_magnitude(dt, acc_length);
         let gravity = s.acceleration_gate.gravity;
         let down_sigma = acc_status.down_sigma(s.accelerometer_noise, gravity);
-        let mag_status = magnetic_gate
-            .update(dt, mag, measured_down, down_sigma)
-            .map_err(|_| SampleError::ZeroLength(crate::tilt::Sensor::Magnetometer))?;
-
-        let measured_heading = libm::atan2f(east.x, north.x);
-        // Measurement variance of the heading (see the module docs).
+        // |B| and the dip as `MagneticGate::update` measures them; the dip as atan2 of the
+        // vertical and horizontal components (the same angle as its asin of the vertical
+        // fraction, better conditioned near ±90°, and needed for `R` below anyway).
         let vertical = mag.dot(measured_down);
         let horizontal = (mag - measured_down * vertical).length().max(1e-6);
+        let strength = mag_length;
+        let dip = atan2(vertical, horizontal);
+        let mag_status = magnetic_gate.update_measured(dt, strength, dip, down_sigma);
+
+        let measured_heading = atan2(east.x, north.x);
+        // Measurement variance of the heading (see the module docs).
         let tan_dip = vertical / horizontal;
         let dx = measured_down.x;
         let cos2_pitch = (1.0 - dx * dx).max(MIN_COS_PITCH * MIN_COS_PITCH);
@@ -766,16 +901,25 @@ impl ECompass {
         // Only bumps beyond the tolerance are down-weighted.
         let excess =
             (acc_status.deviation.abs() - s.acceleration_gate.acceleration_tolerance).max(0.0);
-        let tilt_sigma =
-            libm::sqrtf(s.accelerometer_noise * s.accelerometer_noise + excess * excess) / gravity;
-        let tilt_var = tilt_sigma * tilt_sigma;
+        // Within the tolerance (nearly always) the variance is the settings' constant, taken
+        // from `new`: the same expression, hence the same value, without the square root.
+        let tilt_var = if excess > 0.0 {
+            let tilt_sigma =
+                libm::sqrtf(s.accelerometer_noise * s.accelerometer_noise + excess * excess)
+                    / gravity;
+            tilt_sigma * tilt_sigma
+        } else {
+            self.rest_tilt_var
+        };
         let sigma_mag = s.magnetometer_noise;
         let r_heading = sigma_mag * sigma_mag / (horizontal * horizontal)
             + down_var * (tan_dip * tan_dip + tan2_pitch);
         let heading_measurement =
             (mag_status.weight > 0.0).then(|| (measured_heading, r_heading / mag_status.weight));
 
-        let filters = match self.filters {
+        // The filters change in place; a copy is kept only for the defensive check below.
+        let backup = self.filters;
+        match self.filters.as_mut() {
             None => {
                 let omega = s.expected_angular_rate;
                 let q_heading = [
@@ -788,8 +932,9 @@ impl ECompass {
                     s.rest_tilt_rate * s.rest_tilt_rate,
                     4.0 * omega * omega * dt,
                 ];
-                Filters {
+                self.filters = Some(Filters {
                     heading: HeadingFilter::new(
+                        dt,
                         wrap_2pi(measured_heading),
                         // Until the first clean sample the heading is unknown.
                         heading_measurement
@@ -800,11 +945,11 @@ impl ECompass {
                     ),
                     tilt: TiltFilter::new(measured_down, tilt_var, q_tilt),
                     field_change: FieldChange::new(dt),
-                }
+                });
             }
-            Some(mut f) => {
+            Some(f) => {
                 if mag_status.disturbed && !self.magnetic_gate.is_disturbed() {
-                    f.heading.roll_back(dt);
+                    f.heading.roll_back();
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
                 let dip_sigma = libm::sqrtf(
@@ -818,17 +963,20 @@ impl ECompass {
                 if mag_status.disturbed {
                     f.field_change.settle();
                 }
-                f.heading.step(dt, heading_measurement, change);
+                f.heading.step(heading_measurement, change);
                 f.tilt.step(dt, measured_down, tilt_var);
-                f
             }
-        };
-        let out = self.compose(&filters, mag_status.disturbed, acc_status.accelerating);
-        if !out.orientation.is_finite() || !out.heading_sigma.is_finite() {
-            // Defensive: never let NaN into the state. Unreachable for validated input.
-            return Err(SampleError::NotFinite(crate::tilt::Sensor::Magnetometer));
         }
-        self.filters = Some(filters);
+        let out = self
+            .filters
+            .as_ref()
+            .map(|f| self.compose(f, mag_status.disturbed, acc_status.accelerating))
+            .filter(|out| out.orientation.is_finite() && out.heading_sigma.is_finite());
+        let Some(out) = out else {
+            // Defensive: never let NaN into the state. Unreachable for validated input.
+            self.filters = backup;
+            return Err(SampleError::NotFinite(Sensor::Magnetometer));
+        };
         self.acceleration_gate = acceleration_gate;
         self.magnetic_gate = magnetic_gate;
         self.last = Some(out);
@@ -843,15 +991,27 @@ impl ECompass {
     ) -> ECompassOutput {
         let frame = self.settings.frame;
         let (psi, var, rate) = f.heading.estimate();
-        let heading = wrap_2pi(psi + self.settings.declination);
-        let down_frd = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
-        let (roll, pitch) = roll_pitch_from_down(down_frd);
-        let orientation = EulerAngles {
-            roll,
-            pitch,
-            yaw: heading,
-        }
-        .to_quat(frame);
+        let heading = wrap(psi + self.settings.declination);
+        let d = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
+        // Roll and pitch as `roll_pitch_from_down`; the quaternion as `EulerAngles::to_quat`
+        // (yaw · pitch · roll), with the half-angle sines and cosines of roll and pitch taken
+        // from the down vector itself (half-angle formulas) instead of two `sincosf` calls.
+        let rho = libm::sqrtf(d.y * d.y + d.z * d.z);
+        let roll = atan2(d.y, d.z);
+        let pitch = atan2(-d.x, rho);
+        let (sin_half_roll, cos_half_roll) = if rho > 0.0 {
+            half_angle(d.z / rho, d.y / rho)
+        } else {
+            (0.0, 1.0)
+        };
+        // cos pitch = ρ ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
+        let cos_half_pitch = libm::sqrtf(0.5 * (1.0 + rho));
+        let sin_half_pitch = -d.x / (2.0 * cos_half_pitch);
+        let (sin_half_yaw, cos_half_yaw) = libm::sincosf(heading * 0.5);
+        let ned = Quat::from_xyzw(0.0, 0.0, sin_half_yaw, cos_half_yaw)
+            * Quat::from_xyzw(0.0, sin_half_pitch, 0.0, cos_half_pitch)
+            * Quat::from_xyzw(sin_half_roll, 0.0, 0.0, cos_half_roll);
+        let orientation = Frame::Ned.convert_orientation(ned, frame);
         ECompassOutput {
             orientation,
             heading,
@@ -896,13 +1056,13 @@ mod tests {
             deg.to_radians()
         };
         let r = (1.5f32.to_radians()).powi(2);
-        let mut a = HeadingFilter::new(wrap_2pi(truth(0) + noise(0)), r, q, 1.0, 0.5);
-        let mut b = HeadingFilter::new(wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0, 0.5);
+        let mut a = HeadingFilter::new(0.02, wrap_2pi(truth(0) + noise(0)), r, q, 1.0, 0.5);
+        let mut b = HeadingFilter::new(0.02, wrap_2pi(truth(0) + noise(0) + PI), r, q, 1.0, 0.5);
         let mut worst = 0.0f32;
         for k in 1..700 {
             let z = truth(k) + noise(k);
-            a.step(0.02, Some((wrap_2pi(z), r)), [0.0; 2]);
-            b.step(0.02, Some((wrap_2pi(z + PI), r)), [0.0; 2]);
+            a.step(Some((wrap_2pi(z), r)), [0.0; 2]);
+            b.step(Some((wrap_2pi(z + PI), r)), [0.0; 2]);
             let (ha, va, ra) = a.estimate();
             let (hb, vb, rb) = b.estimate();
             assert!((0.0..core::f32::consts::TAU).contains(&ha));
@@ -982,6 +1142,80 @@ mod tests {
         }
         let late_rate = late_over as f32 / 300.0;
         assert!(late_rate < 2.0 * rate + 0.01, "{late_rate} vs {rate}");
+    }
+
+    /// The inner-loop `atan2` agrees with `libm::atan2f` to 2 ulp of π over all octants, and
+    /// to 1 ulp (with the same sign) on the axes, the diagonals and at zero.
+    #[test]
+    fn fast_atan2_matches_libm() {
+        let mut worst = 0.0f32;
+        let mut state = 11u32;
+        for k in 0..200_000 {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let angle = (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 * PI - PI;
+            let radius = 1e-3 + (k % 97) as f32 * 3.1;
+            let (y, x) = (radius * libm::sinf(angle), radius * libm::cosf(angle));
+            worst = worst.max((atan2(y, x) - libm::atan2f(y, x)).abs());
+        }
+        assert!(worst <= 5e-7, "{worst}");
+        for (y, x) in [
+            (0.0, 1.0),
+            (-0.0, 1.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+            (-0.0, -0.0),
+            (1.0, 1.0),
+            (-1.0, -1.0),
+        ] {
+            let (fast, exact) = (atan2(y, x), libm::atan2f(y, x));
+            assert!(
+                (fast - exact).abs() <= 1.2e-7
+                    && fast.is_sign_negative() == exact.is_sign_negative(),
+                "{y} {x}: {fast} vs {exact}"
+            );
+        }
+    }
+
+    /// The composed quaternion is the one `EulerAngles::to_quat` gives (to f32 rounding), also
+    /// upside down and at pitch ±90°.
+    #[test]
+    fn composed_orientation_matches_euler_angles() {
+        use crate::conventions::EulerAngles;
+        for frame in [Frame::Ned, Frame::Enu] {
+            let mut compass = ECompass::new(ECompassSettings::new(50.0, frame));
+            let mut state = 5u32;
+            for _ in 0..5000 {
+                let mut draw = |scale: f32| {
+                    state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    ((state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * scale
+                };
+                let euler = EulerAngles {
+                    roll: draw(PI),
+                    pitch: draw(FRAC_PI_2),
+                    yaw: wrap_2pi(draw(PI)),
+                };
+                let q = euler.to_quat(frame);
+                let acc = q.inverse() * frame.gravity_specific_force();
+                let mag = q.inverse() * crate::conventions::EarthField::default().vector(frame);
+                compass.reset();
+                let out = compass.update(acc, mag).unwrap();
+                let expected = EulerAngles {
+                    roll: out.roll,
+                    pitch: out.pitch,
+                    yaw: out.heading,
+                }
+                .to_quat(frame);
+                assert!(
+                    out.orientation.dot(expected).abs() > 1.0 - 1e-6,
+                    "{euler:?}"
+                );
+                assert!((out.orientation.length() - 1.0).abs() < 1e-6);
+                assert!(out.orientation.dot(q).abs() > 1.0 - 1e-5, "{euler:?}");
+            }
+        }
     }
 
     #[test]
