@@ -28,7 +28,7 @@ use super::models::{
 };
 use super::{Estimate, FusionError, FusionSettings};
 use glam::{Mat3, Quat, Vec3};
-use nalgebra::{Matrix3, Vector6};
+use nalgebra::Vector6;
 
 /// The error-state EKF. See the [module docs](self).
 #[derive(Clone, Debug, PartialEq)]
@@ -97,11 +97,12 @@ impl Ekf {
             self.initialised = true;
             return Ok(self.estimate());
         }
-        let backup = self.clone();
+        // What a sample changes (not the settings): restored if the sample breaks the state.
+        let backup = (self.q, self.bias, self.cov, self.policy.clone());
         let increment = self.predict(gyr);
         self.correct(increment, gyr, acc, mag);
         if !models::state_finite(self.q, self.bias, &self.cov) {
-            *self = backup;
+            (self.q, self.bias, self.cov, self.policy) = backup;
             return Err(FusionError::NumericalFailure);
         }
         Ok(self.estimate())
@@ -111,23 +112,34 @@ impl Ekf {
         let s = &self.settings;
         let dt = s.dt();
         let omega = gyr - self.bias;
-        // F = [[I, −G], [0, I]], G = R·dt; covariance blocks A (attitude), B (cross), C (bias).
-        let g = models::to_na(Mat3::from_quat(self.q)) * dt;
-        let a = self.cov.fixed_view::<3, 3>(0, 0).into_owned();
-        let b = self.cov.fixed_view::<3, 3>(0, 3).into_owned();
-        let c = self.cov.fixed_view::<3, 3>(3, 3).into_owned();
-        let gc = g * c;
-        let gbt = g * b.transpose();
+        // F = [[I, −G], [0, I]], G = R·dt; covariance blocks A (attitude), B (cross), C (bias):
+        // A' = A − G Bᵀ − B Gᵀ + G C Gᵀ + Q_θ, B' = B − G C, C' = C + Q_b. Written out on
+        // plain arrays (`[row][col]`; the covariance is stored column major, `p[col][row]`):
+        // fixed 3×3 products, no matrix views or iterator constructors.
+        let r = Mat3::from_quat(self.q).to_cols_array_2d();
+        let g: [[f32; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| r[j][i] * dt));
+        let p = &mut self.cov.data.0;
+        let a: [[f32; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| p[j][i]));
+        let b: [[f32; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| p[3 + j][i]));
+        let c: [[f32; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| p[3 + j][3 + i]));
+        let dot3 = |x: [f32; 3], y: [f32; 3]| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+        let col = |m: &[[f32; 3]; 3], j: usize| [m[0][j], m[1][j], m[2][j]];
+        let gc: [[f32; 3]; 3] =
+            core::array::from_fn(|i| core::array::from_fn(|j| dot3(g[i], col(&c, j))));
+        let gbt: [[f32; 3]; 3] =
+            core::array::from_fn(|i| core::array::from_fn(|j| dot3(g[i], b[j])));
         let (q_angle, q_bias) = process_noise(s, omega);
-        let a_new = a - gbt - gbt.transpose() + gc * g.transpose() + Matrix3::identity() * q_angle;
-        let b_new = b - gc;
-        let c_new = c + Matrix3::identity() * q_bias;
-        self.cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&a_new);
-        self.cov.fixed_view_mut::<3, 3>(0, 3).copy_from(&b_new);
-        self.cov
-            .fixed_view_mut::<3, 3>(3, 0)
-            .copy_from(&b_new.transpose());
-        self.cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&c_new);
+        for i in 0..3 {
+            for j in 0..3 {
+                let diag = if i == j { 1.0 } else { 0.0 };
+                let gcgt = dot3(gc[i], g[j]);
+                p[j][i] = a[i][j] - gbt[i][j] - gbt[j][i] + gcgt + diag * q_angle;
+                let b_new = b[i][j] - gc[i][j];
+                p[3 + j][i] = b_new;
+                p[i][3 + j] = b_new;
+                p[3 + j][3 + i] = c[i][j] + diag * q_bias;
+            }
+        }
         let increment = increment(omega, dt);
         self.q = (self.q * increment).normalize();
         increment
@@ -142,7 +154,7 @@ impl Ekf {
         let mut dx = Vector6::zeros();
         let update =
             |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
-                let p: Vector6<f32> = cov.column(j).into_owned();
+                let p = Vector6::from(cov.data.0[j]); // column j (symmetric: also row j)
                 let sj = p[j] + var;
                 scalar_update(cov, dx, &p, sj, r - dx[j], mask);
             };
@@ -163,8 +175,10 @@ impl Ekf {
             // the dip). The gain on the tilt stays masked (the magnetometer must not tilt), but
             // the tilt's uncertainty and its correlation with the bias enter the update.
             let [hx, hy] = plan.heading_tilt;
-            let p: Vector6<f32> =
-                self.cov.column(0) * hx + self.cov.column(1) * hy + self.cov.column(2);
+            let c = &self.cov.data.0;
+            let p = Vector6::from(core::array::from_fn(|i| {
+                c[0][i] * hx + c[1][i] * hy + c[2][i]
+            }));
             let hph = hx * p[0] + hy * p[1] + p[2];
             let nu = plan.heading - (hx * dx[0] + hy * dx[1] + dx[2]);
             if self.policy.accept_heading(&s, nu, hph) {

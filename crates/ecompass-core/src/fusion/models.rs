@@ -32,18 +32,13 @@
 //! assert!(heading_residual(truth, mag, frame, 0.0).unwrap().0.abs() < 1e-5);
 //! ```
 use super::{rest::RestDetector, Estimate, FusionError, FusionSettings};
-use crate::conventions::{wrap_pi, EulerAngles, Frame, STANDARD_GRAVITY};
+use crate::conventions::{EulerAngles, Frame, STANDARD_GRAVITY};
 use crate::gating::MagneticGate;
 use glam::{Mat3, Quat, Vec3};
-use nalgebra::{Matrix3, Matrix6, Vector6};
+use nalgebra::{Matrix6, Vector6};
 
 /// Covariance of the 6-state error `[δθ (rad), δb (rad/s)]`.
 pub type Covariance = Matrix6<f32>;
-
-/// glam → nalgebra (the one place where the two meet).
-pub(crate) fn to_na(m: Mat3) -> Matrix3<f32> {
-    Matrix3::from_column_slice(&m.to_cols_array())
-}
 
 /// `exp` of a rotation vector (rad) as a unit quaternion.
 pub fn exp(v: Vec3) -> Quat {
@@ -69,7 +64,31 @@ pub fn log(q: Quat) -> Vec3 {
     if s < 1e-12 {
         return 2.0 * v;
     }
-    v * (2.0 * libm::atan2f(s, q.w) / s)
+    v * (2.0 * angle_per_sine(s, q.w))
+}
+
+/// `atan2(s, c) / s` for `s ≥ 0`: the angle of a rotation per unit of its (scaled) sine. For the
+/// small angles of every correction and gyro step (`s < c/8`) a series of `atan(t)/t`, exact to
+/// f32 rounding there (the first omitted term is `t¹⁰/11 < 1e-10`) and far cheaper than `atan2`.
+pub(crate) fn angle_per_sine(s: f32, c: f32) -> f32 {
+    if c > 0.0 && s < 0.125 * c {
+        let t = s / c;
+        let t2 = t * t;
+        (1.0 - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 / 9.0)))) / c
+    } else {
+        libm::atan2f(s, c) / s
+    }
+}
+
+/// `atan2(y, x)`, with the series of [`angle_per_sine`] for small angles (`|y| < x/8`).
+pub(crate) fn small_atan2(y: f32, x: f32) -> f32 {
+    if x > 0.0 && libm::fabsf(y) < 0.125 * x {
+        let t = y / x;
+        let t2 = t * t;
+        t * (1.0 - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 / 9.0))))
+    } else {
+        libm::atan2f(y, x)
+    }
 }
 
 /// Gyro integration over one sample: `q ⊗ exp(ω·dt)`, ω the bias-corrected body rate.
@@ -108,8 +127,13 @@ pub fn tilt_residual(q: Quat, acc: Vec3, frame: Frame) -> Option<[f32; 2]> {
     let up = frame.up();
     let axis = u.cross(up);
     let s = axis.length();
-    let angle = libm::atan2f(s, u.dot(up));
-    let scale = if s > 1e-9 { angle / s } else { 1.0 };
+    let c = u.dot(up);
+    // The small-angle series needs no guard against s = 0; atan2(s, c)/s does.
+    let scale = if s > 1e-9 || c > 0.0 {
+        angle_per_sine(s, c)
+    } else {
+        1.0
+    };
     Some([axis.x * scale, axis.y * scale])
 }
 
@@ -117,6 +141,27 @@ pub fn tilt_residual(q: Quat, acc: Vec3, frame: Frame) -> Option<[f32; 2]> {
 /// field `R(q)·m` onto magnetic north (`declination` east of true north): `≈ δθ_z`. Also returns
 /// the horizontal field strength (µT). `None` if the field has no horizontal part.
 pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> Option<(f32, f32)> {
+    heading_residual_to(q, mag, frame, heading_reference(frame, declination))
+}
+
+/// Magnetic north as a unit vector `[cos φ, sin φ]` in the horizontal plane (angle `φ`
+/// counter-clockwise about +z from north), for [`heading_residual_to`]: computed once per filter.
+pub(crate) fn heading_reference(frame: Frame, declination: f32) -> [f32; 2] {
+    // Declination is clockwise from above: about +z that is −D in ENU (z up), +D in NED.
+    let phi_ref = -frame.up().z * declination;
+    let (sin, cos) = libm::sincosf(phi_ref);
+    [cos, sin]
+}
+
+/// [`heading_residual`] with magnetic north given as [`heading_reference`]: the angle from the
+/// measured horizontal field to the reference, as `atan2` of their cross and dot products (no
+/// absolute heading, no wrap; the small-angle series for the usual small residual).
+pub(crate) fn heading_residual_to(
+    q: Quat,
+    mag: Vec3,
+    frame: Frame,
+    reference: [f32; 2],
+) -> Option<(f32, f32)> {
     let m = q * mag;
     let north = frame.north();
     let left = Vec3::Z.cross(north); // 90° counter-clockwise about +z from north
@@ -125,10 +170,11 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
     if horizontal.is_nan() || horizontal <= 1e-6 * m.length() || horizontal <= 0.0 {
         return None;
     }
-    let phi = libm::atan2f(ml, mn);
-    // Declination is clockwise from above: about +z that is −D in ENU (z up), +D in NED.
-    let phi_ref = -frame.up().z * declination;
-    Some((wrap_pi(phi_ref - phi), horizontal))
+    // φ_ref − φ with (cos φ, sin φ) = (mn, ml)/|B_h|: sin and cos of the difference, times |B_h|.
+    let [cr, sr] = reference;
+    let sin = sr * mn - cr * ml;
+    let cos = cr * mn + sr * ml;
+    Some((small_atan2(sin, cos), horizontal))
 }
 
 /// The sensitivity of [`heading_residual`] to the horizontal attitude error `(δθ_x, δθ_y)`:
@@ -209,6 +255,7 @@ pub(crate) fn correlation(settings: &FusionSettings) -> f32 {
 /// `p` is the cross-covariance of the error state with the predicted measurement (`P·Hᵀ`), `s`
 /// the innovation variance, `gain_mask` which error components this measurement may change.
 /// The correction is accumulated into `dx`.
+#[inline(always)] // the masks are constants at every call site: inlined, their tests vanish
 pub(crate) fn scalar_update(
     cov: &mut Covariance,
     dx: &mut Vector6<f32>,
@@ -220,21 +267,27 @@ pub(crate) fn scalar_update(
     if s.is_nan() || s <= 0.0 {
         return;
     }
-    let mut k = *p / s;
-    for (i, allowed) in gain_mask.iter().enumerate() {
-        if !allowed {
-            k[i] = 0.0;
+    // The optimal gain p/s, kept on the allowed components only (K = M·p/s, M the mask).
+    let mut u = [0.0f32; 6];
+    for i in 0..6 {
+        u[i] = p[i] / s;
+        if gain_mask[i] {
+            dx[i] += u[i] * innovation;
         }
     }
-    *dx += k * innovation;
-    // P − K pᵀ − p Kᵀ + s K Kᵀ (equals P − p pᵀ / s for the optimal gain), on the upper
-    // triangle and mirrored: 21 entries, the result exactly symmetric.
+    // P − K pᵀ − p Kᵀ + s K Kᵀ. With K optimal on the allowed components, entry (a, b) changes
+    // by −p_a p_b / s if a or b is allowed (the s·K·Kᵀ term cancels one of the two others
+    // exactly) and by 0 if neither is: the masked components keep their variance and mutual
+    // covariance. On the upper triangle and mirrored (21 entries, exactly symmetric), on plain
+    // arrays (column major, `c[col][row]`): no bounds checks, no iterator constructors.
+    let c = &mut cov.data.0;
     for a in 0..6 {
         for b in a..6 {
-            let d = k[a] * (s * k[b] - p[b]) - p[a] * k[b];
-            let v = cov[(a, b)] + d;
-            cov[(a, b)] = v;
-            cov[(b, a)] = v;
+            if gain_mask[a] || gain_mask[b] {
+                let v = c[b][a] - p[a] * u[b];
+                c[b][a] = v;
+                c[a][b] = v;
+            }
         }
     }
 }
@@ -353,6 +406,8 @@ pub(crate) struct Policy {
     /// µT², rising at once and decaying over the disturbance time: the evidence behind the
     /// magnetometer's disturbance allowance.
     mag_error_level: f32,
+    /// Magnetic north, [`heading_reference`] of the settings' frame and declination.
+    pub heading_reference: [f32; 2],
     /// Flags of the last sample.
     pub flags: Flags,
 }
@@ -378,6 +433,7 @@ impl Policy {
             heading_rejected_time: 0.0,
             heading_spread: 0.0,
             mag_error_level: 0.0,
+            heading_reference: heading_reference(settings.frame, settings.declination),
             flags: Flags::default(),
         }
     }
@@ -441,7 +497,7 @@ impl Policy {
                 return None;
             }
             let (residual, horizontal) =
-                heading_residual(q, m, settings.frame, settings.declination)?;
+                heading_residual_to(q, m, settings.frame, self.heading_reference)?;
             heading = residual;
             heading_tilt = heading_tilt_sensitivity(q, m).unwrap_or([0.0; 2]);
             // The allowance is an upper bound on the residual magnetic error; how much of it is

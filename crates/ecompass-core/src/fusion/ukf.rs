@@ -22,7 +22,7 @@
 //! assert!(ukf.quaternion().angle_between(q).to_degrees() < 0.5);
 //! ```
 use super::models::{
-    self, apply_correction, condition, exp, heading_residual, increment, initial_covariance,
+    self, apply_correction, condition, exp, heading_residual_to, increment, initial_covariance,
     initial_orientation, integrate, log, process_noise, symmetrize, tilt_residual, Covariance,
     Policy, FULL_MASK, HEADING_MASK, TILT_MASK,
 };
@@ -252,11 +252,12 @@ impl Ukf {
             );
         }
         if let (Some(var), Some(m)) = (plan.mag, mag) {
+            let reference = self.policy.heading_reference;
             self.unscented_update::<1>(
                 var,
                 HEADING_MASK,
                 |q, _| {
-                    heading_residual(q, m, s.frame, s.declination)
+                    heading_residual_to(q, m, s.frame, reference)
                         .map(|(r, _)| SVector::<f32, 1>::new(r))
                 },
                 true,
