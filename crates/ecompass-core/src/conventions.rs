@@ -32,6 +32,7 @@
 //! let acc = specific_force_at_rest(Quat::IDENTITY, Frame::Ned);
 //! assert!((acc - Vec3::new(0.0, 0.0, -9.80665)).length() < 1e-5);
 //! ```
+use crate::fastmath::{asin, atan2};
 use core::f32::consts::{PI, TAU};
 use glam::{Quat, Vec3};
 
@@ -150,13 +151,10 @@ impl EulerAngles {
         let q = frame.convert_orientation(q, Frame::Ned);
         let (w, x, y, z) = (q.w, q.x, q.y, q.z);
         let norm_sq = w * w + x * x + y * y + z * z;
-        let roll = libm::atan2f(2.0 * (w * x + y * z), w * w - x * x - y * y + z * z);
+        let roll = atan2(2.0 * (w * x + y * z), w * w - x * x - y * y + z * z);
         let sin_pitch = (2.0 * (w * y - z * x) / norm_sq).clamp(-1.0, 1.0);
-        let pitch = libm::asinf(sin_pitch);
-        let yaw = wrap_2pi(libm::atan2f(
-            2.0 * (w * z + x * y),
-            w * w + x * x - y * y - z * z,
-        ));
+        let pitch = asin(sin_pitch);
+        let yaw = wrap_2pi(atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z));
         Self { roll, pitch, yaw }
     }
 

@@ -39,6 +39,7 @@ extern crate std;
 pub mod calibration;
 pub mod conventions;
 pub mod ecompass;
+mod fastmath;
 pub mod fusion;
 pub mod gating;
 #[cfg(feature = "wmm")]

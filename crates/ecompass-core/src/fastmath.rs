@@ -1,0 +1,103 @@
+//! Cheaper f32 versions of libm functions for the estimators' inner loops, each checked against
+//! libm in a unit test. libm's `atan2f` and `asinf` are exact to ½ ulp but cost several times
+//! more, on a Cortex-M4F especially; these stay within 2 ulp of π.
+use core::f32::consts::FRAC_PI_2;
+
+/// `atan2(y, x)` for the estimators' inner loops: octant reduction to |u| ≤ tan(π/8) and an
+/// odd degree-11 polynomial (least-squares fit with Lawson iterations; error 3·10⁻⁸ rad on
+/// the reduced range, ≤ 5·10⁻⁷ rad (2 ulp of π) overall, checked against `libm::atan2f` in
+/// a unit test) — about a third of `libm::atan2f`'s instructions. Zero, infinite and NaN
+/// arguments go to `libm::atan2f`, so its conventions hold exactly there.
+#[inline]
+pub(crate) fn atan2(y: f32, x: f32) -> f32 {
+    use core::f32::consts::{FRAC_PI_4, PI};
+    /// tan(π/8).
+    const TAN_PI_8: f32 = 0.414_213_57;
+    const C: [f32; 6] = [
+        1.0,
+        -0.333_333_05,
+        0.199_981_32,
+        -0.142_394_6,
+        0.105_730_65,
+        -0.060_405_85,
+    ];
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
+    if !(den > 0.0 && den < f32::INFINITY) {
+        return libm::atan2f(y, x);
+    }
+    let t = num / den;
+    let (u, base) = if t > TAN_PI_8 {
+        ((t - 1.0) / (t + 1.0), FRAC_PI_4)
+    } else {
+        (t, 0.0)
+    };
+    let z = u * u;
+    let poly = C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5]))));
+    let mut a = base + u * poly;
+    if ay > ax {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 {
+        a = PI - a;
+    }
+    a.copysign(y)
+}
+
+/// `asin(s)` for `s` in [−1, 1] as `atan2(s, √(1 − s²))`, within 2 ulp of π of `libm::asinf`.
+#[inline]
+pub(crate) fn asin(s: f32) -> f32 {
+    let s = s.clamp(-1.0, 1.0);
+    atan2(s, libm::sqrtf((1.0 - s) * (1.0 + s)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::f32::consts::PI;
+
+    /// The fast `atan2` agrees with `libm::atan2f` to 2 ulp of π over all octants, and
+    /// to 1 ulp (with the same sign) on the axes, the diagonals and at zero.
+    #[test]
+    fn fast_atan2_matches_libm() {
+        let mut worst = 0.0f32;
+        let mut state = 11u32;
+        for k in 0..200_000 {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let angle = (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 * PI - PI;
+            let radius = 1e-3 + (k % 97) as f32 * 3.1;
+            let (y, x) = (radius * libm::sinf(angle), radius * libm::cosf(angle));
+            worst = worst.max((atan2(y, x) - libm::atan2f(y, x)).abs());
+        }
+        assert!(worst <= 5e-7, "{worst}");
+        for (y, x) in [
+            (0.0, 1.0),
+            (-0.0, 1.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+            (-0.0, -0.0),
+            (1.0, 1.0),
+            (-1.0, -1.0),
+        ] {
+            let (fast, exact) = (atan2(y, x), libm::atan2f(y, x));
+            assert!(
+                (fast - exact).abs() <= 1.2e-7
+                    && fast.is_sign_negative() == exact.is_sign_negative(),
+                "{y} {x}: {fast} vs {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn fast_asin_matches_libm() {
+        let mut worst = 0.0f32;
+        for k in 0..=20_000 {
+            let s = -1.0 + k as f32 / 10_000.0;
+            worst = worst.max((asin(s) - libm::asinf(s)).abs());
+        }
+        assert!(worst <= 5e-7, "{worst}");
+    }
+}
