@@ -52,6 +52,11 @@ impl Default for GyroBiasSettings {
     }
 }
 
+/// Largest gyroscope reading accepted per axis, rad/s (far beyond any MEMS range, ±35 rad/s).
+const MAX_RATE: f32 = 1.0e4;
+/// Largest accelerometer reading accepted per axis, m/s² (far beyond any MEMS range, ±16 g).
+const MAX_ACC: f32 = 1.0e5;
+
 /// Detects rest from the gyroscope and the accelerometer.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RestDetector {
@@ -75,11 +80,25 @@ impl RestDetector {
     }
 
     /// Feeds one sample (gyroscope rad/s, accelerometer m/s², `dt` s since the previous one)
-    /// and returns whether the device is at rest. Non-finite input or `dt ≤ 0` is rejected and
-    /// leaves the detector unchanged.
+    /// and returns whether the device is at rest. Non-finite input or `dt ≤ 0` is rejected
+    /// ([`CalibrationError::NonFiniteInput`]), so is a reading beyond 10⁴ rad/s or 10⁵ m/s² on
+    /// an axis ([`CalibrationError::SampleOutOfRange`]); either leaves the detector unchanged.
     pub fn update(&mut self, gyr: Vec3, acc: Vec3, dt: f32) -> Result<bool, CalibrationError> {
         if !(gyr.is_finite() && acc.is_finite() && dt > 0.0 && dt.is_finite()) {
             return Err(CalibrationError::NonFiniteInput { index: 0 });
+        }
+        // A finite but absurd reading (a glitch, a corrupted register) would overflow the
+        // low-pass means to ±∞ and then NaN for good: refused like a non-finite one.
+        let magnitude = (gyr.abs().max_element() / MAX_RATE).max(acc.abs().max_element() / MAX_ACC);
+        if magnitude > 1.0 {
+            return Err(CalibrationError::SampleOutOfRange {
+                magnitude: gyr.abs().max_element().max(acc.abs().max_element()),
+                max: if gyr.abs().max_element() > MAX_RATE {
+                    MAX_RATE
+                } else {
+                    MAX_ACC
+                },
+            });
         }
         if !self.started {
             self.mean_gyr = gyr;
@@ -155,7 +174,7 @@ impl GyroBiasEstimator {
                 self.m2 = Vec3::ZERO;
                 self.count = 0;
             }
-            self.count += 1;
+            self.count = self.count.saturating_add(1);
             let delta = gyr - self.mean;
             self.mean += delta / self.count as f32;
             self.m2 += delta * (gyr - self.mean);
