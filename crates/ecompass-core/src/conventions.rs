@@ -226,7 +226,13 @@ pub fn wrap_360_deg(angle_deg: f32) -> f32 {
 /// The signed smallest difference `a − b` between two angles, radians in `[−π, π)`.
 /// Use it for heading errors so that 359° vs 1° is 2°, not 358°.
 pub fn angle_diff(a: f32, b: f32) -> f32 {
-    wrap_pi(a - b)
+    let d = a - b;
+    if d.is_finite() {
+        wrap_pi(d)
+    } else {
+        // Two finite angles whose difference overflows (e.g. ±f32::MAX): wrap each first.
+        wrap_pi(wrap_2pi(a) - wrap_2pi(b))
+    }
 }
 
 /// The Earth's magnetic field at a site, described the way geomagnetic models give it.
