@@ -217,9 +217,6 @@ fn cases() -> Vec<Case> {
     v
 }
 
-/// Feeds fresh samples until a read succeeds (at most 3: a fault may cost the sample it hit and
-/// the chip's recovery one more); that read must match its own sample.
-
 /// A small deterministic PRNG (xorshift64*), so the soak needs no dependency and is repeatable.
 struct Rng(u64);
 
@@ -281,7 +278,7 @@ fn soak_with_random_faults_every_fault_typed_no_corrupt_sample_stream_resumes() 
         // The sample the last successful read returned.
         let mut last_read: Option<Sample> = None;
         let mut feed = |c: &Case, pending: &mut Option<Sample>| {
-            let s = data[feed_at % data.len()].clone();
+            let s = data[feed_at % data.len()];
             feed_at += 1;
             c.bus.feed(&s);
             *pending = Some(s);

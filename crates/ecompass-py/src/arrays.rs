@@ -18,8 +18,29 @@ fn as_float64<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, P
         )));
     }
     let numpy = obj.py().import("numpy")?;
+    // Look at the dtype first: numpy would silently turn booleans into 0/1, drop the imaginary
+    // part of complex numbers and parse numeric strings.
+    let array = numpy.call_method1("asarray", (obj,)).map_err(|err| {
+        PyTypeError::new_err(format!("{name}: expected an array of numbers: {err}"))
+    })?;
+    let dtype = array.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    let what = match kind.as_str() {
+        "f" | "i" | "u" => None,
+        "b" => Some("booleans"),
+        "c" => Some("complex numbers"),
+        "U" | "S" => Some("strings"),
+        "O" => Some("Python objects (None, mixed types or ragged rows?)"),
+        _ => Some("values of another kind"),
+    };
+    if let Some(what) = what {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected an array of real numbers, got {what} (dtype {})",
+            dtype.str()?
+        )));
+    }
     let converted = numpy
-        .call_method1("asarray", (obj, "float64"))
+        .call_method1("asarray", (array, "float64"))
         .map_err(|err| {
             PyTypeError::new_err(format!("{name}: expected an array of numbers: {err}"))
         })?;
