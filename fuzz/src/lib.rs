@@ -82,7 +82,7 @@ impl<'a> Input<'a> {
     }
     /// A vector near `base` (a plausible reading), or an arbitrary one, by a tag byte.
     pub fn vec3_near(&mut self, base: Vec3, scale: f32) -> Vec3 {
-        if self.byte() % 4 == 0 {
+        if self.byte().is_multiple_of(4) {
             self.vec3(scale)
         } else {
             base + Vec3::new(self.i16() as f32, self.i16() as f32, self.i16() as f32) / 32768.0
@@ -148,7 +148,7 @@ pub fn calibrate(data: &[u8]) {
     let radius = 20.0 + (input.byte() as f32);
     let mut samples = Vec::new();
     while !input.is_empty() && samples.len() < 600 {
-        let s = if input.byte() % 3 == 0 {
+        let s = if input.byte().is_multiple_of(3) {
             input.vec3(60.0)
         } else {
             let d = Vec3::new(input.i16() as f32, input.i16() as f32, input.i16() as f32);
@@ -233,7 +233,7 @@ pub fn ecompass_update(data: &[u8]) {
 /// [`ecompass_update`], skipping the known bug's inputs if `guard`.
 pub fn ecompass_update_guarded(data: &[u8], guard: bool) {
     let mut input = Input::new(data);
-    let frame = if input.byte() % 2 == 0 {
+    let frame = if input.byte().is_multiple_of(2) {
         Frame::Ned
     } else {
         Frame::Enu
@@ -273,14 +273,14 @@ fn check_estimate(e: &Estimate) {
 
 fn fusion_stream<F: Fusion + Clone + PartialEq>(data: &[u8], make: fn(FusionSettings) -> F) {
     let mut input = Input::new(data);
-    let frame = if input.byte() % 2 == 0 {
+    let frame = if input.byte().is_multiple_of(2) {
         Frame::Ned
     } else {
         Frame::Enu
     };
     let rate = [100.0, 1.0, 1000.0, 13.0][input.byte() as usize % 4];
-    let nine_d = input.byte() % 2 == 0;
-    let batch = input.byte() % 4 == 0;
+    let nine_d = input.byte().is_multiple_of(2);
+    let batch = input.byte().is_multiple_of(4);
     let mut filter = make(FusionSettings::new(rate, frame));
     let g = frame.gravity_specific_force();
     let field = Vec3::new(20.0, 0.0, if frame == Frame::Ned { 45.0 } else { -45.0 });
