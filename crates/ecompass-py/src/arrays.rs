@@ -35,7 +35,7 @@ fn as_float64<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, P
     };
     if let Some(what) = what {
         return Err(PyTypeError::new_err(format!(
-            "{name}: expected an array of real numbers, got {what} (dtype {})",
+            "{name}: expected an array of numbers (real), got {what} (dtype {})",
             dtype.str()?
         )));
     }

@@ -65,7 +65,7 @@ pub fn simulate<'py>(
     motion: &str,
     duration: f64,
     sample_rate: f64,
-    seed: &Bound<'py, PyAny>,
+    seed: i128,
     frame: &str,
     intensity: f32,
     inclination: f32,
@@ -80,10 +80,11 @@ pub fn simulate<'py>(
     rate: f64,
     magnet: Option<(f64, f64, [f64; 3])>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    // Extracted by hand: pyo3 would raise OverflowError for a negative seed.
-    let seed: u64 = seed.extract().map_err(|_| {
+    // i128, checked here: as u64, pyo3 would raise OverflowError for a negative seed.
+    let seed = u64::try_from(seed).map_err(|_| {
         PyValueError::new_err(format!("seed must be an integer in [0, 2**64), got {seed}"))
     })?;
+
     let frame = crate::arrays::frame(frame)?;
     for (name, value) in [("duration", duration), ("sample_rate", sample_rate)] {
         if !(value.is_finite() && value > 0.0) {
