@@ -102,6 +102,11 @@
 //! ```
 use crate::conventions::{angle_diff, wrap_2pi, Frame};
 use crate::fastmath::atan2;
+
+/// Largest accepted |acc|, m/s² (10⁴ g; as the fusion filters).
+const MAX_ACCELERATION: f32 = 1e5;
+/// Largest accepted |mag|, µT.
+const MAX_FIELD: f32 = 1e6;
 use crate::gating::{
     AccelerationGate, AccelerationGateSettings, MagneticGate, MagneticGateSettings,
     MagneticReference,
@@ -817,12 +822,20 @@ impl ECompass {
     /// (µT), both in the body frame of the settings' frame.
     ///
     /// # Errors
-    /// A non-finite or zero-length vector, or a field parallel to gravity ([`SampleError`]).
+    /// A non-finite, zero-length or absurdly large vector, or a field parallel to gravity
+    /// ([`SampleError`]).
     /// The estimator's state is then exactly as before the call.
     pub fn update(&mut self, acc: Vec3, mag: Vec3) -> Result<ECompassOutput, SampleError> {
         // Everything that can fail happens before any state changes.
         let ([north, east, measured_down], acc_length, mag_length) =
             earth_axes_and_lengths(acc, mag)?;
+        // Squares of absurd (finite) readings would overflow inside the filters and gates.
+        if acc_length > MAX_ACCELERATION {
+            return Err(SampleError::OutOfRange(Sensor::Accelerometer));
+        }
+        if mag_length > MAX_FIELD {
+            return Err(SampleError::OutOfRange(Sensor::Magnetometer));
+        }
         // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`), on the
         // lengths already computed: everything else they check is known to hold here.
         if acc_length <= f32::MIN_POSITIVE {

@@ -51,6 +51,9 @@ pub enum SampleError {
     /// The field is (nearly) parallel to gravity: no horizontal component, no heading
     /// (at a magnetic pole, or with a grossly wrong calibration).
     FieldAlongGravity,
+    /// The sensor's vector is finite but beyond any physical reading (estimators only:
+    /// |acc| > 10⁵ m/s² or |mag| > 10⁶ µT, as in the fusion filters).
+    OutOfRange(Sensor),
 }
 
 impl fmt::Display for SampleError {
@@ -64,6 +67,9 @@ impl fmt::Display for SampleError {
             SampleError::ZeroLength(s) => write!(f, "{} sample has zero length", name(s)),
             SampleError::FieldAlongGravity => {
                 f.write_str("magnetic field is parallel to gravity: heading undefined")
+            }
+            SampleError::OutOfRange(s) => {
+                write!(f, "{} sample is beyond any physical range", name(s))
             }
         }
     }

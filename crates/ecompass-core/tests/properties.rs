@@ -989,7 +989,6 @@ fn ukf_recovers_within_5_s_after_saturation() {
 /// (`fuzz/regressions/ecompass_update/crash-a1e9…`). Expected: the sample is rejected (like
 /// the EKF/UKF's `OutOfRange` beyond 10⁵ m/s²) and the state is unchanged.
 #[test]
-#[ignore = "BUG in ecompass.rs/gating.rs (not ours to change): huge finite |a| poisons the filter"]
 fn bug_ecompass_huge_acceleration_poisons_the_filter() {
     let frame = Frame::Ned;
     let (samples, start) = recovery_data(3, 1, frame);
