@@ -14,6 +14,14 @@
 //! | `geomagnetic` (feature `wmm`) | World Magnetic Model: declination, inclination, intensity, true heading |
 //! | `sim` (feature `sim`, std) | deterministic sensor simulator with known truth |
 //!
+//! **Input policy.** No function panics on input or returns NaN from finite input. A sample that
+//! cannot be used (NaN/±∞, zero length, beyond any physical range, field along gravity) is an
+//! `Err` for that sample and leaves an estimator's or calibrator's state exactly as it was; an
+//! unsolvable calibration is a [`calibration::CalibrationError`] that says why; a truncated,
+//! corrupted or wrong-version record is a [`calibration::RecordError`]. The estimators run at
+//! the fixed rate of their settings, so a rejected sample is lost time. The README has the
+//! table per entry point.
+//!
 //! Public geometric types are [`glam`]'s (`Vec3`, `Quat`, f32); the linear algebra inside uses
 //! [`nalgebra`]. Both are re-exported so that users need not pin their versions.
 //!
