@@ -216,7 +216,8 @@ fn check_ecompass_output(o: &ECompassOutput) {
 
 /// Skip the inputs of the reported bugs (FUZZING.md, "Known bugs") so that the fuzzer explores
 /// past them; `--features unguarded` feeds them too (and then finds them at once).
-pub const GUARD_KNOWN_BUGS: bool = cfg!(not(feature = "unguarded"));
+/// (The ECompass bug it guarded against is fixed, so nothing is skipped any more.)
+pub const GUARD_KNOWN_BUGS: bool = false;
 
 /// BUG (reported, `ecompass.rs` / `gating.rs` not ours to change): `ECompass::update` accepts a
 /// finite but absurd accelerometer sample (|a| ≳ 10¹⁸ m/s²); its squared norm overflows in the

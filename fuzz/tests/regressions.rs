@@ -19,8 +19,9 @@ const TARGETS: [(&str, Body); 6] = [
 /// Inputs that reproduce a reported bug in code this work may not change (see FUZZING.md).
 /// The fuzz bodies skip such inputs (`GUARD_KNOWN_BUGS`); the ignored test replays them
 /// unguarded.
-// BUG: ECompass accepts |a| ~ 1e18 m/s², its heading covariance turns NaN, later samples fail.
-const KNOWN_BUGS: &[&str] = &["crash-a1e9eddb98618d25caf2442738391f6447aa84dd"];
+// The one listed here (ECompass accepting |a| ~ 1e18 m/s²) is fixed: `SampleError::OutOfRange`;
+// its input now replays with the others.
+const KNOWN_BUGS: &[&str] = &[];
 
 fn inputs(dir: &str, target: &str) -> Vec<(String, Vec<u8>)> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir).join(target);
