@@ -965,17 +965,22 @@ impl ECompass {
         let frame = self.settings.frame;
         let (psi, var, rate) = f.heading.estimate();
         let heading = wrap(psi + self.settings.declination);
-        let d = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
+        // The half-angle formulas below need an exactly unit vector; the filter's down vector is
+        // unit only to its own rounding (the fuzzer found |q| = 0.997 without this).
+        let d = frame
+            .convert_body_vector(f.tilt.down(), Frame::Ned)
+            .normalize_or(Vec3::Z);
         // Roll and pitch as `roll_pitch_from_down`; the quaternion as `EulerAngles::to_quat`
         // (yaw · pitch · roll), with the half-angle sines and cosines of roll and pitch taken
         // from the down vector itself (half-angle formulas) instead of two `sincosf` calls.
         let rho = libm::sqrtf(d.y * d.y + d.z * d.z);
-        let roll = atan2(d.y, d.z);
         let pitch = atan2(-d.x, rho);
-        let (sin_half_roll, cos_half_roll) = if rho > 0.0 {
-            half_angle(d.z / rho, d.y / rho)
+        // Within ~0.00006° of pitch ±90° roll is undefined, and y/ρ, z/ρ (squares near the
+        // subnormal range) are no longer a unit pair: take roll = 0 there.
+        let (roll, (sin_half_roll, cos_half_roll)) = if rho > 1e-6 {
+            (atan2(d.y, d.z), half_angle(d.z / rho, d.y / rho))
         } else {
-            (0.0, 1.0)
+            (0.0, (0.0, 1.0))
         };
         // cos pitch = ρ ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
         let cos_half_pitch = libm::sqrtf(0.5 * (1.0 + rho));
