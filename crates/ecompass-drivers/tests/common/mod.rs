@@ -1,0 +1,211 @@
+//! The chip cases shared by `faults.rs` and `soak.rs`: every driver on its simulated chip, with
+//! how to initialise and read it, the simulator truth of what it reads, and the tolerance.
+#![allow(dead_code)] // each test file uses part of it
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use ecompass_core::sim::Sample;
+use ecompass_drivers::sim::*;
+use ecompass_drivers::Error;
+use ecompass_drivers::{
+    hmc5883l, icm20948, lis2mdl, lis3mdl, lsm303agr, lsm6dsox, mmc5983ma, mpu6050, qmc5883l,
+};
+use embedded_hal::i2c::ErrorKind;
+use glam::Vec3;
+
+pub type R<T> = Result<T, Error<ErrorKind>>;
+
+pub struct Case {
+    pub name: &'static str,
+    pub bus: SimBus,
+    /// Address whose chip carries the chip faults.
+    pub address: u8,
+    /// The identity value the datasheet gives (what `WrongDevice.expected` must say).
+    pub identity: u8,
+    pub init: Box<dyn FnMut() -> R<()>>,
+    pub read: Box<dyn FnMut() -> R<Vec<Vec3>>>,
+    pub truth: fn(&Sample) -> Vec<Vec3>,
+    /// Tolerance per value: half an LSB (plus rounding).
+    pub tol: Vec<f32>,
+}
+
+pub fn shared<T>(t: T) -> Rc<RefCell<T>> {
+    Rc::new(RefCell::new(t))
+}
+
+pub fn cases() -> Vec<Case> {
+    let mag = |s: &Sample| vec![s.mag];
+    let imu = |s: &Sample| vec![s.acc, s.gyr];
+    let g = 9.80665f32;
+    let mut v = Vec::new();
+    {
+        let bus = SimBus::new();
+        bus.attach(SimLis2mdl::new());
+        let d = shared(lis2mdl::Lis2mdl::new(bus.clone()));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "LIS2MDL",
+            bus,
+            address: 0x1E,
+            identity: 0x40,
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || Ok(vec![b.borrow_mut().magnetic_field()?])),
+            truth: mag,
+            tol: vec![0.075],
+        });
+    }
+    {
+        let bus = SimBus::new();
+        bus.attach(SimLsm303agr::new());
+        let d = shared(lsm303agr::Lsm303agr::new(bus.clone()));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "LSM303AGR",
+            bus,
+            address: 0x19,
+            identity: 0x33,
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || {
+                let mut d = b.borrow_mut();
+                Ok(vec![d.acceleration()?, d.magnetic_field()?])
+            }),
+            truth: |s| vec![s.acc, s.mag],
+            tol: vec![0.49e-3 * g, 0.075],
+        });
+    }
+    {
+        let bus = SimBus::new();
+        bus.attach(SimLis3mdl::new(0x1E));
+        let d = shared(lis3mdl::Lis3mdl::new(
+            bus.clone(),
+            lis3mdl::Address::Sa1High,
+        ));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "LIS3MDL",
+            bus,
+            address: 0x1E,
+            identity: 0x3D,
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || Ok(vec![b.borrow_mut().magnetic_field()?])),
+            truth: mag,
+            tol: vec![50.0 / 6842.0],
+        });
+    }
+    {
+        let bus = SimBus::new();
+        bus.attach(SimQmc5883l::new());
+        let d = shared(qmc5883l::Qmc5883l::new(bus.clone()));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "QMC5883L",
+            bus,
+            address: 0x0D,
+            identity: 0xFF,
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || Ok(vec![b.borrow_mut().magnetic_field()?])),
+            truth: mag,
+            tol: vec![50.0 / 3000.0],
+        });
+    }
+    {
+        let bus = SimBus::new();
+        bus.attach(SimHmc5883l::new());
+        let d = shared(hmc5883l::Hmc5883l::new(bus.clone()));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "HMC5883L",
+            bus,
+            address: 0x1E,
+            identity: b'H',
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || Ok(vec![b.borrow_mut().magnetic_field()?])),
+            truth: mag,
+            tol: vec![50.0 / 1090.0],
+        });
+    }
+    {
+        let bus = SimBus::new();
+        bus.attach(SimMmc5983ma::new());
+        let d = shared(mmc5983ma::Mmc5983ma::new(bus.clone()));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "MMC5983MA",
+            bus,
+            address: 0x30,
+            identity: 0x30,
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || Ok(vec![b.borrow_mut().magnetic_field()?])),
+            truth: mag,
+            tol: vec![50.0 / 16384.0],
+        });
+    }
+    {
+        let bus = SimBus::new();
+        bus.attach(SimMpu6050::new(0x68));
+        let d = shared(mpu6050::Mpu6050::new(bus.clone(), mpu6050::Address::Ad0Low));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "MPU-6050",
+            bus,
+            address: 0x68,
+            identity: 0x68,
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || {
+                let mut d = b.borrow_mut();
+                Ok(vec![d.acceleration()?, d.angular_rate()?])
+            }),
+            truth: imu,
+            tol: vec![0.5 * g / 8192.0, (0.5f32 / 65.5).to_radians()],
+        });
+    }
+    {
+        let bus = SimBus::new();
+        bus.attach(SimLsm6dsox::new(0x6A));
+        let d = shared(lsm6dsox::Lsm6dsox::new(
+            bus.clone(),
+            lsm6dsox::Address::Sa0Low,
+        ));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "LSM6DSOX",
+            bus,
+            address: 0x6A,
+            identity: 0x6C,
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || {
+                let mut d = b.borrow_mut();
+                Ok(vec![d.acceleration()?, d.angular_rate()?])
+            }),
+            truth: imu,
+            tol: vec![0.061e-3 * g, 8.75e-3f32.to_radians()],
+        });
+    }
+    {
+        let bus = SimBus::new();
+        bus.attach(SimIcm20948::new(0x69));
+        let d = shared(icm20948::Icm20948::new(
+            bus.clone(),
+            icm20948::Address::Ad0High,
+        ));
+        let (a, b) = (d.clone(), d);
+        v.push(Case {
+            name: "ICM-20948",
+            bus,
+            address: 0x69,
+            identity: 0xEA,
+            init: Box::new(move || a.borrow_mut().init()),
+            read: Box::new(move || {
+                let mut d = b.borrow_mut();
+                Ok(vec![
+                    d.acceleration()?,
+                    d.angular_rate()?,
+                    d.magnetic_field()?,
+                ])
+            }),
+            truth: |s| vec![s.acc, s.gyr, s.mag],
+            tol: vec![0.5 * g / 8192.0, (0.5f32 / 65.5).to_radians(), 0.075],
+        });
+    }
+    v
+}
