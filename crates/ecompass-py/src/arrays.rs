@@ -49,8 +49,13 @@ fn as_float64<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, P
         .map_err(|_| PyTypeError::new_err(format!("{name}: could not be converted to float64")))
 }
 
-/// Rows of an `(N, width)` array, or one row from a `(width,)` array (`single` = true).
-fn rows<const W: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<[f64; W]>, bool)> {
+/// Each row of an `(N, W)` array (or the one row of a `(W,)` array: `single` = true) mapped by
+/// `f`, in one pass over the numpy buffer.
+fn map_rows<const W: usize, T>(
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+    mut f: impl FnMut(&[f64; W]) -> T,
+) -> PyResult<(Vec<T>, bool)> {
     let array = as_float64(obj, name)?;
     let readonly = array.readonly();
     let view = readonly.as_array();
@@ -73,22 +78,16 @@ fn rows<const W: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<[f6
             &gathered
         }
     };
-    let out = flat
-        .chunks_exact(W)
-        .map(|row| core::array::from_fn(|j| row[j]))
-        .collect();
-    Ok((out, single))
+    let (rows, _) = flat.as_chunks::<W>();
+    Ok((rows.iter().map(&mut f).collect(), single))
 }
 
-/// Rows of 3-vectors as f32 `Vec3`, rejecting values that are not finite in f32 with the row.
+/// Rows of 3-vectors as f32 `Vec3` (values beyond the f32 range become infinite; the estimators
+/// reject them with the row).
 pub fn vec3_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Vec3>, bool)> {
-    let (rows, single) = rows::<3>(obj, name)?;
-    Ok((
-        rows.iter()
-            .map(|r| Vec3::new(r[0] as f32, r[1] as f32, r[2] as f32))
-            .collect(),
-        single,
-    ))
+    map_rows::<3, _>(obj, name, |r| {
+        Vec3::new(r[0] as f32, r[1] as f32, r[2] as f32)
+    })
 }
 
 /// Like [`vec3_rows`] but every value must be finite in f32.
@@ -106,7 +105,7 @@ pub fn finite_vec3_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Vec
 /// Quaternions from `[w, x, y, z]` rows, as given (the core's angle formulas are scale-invariant);
 /// rows that are zero or not finite are rejected.
 pub fn quat_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Quat>, bool)> {
-    let (rows, single) = rows::<4>(obj, name)?;
+    let (rows, single) = map_rows::<4, _>(obj, name, |r| *r)?;
     let mut out = Vec::with_capacity(rows.len());
     for (i, [w, x, y, z]) in rows.into_iter().enumerate() {
         let q = Quat::from_xyzw(x as f32, y as f32, z as f32, w as f32);
@@ -158,12 +157,22 @@ pub fn rows_out<const W: usize>(
     rows: Vec<[f64; W]>,
     single: bool,
 ) -> PyResult<Py<PyAny>> {
+    flat_rows_out::<W>(py, rows.into_flattened(), single)
+}
+
+/// Like [`rows_out`] for rows already laid out one after another (`flat.len()` = N·W): the buffer
+/// becomes the numpy array's without a copy.
+pub fn flat_rows_out<const W: usize>(
+    py: Python<'_>,
+    mut flat: Vec<f64>,
+    single: bool,
+) -> PyResult<Py<PyAny>> {
     if single {
-        let array: Bound<'_, PyArray1<f64>> = Array1::from(rows[0].to_vec()).into_pyarray(py);
+        flat.truncate(W);
+        let array: Bound<'_, PyArray1<f64>> = Array1::from(flat).into_pyarray(py);
         return Ok(array.into_any().unbind());
     }
-    let n = rows.len();
-    let flat: Vec<f64> = rows.into_iter().flatten().collect();
+    let n = flat.len() / W;
     let array: Bound<'_, PyArray2<f64>> = Array2::from_shape_vec((n, W), flat)
         .map_err(|e| PyValueError::new_err(e.to_string()))?
         .into_pyarray(py);

@@ -1,5 +1,5 @@
 //! `ecompass.ECompass`: the accelerometer + magnetometer Kalman filter over whole logs.
-use crate::arrays::{frame, rows_out, same_length, vec3_rows};
+use crate::arrays::{flat_rows_out, frame, same_length, vec3_rows};
 use crate::params::{finite, positive};
 use ecompass_core::ecompass::{ECompass as Core, ECompassOutput, ECompassSettings};
 use ecompass_core::gating::MagneticReference;
@@ -10,36 +10,22 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// What `update_batch` produced per row, for the detailed output.
-struct Batch {
-    outputs: Vec<ECompassOutput>,
-    rejected: Vec<bool>,
-}
-
-/// Runs `update` over rows; with `skip_invalid` a rejected row repeats the last estimate,
-/// otherwise the first rejected row stops the batch with the state as before it.
+/// Runs `update` over rows, handing each row's estimate to `emit` (with `true` for a rejected
+/// row). With `skip_invalid` a rejected row repeats the last estimate; otherwise the first
+/// rejected row stops the batch and the state is restored to what it was before the batch.
 fn run(
     compass: &mut Core,
     acc: &[glam::Vec3],
     mag: &[glam::Vec3],
     skip_invalid: bool,
-) -> Result<Batch, (usize, String)> {
+    mut emit: impl FnMut(&ECompassOutput, bool),
+) -> Result<(), (usize, String)> {
     let before = compass.clone();
-    let mut batch = Batch {
-        outputs: Vec::with_capacity(acc.len()),
-        rejected: Vec::with_capacity(acc.len()),
-    };
     for (i, (a, m)) in acc.iter().zip(mag).enumerate() {
         match compass.update(*a, *m) {
-            Ok(out) => {
-                batch.outputs.push(out);
-                batch.rejected.push(false);
-            }
+            Ok(out) => emit(&out, false),
             Err(err) => match (skip_invalid, compass.output()) {
-                (true, Some(last)) => {
-                    batch.outputs.push(last);
-                    batch.rejected.push(true);
-                }
+                (true, Some(last)) => emit(&last, true),
                 (true, None) => {
                     *compass = before;
                     return Err((
@@ -55,7 +41,7 @@ fn run(
             },
         }
     }
-    Ok(batch)
+    Ok(())
 }
 
 fn describe(err: SampleError) -> String {
@@ -144,23 +130,38 @@ impl PyECompass {
         let (mag, single_mag) = vec3_rows(mag, "mag")?;
         same_length(acc.len(), mag.len(), "acc and mag")?;
         let compass = &mut self.inner;
-        let batch = py
-            .detach(|| run(compass, &acc, &mag, skip_invalid))
-            .map_err(|(i, msg)| PyValueError::new_err(format!("row {i}: {msg}")))?;
         let single = single_acc && single_mag;
-        let quats: Vec<[f64; 4]> = batch
-            .outputs
-            .iter()
-            .map(|o| o.quaternion_wxyz().map(f64::from))
-            .collect();
+        let row_error =
+            |(i, msg): (usize, String)| PyValueError::new_err(format!("row {i}: {msg}"));
         if !details {
-            return rows_out(py, quats, single);
+            // Only the quaternions: written straight into the buffer numpy will own.
+            let mut quats = Vec::with_capacity(4 * acc.len());
+            py.detach(|| {
+                run(compass, &acc, &mag, skip_invalid, |o, _| {
+                    quats.extend(o.quaternion_wxyz().map(f64::from))
+                })
+            })
+            .map_err(row_error)?;
+            return flat_rows_out::<4>(py, quats, single);
         }
+        let mut outputs = Vec::with_capacity(acc.len());
+        let mut rejected = Vec::with_capacity(acc.len());
+        py.detach(|| {
+            run(compass, &acc, &mag, skip_invalid, |o, r| {
+                outputs.push(*o);
+                rejected.push(r);
+            })
+        })
+        .map_err(row_error)?;
+        let quats: Vec<f64> = outputs
+            .iter()
+            .flat_map(|o| o.quaternion_wxyz().map(f64::from))
+            .collect();
         let out = PyDict::new(py);
         let col = |f: &dyn Fn(&ECompassOutput) -> f64| {
-            Array1::from(batch.outputs.iter().map(f).collect::<Vec<_>>())
+            Array1::from(outputs.iter().map(f).collect::<Vec<_>>())
         };
-        out.set_item("quat", rows_out(py, quats, false)?)?;
+        out.set_item("quat", flat_rows_out::<4>(py, quats, false)?)?;
         out.set_item(
             "heading",
             col(&|o| (o.heading as f64).to_degrees()).into_pyarray(py),
@@ -178,14 +179,14 @@ impl PyECompass {
             col(&|o| (o.pitch as f64).to_degrees()).into_pyarray(py),
         )?;
         let flags = |f: &dyn Fn(&ECompassOutput) -> bool| {
-            Array1::from(batch.outputs.iter().map(f).collect::<Vec<_>>())
+            Array1::from(outputs.iter().map(f).collect::<Vec<_>>())
         };
         out.set_item(
             "magnetic_disturbance",
             flags(&|o| o.magnetic_disturbance).into_pyarray(py),
         )?;
         out.set_item("accelerating", flags(&|o| o.accelerating).into_pyarray(py))?;
-        out.set_item("rejected", Array1::from(batch.rejected).into_pyarray(py))?;
+        out.set_item("rejected", Array1::from(rejected).into_pyarray(py))?;
         Ok(out.into_any().unbind())
     }
 
