@@ -13,14 +13,22 @@ const BAND_REGIONS: [u8; 6] = [3, 9, 15, 15, 9, 3];
 /// Upper z of each band (heights 2·count/54).
 const BAND_TOP: [f32; 6] = [-8.0 / 9.0, -5.0 / 9.0, 0.0, 5.0 / 9.0, 8.0 / 9.0, 1.0];
 
-/// The region (0..54) holding direction `v` (any length > 0).
+/// The region (0..54) holding direction `v` (any length > 0; a zero or non-finite `v` counts
+/// as +z).
 pub fn region_of(v: Vec3) -> usize {
-    let u = v.normalize_or(Vec3::Z);
+    use core::f32::consts::{PI, TAU};
+    // Only the height of the unit vector is needed; the azimuth does not depend on the length.
+    let length = v.length();
+    let (x, y, z) = if length > 0.0 && length < f32::INFINITY {
+        (v.x, v.y, v.z / length)
+    } else {
+        (0.0, 0.0, 1.0)
+    };
     let mut first = 0usize;
     for (band, (&top, &count)) in BAND_TOP.iter().zip(BAND_REGIONS.iter()).enumerate() {
-        if u.z <= top || band == BAND_TOP.len() - 1 {
-            let azimuth = libm::atan2f(u.y, u.x) + core::f32::consts::PI; // 0..2π
-            let sector = (azimuth / core::f32::consts::TAU * count as f32) as usize;
+        if z <= top || band == BAND_TOP.len() - 1 {
+            let azimuth = crate::fastmath::atan2(y, x) + PI; // 0..2π
+            let sector = (azimuth * (count as f32 / TAU)) as usize;
             return first + sector.min(count as usize - 1);
         }
         first += count as usize;

@@ -1,21 +1,25 @@
 //! The streaming magnetometer calibrator for firmware: samples one at a time, fixed memory.
 //!
-//! **Memory budget: under 4 KiB** (`size_of::<MagCalibrator>()` is 4020 bytes; the budget is
-//! asserted at compile time for every target, the MCU's included, and by a test), of which
-//! 3780 bytes are the sample store: [`STORE_CAPACITY`] = 540 samples of three `i16` at
-//! 1/16 µT (±2047 µT per axis; the quantisation adds 0.018 µT RMS, far below any sensor's noise)
-//! plus one region tag each.
+//! **Memory budget: under 4 KiB** (`size_of::<MagCalibrator>()` is asserted ≤ 4096 bytes at
+//! compile time for every target, the MCU's included, and by a test), of which 3240 bytes are
+//! the sample store: [`STORE_CAPACITY`] = 540 samples of three `i16` at 1/16 µT (±2047 µT per
+//! axis; the quantisation adds 0.018 µT RMS, far below any sensor's noise).
 //!
 //! **Uniform coverage.** Each sample is filed under the equal-area region (one of
 //! [`REGION_COUNT`] = 54, about 30° across) of its direction from the current estimate of the
-//! sphere's centre. A region holds at most 10 samples; a new sample for a full region replaces
-//! that region's oldest, so lingering in one orientation refreshes that region instead of
-//! piling up samples that would bias the fit. When the store is full, a sample for a region
-//! with room replaces one from the most crowded region. The centre comes from a sphere fit of
-//! the store, first after 50 samples (until then samples are kept unfiled), then every 25
-//! samples. A sample keeps the region it was filed under: re-filing old samples around a new
-//! centre could empty a region, and the coverage shown to a user would fall back. So a region,
-//! once hit, stays hit, and coverage never decreases until [`reset`](MagCalibrator::reset).
+//! sphere's centre. The store is laid out by region: 10 slots each, so a region holds at most
+//! 10 samples, and a new sample for a full region replaces that region's oldest. Lingering in
+//! one orientation refreshes that region instead of piling up samples that would bias the fit.
+//! The centre comes from a sphere fit, first after 50 samples (until then samples are kept
+//! unfiled, in arrival order), then every 25 samples. A sample keeps the region it was filed
+//! under: re-filing old samples around a new centre could empty a region, and the coverage shown
+//! to a user would fall back. So a region, once hit, stays hit, and coverage never decreases
+//! until [`reset`](MagCalibrator::reset).
+//!
+//! **Cost per sample: constant.** The sphere fit that places the centre needs only the sums of
+//! the samples' first, second and third powers; they are kept as exact integer sums of the
+//! stored counts (a replaced sample is subtracted exactly), so a re-centre is a 3×3 solve, not a
+//! pass over the store, and `add` never scans the store.
 //!
 //! **Feedback.** [`coverage`](MagCalibrator::coverage) is the fraction of regions that hold a
 //! sample (0 until a first sphere fit succeeds); [`gaps`](MagCalibrator::gaps) says which body
@@ -42,18 +46,19 @@
 //! let cal = calibrator.solve(MagModel::Auto).unwrap();
 //! assert!((cal.hard_iron - Vec3::new(10.0, -20.0, 5.0)).length() < 0.05);
 //! ```
-use super::batch::{calibrate_set, check_range, to_physical};
-use super::quadric::{algebraic_fit, scatter, Shape};
+use super::batch::{calibrate_set, check_range};
+use super::eigen::eigen3;
 use super::regions::{region_of, REGION_COUNT};
-use super::samples::{spread, SampleSet};
+use super::samples::SampleSet;
 use super::{CalibrationError, CalibrationSettings, MagCalibration, MagModel};
 use crate::conventions::Frame;
+use core::cell::Cell;
 use glam::Vec3;
 
 /// Samples the store holds.
 pub const STORE_CAPACITY: usize = 540;
-/// Samples one region may hold.
-const REGION_SLOTS: u16 = 10;
+/// Samples one region may hold (its slots in the store).
+const REGION_SLOTS: usize = 10;
 /// Store resolution, µT per count.
 const RESOLUTION: f32 = 1.0 / 16.0;
 /// Largest storable component, µT.
@@ -62,8 +67,11 @@ const STORE_RANGE: f32 = 2047.0;
 const RECENTRE_EVERY: u16 = 25;
 /// Samples needed before the first centre estimate.
 const MIN_FOR_CENTRE: usize = 50;
-/// Region tag of a sample stored before the first centre estimate.
-const UNFILED: u8 = u8::MAX;
+/// Marks a free slot while the unfiled samples are being filed (no quantised sample has it:
+/// |count| ≤ 2047 · 16).
+const EMPTY: i16 = i16::MIN;
+
+const _: () = assert!(STORE_CAPACITY == REGION_COUNT * REGION_SLOTS);
 
 /// A body axis, for [`Gaps`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -167,25 +175,178 @@ const _: () = assert!(core::mem::size_of::<MagCalibrator>() <= 4096);
 #[derive(Clone, Debug)]
 pub struct MagCalibrator {
     settings: CalibrationSettings,
+    /// Once centred: region `r` holds its samples in slots `10 r .. 10 r + counts[r]`, oldest
+    /// first until the region is full. Before: slots `0 .. len` in arrival order.
     store: [[i16; 3]; STORE_CAPACITY],
-    region: [u8; STORE_CAPACITY],
-    counts: [u16; REGION_COUNT],
+    /// Samples per region (0 before the first centre estimate).
+    counts: [u8; REGION_COUNT],
+    /// Per full region, the slot (0..10) its next sample replaces (the oldest).
     cursor: [u8; REGION_COUNT],
     len: u16,
     since_recentre: u16,
+    /// Before the first centre estimate, the slot the next sample replaces once the store is
+    /// full (only a store filled without any rotation gets there).
     unfiled_cursor: u16,
     centre: Vec3,
     centred: bool,
+    moments: Moments,
 }
 
-impl SampleSet for MagCalibrator {
+/// Exact sums over the stored samples (in store counts, 1/16 µT) of `q`, `q qᵀ` and `q |q|²`:
+/// what a sphere fit needs. |q| ≤ 32 752, so with 540 samples the largest sum, of `q |q|²`, stays
+/// below 6·10¹⁶, well inside `i64`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Moments {
+    /// Σ x, Σ y, Σ z; Σ xx, yy, zz, xy, xz, yz; Σ x|q|², y|q|², z|q|².
+    sums: [i64; 12],
+}
+
+impl Moments {
+    /// The sample's terms: `q`, `q qᵀ` (xx, yy, zz, xy, xz, yz) and `q |q|²`.
+    #[inline]
+    fn terms(q: [i16; 3]) -> [i64; 12] {
+        let [x, y, z] = q.map(i64::from);
+        let r2 = x * x + y * y + z * z;
+        [
+            x,
+            y,
+            z,
+            x * x,
+            y * y,
+            z * z,
+            x * y,
+            x * z,
+            y * z,
+            x * r2,
+            y * r2,
+            z * r2,
+        ]
+    }
+
+    /// Adds one sample.
+    fn add(&mut self, q: [i16; 3]) {
+        let t = Self::terms(q);
+        for (sum, t) in self.sums.iter_mut().zip(t) {
+            *sum += t;
+        }
+    }
+
+    /// Removes one sample (added before).
+    fn remove(&mut self, q: [i16; 3]) {
+        let t = Self::terms(q);
+        for (sum, t) in self.sums.iter_mut().zip(t) {
+            *sum -= t;
+        }
+    }
+
+    /// The least-squares sphere `|q − c|² = ρ²` through the `n` samples (the algebraic, Kåsa fit:
+    /// the same as the quadric fit of [`Shape::HardIron`](super::quadric::Shape)), as
+    /// `(c, ρ, thickness)` in counts, with the samples' thickness (smallest over largest
+    /// principal standard deviation); `None` if the samples do not determine it.
+    ///
+    /// In centred coordinates `u = q − μ` the normal equations are `2 C c_u = Σ u |u|²` with
+    /// `C = Σ u uᵀ`; both are exact integers times powers of `n`, formed before any rounding.
+    fn sphere(&self, n: usize) -> Option<(Vec3, f32, f32)> {
+        if n < 4 {
+            return None;
+        }
+        let n64 = n as i64;
+        let [x, y, z, xx, yy, zz, xy, xz, yz, x3, y3, z3] = self.sums;
+        let (s1, third) = ([x, y, z], [x3, y3, z3]);
+        let s2 = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]];
+        // n² C = n Σ q qᵀ − Σq Σqᵀ: each term < 4·10¹⁴.
+        let c_n2: [[i64; 3]; 3] =
+            core::array::from_fn(|i| core::array::from_fn(|j| n64 * s2[i][j] - s1[i] * s1[j]));
+        // n² Σ u |u|² = n² Σ q|q|² − 2n (Σqqᵀ)(Σq) − n Σq tr(Σqqᵀ) + 2 Σq |Σq|²  (up to 10²²).
+        let (n128, trace) = (i128::from(n64), i128::from(xx + yy + zz));
+        let s1w = s1.map(i128::from);
+        let s1_sq: i128 = s1w.iter().map(|v| v * v).sum();
+        let t: [i128; 3] = core::array::from_fn(|i| {
+            let s2_s1: i128 = (0..3).map(|j| i128::from(s2[i][j]) * s1w[j]).sum();
+            n128 * n128 * i128::from(third[i]) - 2 * n128 * s2_s1 - n128 * s1w[i] * trace
+                + 2 * s1w[i] * s1_sq
+        });
+        // In f32 from here: C/n (counts²) and Σ u|u|²/n; c_u = C⁻¹ Σ u|u|² / 2.
+        let n_f = n as f32;
+        let scale = 1.0 / (n_f * n_f);
+        let cov = nalgebra::Matrix3::from_fn(|i, j| c_n2[i][j] as f32 * scale);
+        let rhs = nalgebra::Vector3::from_fn(|i, _| (t[i] as f32) * scale / n_f * 0.5);
+        let eigen = eigen3(&cov)?;
+        let (lo, hi) = (eigen.eigenvalues.min(), eigen.eigenvalues.max());
+        if !(lo > 0.0 && hi > 0.0) {
+            return None;
+        }
+        let thickness = libm::sqrtf(lo / hi);
+        let centred = cov.try_inverse()? * rhs;
+        let mean = Vec3::new(s1[0] as f32, s1[1] as f32, s1[2] as f32) / n_f;
+        let c_u = Vec3::new(centred[0], centred[1], centred[2]);
+        // ρ² = |c_u|² + mean |u|²  (from the fit's constant term).
+        let radius = libm::sqrtf(c_u.length_squared() + cov.trace());
+        let centre = mean + c_u;
+        (centre.is_finite() && radius.is_finite()).then_some((centre, radius, thickness))
+    }
+}
+
+/// The stored samples indexed densely `0..len` (for the batch fits, which index samples so).
+/// The fits read them in order, so the slot of the last index read is remembered: the next
+/// index costs a step, any other a walk over the regions' counts.
+struct Dense<'a> {
+    calibrator: &'a MagCalibrator,
+    /// `(index, slot)` of the last sample read.
+    last: Cell<(usize, usize)>,
+}
+
+impl Dense<'_> {
+    /// The slot of sample `i < len`.
+    fn slot(&self, i: usize) -> usize {
+        let c = self.calibrator;
+        if !c.centred {
+            return i;
+        }
+        let (last_index, last_slot) = self.last.get();
+        let slot = if i == last_index {
+            last_slot
+        } else if i == last_index + 1 {
+            let region = last_slot / REGION_SLOTS;
+            if last_slot + 1 < region * REGION_SLOTS + c.counts[region] as usize {
+                last_slot + 1
+            } else {
+                let next = (region + 1..REGION_COUNT)
+                    .find(|&r| c.counts[r] > 0)
+                    .unwrap_or(REGION_COUNT - 1);
+                next * REGION_SLOTS
+            }
+        } else {
+            c.slot_of(i)
+        };
+        self.last.set((i, slot));
+        slot
+    }
+}
+
+impl SampleSet for Dense<'_> {
     fn count(&self) -> usize {
-        self.len as usize
+        self.calibrator.len()
     }
+    // Out of line: inlined into every loop of every fit, it costs kilobytes of flash.
+    #[inline(never)]
     fn sample(&self, i: usize) -> Vec3 {
-        let s = self.store[i];
-        Vec3::new(s[0] as f32, s[1] as f32, s[2] as f32) * RESOLUTION
+        dequantise(self.calibrator.store[self.slot(i)])
     }
+}
+
+/// A component (µT, |v| ≤ [`STORE_RANGE`]) in store counts, rounded to the nearest (half away
+/// from zero): add ½ and truncate, one instruction each on an FPU where `roundf` is a software
+/// routine. (Within an ulp below a half-count the sum itself rounds up, one count from `roundf`:
+/// immaterial for a store at 1/16 µT.)
+#[inline]
+fn quantise(v: f32) -> i16 {
+    let counts = v * (1.0 / RESOLUTION);
+    (counts + 0.5f32.copysign(counts)) as i16
+}
+
+fn dequantise(q: [i16; 3]) -> Vec3 {
+    Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32) * RESOLUTION
 }
 
 impl MagCalibrator {
@@ -194,7 +355,6 @@ impl MagCalibrator {
         Self {
             settings,
             store: [[0; 3]; STORE_CAPACITY],
-            region: [0; STORE_CAPACITY],
             counts: [0; REGION_COUNT],
             cursor: [0; REGION_COUNT],
             len: 0,
@@ -202,6 +362,7 @@ impl MagCalibrator {
             unfiled_cursor: 0,
             centre: Vec3::ZERO,
             centred: false,
+            moments: Moments::default(),
         }
     }
 
@@ -225,9 +386,38 @@ impl MagCalibrator {
         *self = Self::new(self.settings);
     }
 
-    /// Stored sample `i` (µT, as quantised), `None` past the end.
+    /// Stored sample `i` (µT, as quantised; in store order, `0..len()`), `None` past the end.
     pub fn get(&self, i: usize) -> Option<Vec3> {
-        (i < self.len()).then(|| self.sample(i))
+        self.occupied()
+            .nth(i)
+            .map(|slot| dequantise(self.store[slot]))
+    }
+
+    /// The slot of stored sample `i` (0 past the end). Out of line: the fits inline
+    /// [`Dense::slot`] in every loop, and this walk is its rare path.
+    #[inline(never)]
+    fn slot_of(&self, i: usize) -> usize {
+        self.occupied().nth(i).unwrap_or(0)
+    }
+
+    /// The slots that hold a sample, in store order.
+    fn occupied(&self) -> impl Iterator<Item = usize> + '_ {
+        let unfiled = (!self.centred).then_some(0..self.len());
+        let filed = self.centred.then(|| {
+            (0..REGION_COUNT).flat_map(move |r| {
+                let first = r * REGION_SLOTS;
+                first..first + self.counts[r] as usize
+            })
+        });
+        unfiled
+            .into_iter()
+            .flatten()
+            .chain(filed.into_iter().flatten())
+    }
+
+    /// The stored samples, µT.
+    fn samples(&self) -> impl Iterator<Item = Vec3> + '_ {
+        self.occupied().map(|slot| dequantise(self.store[slot]))
     }
 
     /// Adds one magnetometer sample, µT. A non-finite sample or one beyond ±2047 µT per axis
@@ -243,14 +433,9 @@ impl MagCalibrator {
                 max: STORE_RANGE,
             });
         }
-        let q = [
-            libm::roundf(mag.x / RESOLUTION) as i16,
-            libm::roundf(mag.y / RESOLUTION) as i16,
-            libm::roundf(mag.z / RESOLUTION) as i16,
-        ];
+        let q = [quantise(mag.x), quantise(mag.y), quantise(mag.z)];
         if self.centred {
-            let stored = Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32) * RESOLUTION;
-            self.place(q, region_of(stored - self.centre));
+            self.place(q, region_of(dequantise(q) - self.centre));
         } else {
             self.place_unfiled(q);
         }
@@ -262,82 +447,96 @@ impl MagCalibrator {
         Ok(())
     }
 
+    /// Writes `q` into `slot`, keeping the moments exact (`replaces`: the slot held a sample).
+    fn put(&mut self, slot: usize, q: [i16; 3], replaces: bool) {
+        if replaces {
+            self.moments.remove(self.store[slot]);
+        } else {
+            self.len += 1;
+        }
+        self.moments.add(q);
+        self.store[slot] = q;
+    }
+
     /// Stores a sample before the first centre estimate (round robin once the store is full,
     /// which only a store filled without any rotation reaches).
     fn place_unfiled(&mut self, q: [i16; 3]) {
-        let i = if self.len() < STORE_CAPACITY {
-            self.len += 1;
-            self.len() - 1
+        if self.len() < STORE_CAPACITY {
+            self.put(self.len(), q, false);
         } else {
             self.unfiled_cursor = (self.unfiled_cursor + 1) % STORE_CAPACITY as u16;
-            self.unfiled_cursor as usize
-        };
-        self.store[i] = q;
-        self.region[i] = UNFILED;
+            self.put(self.unfiled_cursor as usize, q, true);
+        }
     }
 
+    /// Files `q` under region `r`: into a free slot, or over the region's oldest sample.
     fn place(&mut self, q: [i16; 3], r: usize) {
-        if self.counts[r] >= REGION_SLOTS {
-            self.replace_in(r, q, r);
-        } else if self.len() < STORE_CAPACITY {
-            let i = self.len();
-            self.store[i] = q;
-            self.region[i] = r as u8;
+        let count = self.counts[r] as usize;
+        if count < REGION_SLOTS {
             self.counts[r] += 1;
-            self.len += 1;
+            self.put(r * REGION_SLOTS + count, q, false);
         } else {
-            let crowded = (0..REGION_COUNT)
-                .max_by_key(|&k| self.counts[k])
-                .unwrap_or(0);
-            self.replace_in(crowded, q, r);
+            let k = self.cursor[r] as usize;
+            self.cursor[r] = ((k + 1) % REGION_SLOTS) as u8;
+            self.put(r * REGION_SLOTS + k, q, true);
         }
     }
 
-    /// Overwrites the next sample (round robin, i.e. the oldest) of region `old` with `q`, now
-    /// in region `new`.
-    fn replace_in(&mut self, old: usize, q: [i16; 3], new: usize) {
-        let count = self.counts[old].max(1) as usize;
-        let nth = self.cursor[old] as usize % count;
-        let Some(i) = (0..self.len())
-            .filter(|&i| self.region[i] as usize == old)
-            .nth(nth)
-        else {
-            return;
-        };
-        self.store[i] = q;
-        self.region[i] = new as u8;
-        self.cursor[old] = ((nth + 1) % count) as u8;
-        self.counts[old] -= 1;
-        self.counts[new] += 1;
-    }
-
-    /// Re-estimates the centre by a sphere fit of the store; the first time, files the samples
-    /// stored so far.
+    /// Re-estimates the centre by a sphere fit of the store (from the exact moments); the first
+    /// time, files the samples stored so far.
     fn recentre(&mut self) {
-        let Ok(sp) = spread(self) else { return };
-        if sp.thickness() < self.settings.min_thickness {
+        let Some((centre, radius, thickness)) = self.moments.sphere(self.len()) else {
+            return;
+        };
+        if thickness < self.settings.min_thickness {
             return;
         }
-        let m = scatter(self, &sp);
-        let Ok(sphere) = algebraic_fit(&m, Shape::HardIron) else {
-            return;
-        };
-        let Ok((centre, _, field)) = to_physical(&sphere, &sp) else {
-            return;
-        };
         let s = &self.settings;
-        if check_range(field, s.min_field_strength, s.max_field_strength).is_err() {
+        if check_range(
+            radius * RESOLUTION,
+            s.min_field_strength,
+            s.max_field_strength,
+        )
+        .is_err()
+        {
             return;
         }
-        self.centre = centre;
+        self.centre = centre * RESOLUTION;
         if !self.centred {
-            self.centred = true;
-            for i in 0..self.len() {
-                let r = region_of(self.sample(i) - centre);
-                self.region[i] = r as u8;
-                self.counts[r] += 1;
+            self.file_unfiled();
+        }
+    }
+
+    /// Moves the samples stored in arrival order into their regions' slots, in place (each
+    /// sample is moved once); samples beyond a region's slots are dropped.
+    fn file_unfiled(&mut self) {
+        let len = self.len();
+        self.store[len..].fill([EMPTY; 3]);
+        let mut filed = [0u8; REGION_COUNT];
+        // A slot is final once it is below its region's fill mark.
+        let is_final = |filed: &[u8; REGION_COUNT], slot: usize| {
+            slot % REGION_SLOTS < filed[slot / REGION_SLOTS] as usize
+        };
+        for slot in 0..STORE_CAPACITY {
+            // Follow the chain: the sample here goes to its region's next slot, whose content
+            // (empty or an unfiled sample) comes here.
+            while !is_final(&filed, slot) && self.store[slot][0] != EMPTY {
+                let q = self.store[slot];
+                let r = region_of(dequantise(q) - self.centre);
+                let count = filed[r] as usize;
+                if count == REGION_SLOTS {
+                    self.moments.remove(q);
+                    self.len -= 1;
+                    self.store[slot] = [EMPTY; 3];
+                    break;
+                }
+                filed[r] += 1;
+                let target = r * REGION_SLOTS + count;
+                self.store.swap(slot, target);
             }
         }
+        self.counts = filed;
+        self.centred = true;
     }
 
     /// Fraction of the 54 equal-area regions of field directions that hold a sample, 0..1;
@@ -370,8 +569,8 @@ impl MagCalibrator {
             return Gaps(0b11_1111);
         }
         let mut seen = 0u8;
-        for i in 0..self.len() {
-            let u = (self.sample(i) - self.centre).normalize_or_zero();
+        for m in self.samples() {
+            let u = (m - self.centre).normalize_or_zero();
             for (bit, axis) in BodyAxis::ALL.iter().enumerate() {
                 if u.dot(axis.vector()) >= core::f32::consts::FRAC_1_SQRT_2 {
                     seen |= 1 << bit;
@@ -383,17 +582,24 @@ impl MagCalibrator {
 
     /// Solves for `model` on the stored samples (the batch fit, see [`super::calibrate`]).
     pub fn solve(&self, model: MagModel) -> Result<MagCalibration, CalibrationError> {
-        calibrate_set(self, model, &self.settings)
+        let first = self.occupied().next().unwrap_or(0);
+        let dense = Dense {
+            calibrator: self,
+            last: Cell::new((0, first)),
+        };
+        calibrate_set(&dense, model, &self.settings)
     }
 
     /// Coverage, fit error and residual RMS of `calibration` on the stored samples.
     pub fn quality(&self, calibration: &MagCalibration) -> Quality {
         let n = self.len();
-        let mut sum = 0.0f32;
-        for i in 0..n {
-            let r = calibration.apply(self.sample(i)).length() - calibration.field_strength;
-            sum += r * r;
-        }
+        let sum: f32 = self
+            .samples()
+            .map(|m| {
+                let r = calibration.apply(m).length() - calibration.field_strength;
+                r * r
+            })
+            .sum();
         Quality {
             coverage: self.coverage(),
             fit_error: calibration.fit_error,
@@ -428,6 +634,7 @@ mod tests {
         assert_eq!(c.store, before.store);
         assert_eq!(c.len, before.len);
         assert_eq!(c.counts, before.counts);
+        assert_eq!(c.moments, before.moments);
     }
 
     #[test]
@@ -448,7 +655,90 @@ mod tests {
             c.add(Vec3::new(30.0 + jitter, 0.0, 30.0)).unwrap();
         }
         let r = region_of(Vec3::new(30.0, 0.0, 30.0) - c.centre);
-        assert_eq!(c.counts[r], REGION_SLOTS);
-        assert!(c.len() <= before + REGION_SLOTS as usize);
+        assert_eq!(c.counts[r] as usize, REGION_SLOTS);
+        assert!(c.len() <= before + REGION_SLOTS);
+    }
+
+    /// Points on a sphere of radius 45 µT about `centre`, with a deterministic wobble.
+    fn sphere_points(n: usize, centre: Vec3, wobble: f32) -> impl Iterator<Item = Vec3> {
+        let golden = core::f32::consts::PI * (3.0 - libm::sqrtf(5.0));
+        (0..n).map(move |k| {
+            let z = 1.0 - (k as f32 + 0.5) * 2.0 / n as f32;
+            let r = libm::sqrtf(1.0 - z * z);
+            let a = golden * k as f32;
+            let radius = 45.0 + wobble * libm::sinf(7.0 * a);
+            centre + Vec3::new(r * libm::cosf(a), r * libm::sinf(a), z) * radius
+        })
+    }
+
+    #[test]
+    fn moments_give_the_least_squares_sphere() {
+        // Against the batch quadric fit of the same (quantised) samples with the sphere model.
+        let centre = Vec3::new(31.0, -12.5, 60.0);
+        let mut c = MagCalibrator::new(CalibrationSettings::default());
+        for m in sphere_points(400, centre, 1.5) {
+            c.add(m).unwrap();
+        }
+        let (fitted, radius, thickness) = c.moments.sphere(c.len()).unwrap();
+        let batch = c.solve(MagModel::HardIron).unwrap();
+        let fitted = fitted * RESOLUTION;
+        assert!(
+            (fitted - batch.hard_iron).length() < 0.05,
+            "{fitted} vs {}",
+            batch.hard_iron
+        );
+        assert!((fitted - centre).length() < 0.3, "{fitted}");
+        assert!((radius * RESOLUTION - 45.0).abs() < 0.3, "{radius}");
+        assert!(thickness > 0.9, "{thickness}");
+        // The running sums equal sums taken afresh over what is stored.
+        let mut fresh = Moments::default();
+        for slot in c.occupied() {
+            fresh.add(c.store[slot]);
+        }
+        assert_eq!(fresh, c.moments);
+        assert_eq!(c.occupied().count(), c.len());
+        // The dense view reads the same samples in order, and out of order.
+        let dense = Dense {
+            calibrator: &c,
+            last: Cell::new((0, c.occupied().next().unwrap())),
+        };
+        let mut slots = [0usize; STORE_CAPACITY];
+        for (entry, slot) in slots.iter_mut().zip(c.occupied()) {
+            *entry = slot;
+        }
+        for (i, &slot) in slots[..c.len()].iter().enumerate() {
+            assert_eq!(dense.slot(i), slot);
+        }
+        for i in (0..c.len()).rev().step_by(7) {
+            assert_eq!(dense.slot(i), slots[i]);
+        }
+    }
+
+    #[test]
+    fn filing_puts_every_sample_in_its_region_and_caps_regions() {
+        // 200 samples before any centre (no recentre: they all arrive first), half of them in
+        // one direction, then filed at once.
+        let mut c = MagCalibrator::new(CalibrationSettings::default());
+        let centre = Vec3::new(-20.0, 5.0, 10.0);
+        for (k, m) in sphere_points(100, centre, 0.0).enumerate() {
+            c.place_unfiled([0, 1, 2].map(|i| quantise(m[i])));
+            let lingering = centre + Vec3::new(45.0, 0.0, 0.0) + Vec3::splat(0.1 * k as f32);
+            c.place_unfiled([0, 1, 2].map(|i| quantise(lingering[i])));
+        }
+        assert_eq!(c.len(), 200);
+        c.recentre();
+        assert!(c.centred);
+        assert!(c.len() < 200 && c.len() >= 100, "{}", c.len());
+        for r in 0..REGION_COUNT {
+            assert!(c.counts[r] as usize <= REGION_SLOTS);
+            for slot in r * REGION_SLOTS..r * REGION_SLOTS + c.counts[r] as usize {
+                assert_eq!(region_of(dequantise(c.store[slot]) - c.centre), r);
+            }
+        }
+        let mut fresh = Moments::default();
+        for slot in c.occupied() {
+            fresh.add(c.store[slot]);
+        }
+        assert_eq!(fresh, c.moments);
     }
 }
