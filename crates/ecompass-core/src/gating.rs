@@ -392,6 +392,11 @@ pub struct AccelerationGateSettings {
     /// Time constant of the RMS level of the deviation, s. Default 0.5 s: long enough to span a
     /// walking step, short enough to end soon after the motion.
     pub time_constant: f32,
+    /// Largest deviation a single sample adds to the RMS level, m/s². Default 2 m/s² (4× the
+    /// tolerance): beyond it a sample says only "accelerating" (its own deviation still sets
+    /// its weight), so that the level falls back to the noise within about two seconds even
+    /// after a shock or a saturated reading of hundreds of m/s².
+    pub level_cap: f32,
 }
 
 impl Default for AccelerationGateSettings {
@@ -400,6 +405,7 @@ impl Default for AccelerationGateSettings {
             gravity: STANDARD_GRAVITY,
             acceleration_tolerance: 0.5,
             time_constant: 0.5,
+            level_cap: 2.0,
         }
     }
 }
@@ -493,7 +499,8 @@ impl AccelerationGate {
     pub(crate) fn update_magnitude(&mut self, dt: f32, magnitude: f32) -> AccelerationStatus {
         let s = &self.settings;
         let deviation = magnitude - s.gravity;
-        let square = deviation * deviation;
+        let capped = deviation.abs().min(s.level_cap.abs());
+        let square = capped * capped;
         let alpha = dt / (dt + s.time_constant.max(0.0));
         let mean_square = match self.mean_square {
             None => square,
@@ -654,5 +661,25 @@ mod tests {
                 .abs()
                 < 1e-6
         );
+    }
+
+    #[test]
+    fn a_saturated_burst_is_forgotten_within_two_seconds() {
+        let mut gate = AccelerationGate::new(AccelerationGateSettings::default());
+        let rest = Vec3::new(0.0, 0.0, -9.81);
+        for _ in 0..100 {
+            assert!(!gate.update(DT, rest).unwrap().accelerating);
+        }
+        // 2 s at ±16 g on every axis (|a| ≈ 272 m/s²).
+        for _ in 0..100 {
+            let st = gate.update(DT, Vec3::splat(156.9)).unwrap();
+            assert!(st.accelerating && st.weight < 1e-4);
+        }
+        let settled = (0..500)
+            .position(|_| !gate.update(DT, rest).unwrap().accelerating)
+            .expect("still accelerating 10 s after the burst");
+        // With the cap at 2 m/s² the level falls from 2 to the 0.5 m/s² tolerance in
+        // ln(16)·0.5 s ≈ 1.4 s; without it, from 262 m/s² in ≈ 6.3 s.
+        assert!(settled as f32 * DT < 2.0, "{settled} samples");
     }
 }

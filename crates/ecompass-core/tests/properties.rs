@@ -545,15 +545,17 @@ proptest! {
 // ---------------------------------------------------------------------------------------------
 // Estimators: no panic, finite output, rejected sample changes nothing
 
-/// Garbage for the eCompass: anything non-finite or zero, but finite components bounded to
-/// 10⁵ (see the ignored BUG test below for what larger ones do).
+/// Garbage for the eCompass: anything non-finite, zero or absurdly large, and wrong values of
+/// ordinary size (bounded to 10⁵, so that they are accepted and reach the filters).
 fn ecompass_input() -> impl Strategy<Value = (Vec3, Vec3)> {
     let acc = prop_oneof![
-        3 => bounded_vec3(10.0, 1.0e5),
+        2 => bounded_vec3(10.0, 1.0e5),
+        1 => any_vec3(10.0),
         2 => plausible_vec3(Vec3::new(0.0, 0.0, -9.8), 3.0),
     ];
     let mag = prop_oneof![
-        3 => bounded_vec3(50.0, 1.0e5),
+        2 => bounded_vec3(50.0, 1.0e5),
+        1 => any_vec3(50.0),
         2 => plausible_vec3(Vec3::new(20.0, 0.0, 45.0), 10.0),
     ];
     (acc, mag)
@@ -800,8 +802,6 @@ fn invalid_vec3(absurd: &'static [f32]) -> impl Strategy<Value = Vec3> {
 }
 
 const ABSURD: [f32; 4] = [f32::MAX, -f32::MAX, 1.0e19, -1.0e7];
-/// Absurd for the eCompass: NaN, ±∞ and zero only (larger finite values hit the BUG below).
-const NONE: [f32; 1] = [f32::NAN];
 
 fn invalid_burst(absurd: &'static [f32]) -> impl Strategy<Value = Vec<(Vec3, Vec3, Vec3)>> {
     // Each sample has at least one invalid sensor; the others may be fine.
@@ -891,7 +891,7 @@ proptest! {
     #![proptest_config(Config::with_cases(SIM_CASES))]
 
     #[test]
-    fn ecompass_recovers_within_5_s_after_invalid_input(seed in 0u64..1000, frame in any_frame(), garbage in invalid_burst(&NONE)) {
+    fn ecompass_recovers_within_5_s_after_invalid_input(seed in 0u64..1000, frame in any_frame(), garbage in invalid_burst(&ABSURD)) {
         let (samples, start) = recovery_data(seed, garbage.len(), frame);
         let (h, i, nf) = worst_after(&samples, start, &garbage, &mut ecompass_step(frame));
         recovery_report("ECompass invalid", garbage.len(), h, i);
@@ -921,13 +921,13 @@ proptest! {
 
 }
 
-// BUG: measured (12 cases each, bursts of 1–3 s at full scale on every axis, turntable 10°/s):
-// after 5 s of good data the eCompass is still ~15° off in heading (the magnetic gate holds
-// the heading it had), the EKF 9–91° in heading and 15–47° in inclination, the UKF up to 166°
-// in heading and 177° in inclination (upside down). The drivers refuse saturated samples
+// Bursts of 1–3 s at full scale on every axis while turning at 10°/s. The eCompass used to stay
+// ~15° off for more than 5 s: the acceleration gate's RMS level of | |a| − g | remembered
+// 260 m/s² deviations for ~6 s, keeping the tilt (hence the heading measurement) distrusted;
+// each sample's share of the level is now capped (`AccelerationGateSettings::level_cap`).
+// The EKF and UKF still do not recover (below). The drivers refuse saturated samples
 // (`Error::Overflow`), so behind them this cannot happen; a pipeline fed from logs can.
 #[test]
-#[ignore = "BUG/limitation in ecompass.rs/fusion (not ours to change): no recovery within 5 s after a saturated burst"]
 fn ecompass_recovers_within_5_s_after_saturation() {
     let mut runner = proptest::test_runner::TestRunner::new(Config::with_cases(SIM_CASES));
     runner
@@ -965,34 +965,37 @@ fn fusion_saturation_recovery<F: Fusion + 'static>(make: fn(FusionSettings) -> F
         .unwrap();
 }
 
-// BUG: see `ecompass_recovers_within_5_s_after_saturation`.
+// Known limitation, measured (12 cases, as above): 5 s after the burst the EKF is still 9–91°
+// off in heading and 15–47° in inclination — 1–3 s of ±2000°/s integrate to an arbitrary
+// attitude, and the innovation gates then distrust the (correct) measurements.
 #[test]
-#[ignore = "BUG/limitation in fusion (not ours to change): no recovery within 5 s after a saturated burst"]
+#[ignore = "known limitation of the EKF: no recovery within 5 s after a saturated burst"]
 fn ekf_recovers_within_5_s_after_saturation() {
     fusion_saturation_recovery(Ekf::new, "Ekf saturated");
 }
 
-// BUG: see `ecompass_recovers_within_5_s_after_saturation`.
+// Known limitation, as for the EKF: the UKF ends up to 166° off in heading and 177° in
+// inclination (upside down).
 #[test]
-#[ignore = "BUG/limitation in fusion (not ours to change): no recovery within 5 s after a saturated burst"]
+#[ignore = "known limitation of the UKF: no recovery within 5 s after a saturated burst"]
 fn ukf_recovers_within_5_s_after_saturation() {
     fusion_saturation_recovery(Ukf::new, "Ukf saturated");
 }
 
 // ---------------------------------------------------------------------------------------------
-// Known bugs in code this work may not change (reported; see the robustness note)
+// Regressions of bugs found here (fixed)
 
-/// BUG: `ECompass::update` accepts a finite but absurd accelerometer sample (here 10¹⁹ m/s²):
-/// the acceleration gate's mean square overflows to ∞, the heading filter's covariance turns
-/// NaN, and from then on every sample — good ones included — is rejected (`NotFinite`) or the
-/// state compares unequal to itself. Found by the `ecompass_update` fuzz target
-/// (`fuzz/regressions/ecompass_update/crash-a1e9…`). Expected: the sample is rejected (like
-/// the EKF/UKF's `OutOfRange` beyond 10⁵ m/s²) and the state is unchanged.
+/// Was a bug: `ECompass::update` accepted a finite but absurd accelerometer sample (here
+/// 10¹⁹ m/s²): the acceleration gate's mean square overflowed to ∞, the heading filter's
+/// covariance turned NaN, and from then on every sample — good ones included — was rejected
+/// (`NotFinite`). Found by the `ecompass_update` fuzz target
+/// (`fuzz/regressions/ecompass_update/crash-a1e9…`). Now such a sample is rejected
+/// (`OutOfRange`, like the EKF/UKF beyond 10⁵ m/s²) and the state is unchanged.
 #[test]
-fn bug_ecompass_huge_acceleration_poisons_the_filter() {
+fn ecompass_huge_acceleration_does_not_poison_the_filter() {
     let frame = Frame::Ned;
     let (samples, start) = recovery_data(3, 1, frame);
-    // BUG: one sample of 1e19 m/s² on one axis.
+    // One sample of 1e19 m/s² on one axis.
     let garbage = [(
         Vec3::ZERO,
         Vec3::new(1.0e19, 0.0, -9.8),
