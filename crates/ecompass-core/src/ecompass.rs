@@ -52,7 +52,8 @@
 //! long mean of |B| and of the dip, normalised by their noise; two time scales, 0.03 s and
 //! 0.1 s, against a 1 s baseline, so that a steady offset is ignored) watches for that:
 //!
-//! * while it is clearly above noise (3σ) the heading filter takes no magnetometer headings and
+//! * while it is clearly above noise (3σ) the heading filter takes no magnetometer headings
+//!   (during an established turn it predicts at the estimated rate: a short gap, not a hold) and
 //!   starts no manoeuvre, and if a manoeuvre started from rest within the last 8 samples it is
 //!   undone (rolled back like at a gate onset) — it was probably the magnet;
 //! * at rest, the start of a manoeuvre (the re-fit) is postponed by up to 2 samples unless the
@@ -235,7 +236,8 @@ const HISTORY: usize = 8;
 /// Measurements used by the re-fit.
 const REFIT: usize = 6;
 /// While the heading is held (no usable magnetometer), the turn-rate estimate decays to zero
-/// with this time constant, s: without a gyroscope nothing says the turn goes on.
+/// with this time constant, s: without a gyroscope nothing says the turn goes on. (Samples only
+/// the field-change test holds out do not decay the rate: see `HeadingFilter::step`.)
 const HOLD_RATE_TIME: f32 = 0.5;
 
 /// Time constant of the fast mean of |B| and of the dip in the field-change test, s (a magnet
@@ -260,6 +262,10 @@ const MAX_POSTPONE: u8 = 2;
 const MAX_SLOW_POSTPONE: u8 = 5;
 /// Slow manoeuvres are postponed only this long after the last manoeuvre started, s.
 const SETTLE_TIME: f32 = 2.0;
+/// A turn is established when its estimated rate is this many of its σ away from zero: then a
+/// sample that only the field-change test holds out is predicted at that rate (a short gap), not
+/// held with a decaying rate.
+const ESTABLISHED_TURN: f32 = 3.0;
 
 /// [`wrap_2pi`] without `fmodf` for the angles the filters produce (within (−2π, 4π)), and the
 /// general version otherwise. Bit for bit the same value: for `angle` in [2π, 4π) the
@@ -382,9 +388,11 @@ impl HeadingFilter {
     /// One step: predict by `dt`, update with `measurement = Some((heading, variance))`.
     ///
     /// `field_change`: the normalised change of |B| and dip, fast and slow ([`FieldChange`]).
-    /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used,
-    /// no manoeuvre is started, and one that started from rest within the last `HISTORY`
-    /// samples is undone. At rest (no manoeuvre for [`SETTLE_TIME`]) a manoeuvre that would
+    /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used
+    /// (during an established turn, [`ESTABLISHED_TURN`], the state is predicted at its turn
+    /// rate, which does not decay as in a gate hold), no
+    /// manoeuvre is started, and one that started from rest within the last `HISTORY` samples is
+    /// undone. At rest (no manoeuvre for [`SETTLE_TIME`]) a manoeuvre that would
     /// start now is postponed (holding meanwhile, so that the gate can catch a magnet first) by
     /// up to [`MAX_POSTPONE`] samples unless the slow field change is below
     /// [`FIELD_CHANGE_DOUBT`], and by up to [`MAX_SLOW_POSTPONE`] samples if its re-fitted rate
@@ -414,10 +422,17 @@ impl HeadingFilter {
         self.newest = (self.newest + 1) % HISTORY;
         self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
         self.past[self.newest] = (self.x, self.p);
+        // Holding without a measurement: the rate decays (a Gauss-Markov rate). Not while a
+        // turn is established and only the field-change test holds the sample out: that is a
+        // gap of a few samples (and 2–3 % of all samples are its false alarms), in which the
+        // turn goes on as estimated; decaying the rate there made every slow turn lag. A rate
+        // that is not clearly non-zero (at rest, or a "turn" a magnet began, which is undone
+        // above or at the gate's roll-back) still decays.
+        let turning = self.x[1] * self.x[1] > ESTABLISHED_TURN * ESTABLISHED_TURN * self.p[(1, 1)];
+        let held_out = suspect && measurement.is_some() && turning;
         let measurement = measurement.filter(|_| !suspect);
         let q = self.q_step[usize::from(self.manoeuvring)];
-        // Holding without a measurement: the rate decays (a Gauss-Markov rate).
-        let decay = if measurement.is_some() {
+        let decay = if measurement.is_some() || held_out {
             1.0
         } else {
             self.hold_decay
