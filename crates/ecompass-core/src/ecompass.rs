@@ -663,49 +663,77 @@ impl TiltFilter {
 /// magnet that appears within a tenth of a second and [`FIELD_CHANGE_SLOW_TIME`] for one that
 /// fades in over a second (more samples, less noise); the statistic is the larger of the two
 /// root-sum-squares over |B| and dip (≈ χ with 2 degrees of freedom under white noise).
+///
+/// Each mean starts as the plain average of the samples so far (its smoothing factor is at least
+/// `1/n` for the `n`-th sample) and the standard deviation of each difference is tracked from
+/// the weights the means actually give to past samples, not taken from their steady state: at
+/// start-up, and after [`FieldChange::settle`] made the baseline the fast mean, the baseline is
+/// still young and noisy, and the steady-state normalisation called that noise a change (in the
+/// main example from 0.12 s to 0.84 s without a break, holding the heading filter without
+/// measurements while it should converge on the turn).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct FieldChange {
     /// Fast, slow and long means of `[|B| µT, dip rad]`; `None` before the first sample.
     means: Option<[[f32; 2]; 3]>,
-    /// Smoothing factors of the fast, slow and long mean per sample.
+    /// Smoothing factors of the fast, slow and long mean per sample (steady state).
     alpha: [f32; 3],
-    /// Standard deviation of `fast − long` and of `slow − long` for unit white noise.
-    unit_sigma: [f32; 2],
+    /// Sums over past samples of the products of the means' weights, for unit white noise:
+    /// `[fast², slow², long², fast·long, slow·long]`.
+    weights: [f32; 5],
+    /// Samples averaged into the baseline since the start or the last settle (saturating).
+    samples: u16,
 }
 
 impl FieldChange {
     fn new(dt: f32) -> Self {
-        let alpha = [
-            dt / (dt + FIELD_CHANGE_FAST_TIME),
-            dt / (dt + FIELD_CHANGE_SLOW_TIME),
-            dt / (dt + FIELD_CHANGE_LONG_TIME),
-        ];
-        // var(short) + var(long) − 2 cov(short, long) of two exponential means of white noise.
-        let b = alpha[2];
-        let sigma = |a: f32| {
-            let var = a / (2.0 - a) + b / (2.0 - b) - 2.0 * a * b / (a + b - a * b);
-            libm::sqrtf(var.max(f32::MIN_POSITIVE))
-        };
         Self {
             means: None,
-            alpha,
-            unit_sigma: [sigma(alpha[0]), sigma(alpha[1])],
+            alpha: [
+                dt / (dt + FIELD_CHANGE_FAST_TIME),
+                dt / (dt + FIELD_CHANGE_SLOW_TIME),
+                dt / (dt + FIELD_CHANGE_LONG_TIME),
+            ],
+            weights: [1.0; 5],
+            samples: 0,
         }
     }
 
     /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
     fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
         let Some(means) = self.means.as_mut() else {
+            // Every mean is this one sample (weight 1).
             self.means = Some([value; 3]);
+            self.weights = [1.0; 5];
+            self.samples = 1;
             return [0.0; 2];
         };
-        for (mean, alpha) in means.iter_mut().zip(self.alpha) {
+        self.samples = self.samples.saturating_add(1);
+        // While young, a mean is the plain average of what it has seen.
+        let young = 1.0 / f32::from(self.samples);
+        let alpha = self.alpha.map(|a| a.max(young));
+        for (mean, a) in means.iter_mut().zip(alpha) {
             for i in 0..2 {
-                mean[i] += alpha * (value[i] - mean[i]);
+                mean[i] += a * (value[i] - mean[i]);
             }
         }
+        // Each update scales the old weights by (1 − a) and gives the new sample the weight a.
+        let keep = alpha.map(|a| 1.0 - a);
+        let [ff, ss, ll, fl, sl] = self.weights;
+        self.weights = [
+            keep[0] * keep[0] * ff + alpha[0] * alpha[0],
+            keep[1] * keep[1] * ss + alpha[1] * alpha[1],
+            keep[2] * keep[2] * ll + alpha[2] * alpha[2],
+            keep[0] * keep[2] * fl + alpha[0] * alpha[2],
+            keep[1] * keep[2] * sl + alpha[1] * alpha[2],
+        ];
+        let [ff, ss, ll, fl, sl] = self.weights;
+        // var(short − long) = Σ (w_short − w_long)² for unit white noise.
+        let unit_sigma = [
+            libm::sqrtf((ff + ll - 2.0 * fl).max(f32::MIN_POSITIVE)),
+            libm::sqrtf((ss + ll - 2.0 * sl).max(f32::MIN_POSITIVE)),
+        ];
         let mut squares = [0.0f32; 2];
-        for ((short, unit), square) in means[..2].iter().zip(self.unit_sigma).zip(&mut squares) {
+        for ((short, unit), square) in means[..2].iter().zip(unit_sigma).zip(&mut squares) {
             for i in 0..2 {
                 let z = (short[i] - means[2][i]) / (sigma[i] * unit).max(f32::MIN_POSITIVE);
                 *square += z * z;
@@ -720,6 +748,11 @@ impl FieldChange {
         if let Some(means) = self.means.as_mut() {
             means[1] = means[0];
             means[2] = means[0];
+            // All three means now weigh the past as the fast one does; the baseline goes on as
+            // the average of as many samples as the fast mean effectively holds.
+            let ff = self.weights[0];
+            self.weights = [ff; 5];
+            self.samples = (1.0 / ff) as u16;
         }
     }
 }
