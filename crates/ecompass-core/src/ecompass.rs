@@ -1170,6 +1170,67 @@ mod tests {
         assert!(late_rate < 2.0 * rate + 0.01, "{late_rate} vs {rate}");
     }
 
+    /// From the first sample on (a young baseline) and right after a settle, the field-change
+    /// statistic is as normalised as in its steady state: over many fresh starts, the first
+    /// second (50 samples) has E[χ²] ≈ 2 and few false alarms.
+    #[test]
+    fn field_change_is_normalised_from_the_first_sample() {
+        let dt = 0.02;
+        let sigma = [0.5, 0.011];
+        let mut state = 11u32;
+        let (mut sum, mut over, mut n) = (0.0f32, 0u32, 0u32);
+        let (mut settled_sum, mut settled_n) = (0.0f32, 0u32);
+        for _ in 0..1000 {
+            let mut fc = FieldChange::new(dt);
+            let draw = |state: &mut u32| {
+                [
+                    50.0 + sigma[0] * gaussian(state),
+                    1.15 + sigma[1] * gaussian(state),
+                ]
+            };
+            fc.update(draw(&mut state), sigma);
+            for _ in 0..50 {
+                let z = fc.update(draw(&mut state), sigma);
+                sum += z[0] * z[0] + z[1] * z[1];
+                n += 2;
+                if z[0].max(z[1]) > FIELD_CHANGE_THRESHOLD {
+                    over += 1;
+                }
+            }
+            // The gate held the heading for a while (the field sat 3 µT lower); it is over.
+            for _ in 0..20 {
+                let mut v = draw(&mut state);
+                v[0] -= 3.0;
+                fc.update(v, sigma);
+                fc.settle();
+            }
+            for _ in 0..50 {
+                let mut v = draw(&mut state);
+                v[0] -= 3.0;
+                let z = fc.update(v, sigma);
+                settled_sum += z[0] * z[0] + z[1] * z[1];
+                settled_n += 2;
+            }
+        }
+        let mean_square = sum / n as f32;
+        let rate = over as f32 / (n / 2) as f32;
+        let settled = settled_sum / settled_n as f32;
+        std::println!(
+            "first second: E[χ²] {mean_square:.2}, alarms {:.2} %; after a settle: E[χ²] \
+             {settled:.2}",
+            100.0 * rate
+        );
+        assert!(
+            (mean_square - 2.0).abs() < 0.3,
+            "first second: E[χ²] {mean_square}"
+        );
+        assert!(rate < 0.03, "first second: false alarms in {rate}");
+        assert!(
+            (settled - 2.0).abs() < 0.3,
+            "after a settle: E[χ²] {settled}"
+        );
+    }
+
     /// The composed quaternion is the one `EulerAngles::to_quat` gives (to f32 rounding), also
     /// upside down and at pitch ±90°.
     #[test]
