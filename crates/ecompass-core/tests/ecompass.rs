@@ -545,3 +545,98 @@ fn a_given_reference_catches_a_magnet_present_at_start_up() {
             / 150.0
     );
 }
+
+/// A slow turn on a wobbling table with the small errors a real calibration leaves (the main
+/// example's stage 3, `examples/ecompass.rs`): 5°/s for a full circle, roll and pitch wobbling
+/// ±8° at 0.13 and 0.21 Hz; after calibration the magnetometer still has 0.14 µT of hard iron and
+/// up to 0.15 % of soft iron (heading error of the residuals alone 0.19° RMS; the example's
+/// streamed calibration leaves 0.21°). The residuals move |B| and the dip a little with the
+/// orientation; the field-change test of the magnet-onset protection must not turn that, or its
+/// own false alarms, into lag.
+///
+/// Regression: with the protection as first merged, every sample the field-change test flagged
+/// (2–3 % of the samples, false alarms at the noise level, and every sample of the first ≈ 0.7 s,
+/// where its young baseline was normalised as a settled one) was held like a gate hold, with the
+/// turn rate decaying, and the heading lagged the turn: RMS 0.37° (worst run 0.42°) and
+/// |err| ≤ 2σ in 84 % of the samples here, against 0.27° (0.28°) and 95.5 % before the
+/// protection. The σ does not include the calibration residuals, hence less than at rest.
+#[test]
+fn a_slow_wobbling_turn_with_calibration_residuals_does_not_lag() {
+    use glam::DMat3;
+    // FRD body axes (NED's body frame), µT and a dimensionless matrix.
+    let residual_hard_iron = DVec3::new(0.05, -0.12, -0.04);
+    let residual_soft_iron = DMat3::from_cols(
+        DVec3::new(1.0010, 0.0005, -0.0004),
+        DVec3::new(0.0005, 0.9985, 0.0008),
+        DVec3::new(-0.0004, 0.0008, 1.0005),
+    );
+    let motion = Motion::Turntable {
+        initial_heading: 0.0,
+        rate: 5f64.to_radians(),
+        roll: 0.0,
+        pitch: 0.0,
+        wobble: 8f64.to_radians(),
+    };
+    let (mut square_sum, mut within, mut total) = (0.0f64, 0.0f64, 0usize);
+    let mut worst_rms = 0.0f64;
+    for (frame, seed) in [
+        (Frame::Ned, 21),
+        (Frame::Enu, 22),
+        (Frame::Ned, 23),
+        (Frame::Enu, 24),
+    ] {
+        // The same device in both frames: the residuals above are in FRD body axes; FLU flips y
+        // and z.
+        let flu = DMat3::from_diagonal(DVec3::new(1.0, -1.0, -1.0));
+        let (residual_hard_iron, residual_soft_iron) = match frame {
+            Frame::Ned => (residual_hard_iron, residual_soft_iron),
+            Frame::Enu => (flu * residual_hard_iron, flu * residual_soft_iron * flu),
+        };
+        let mut cfg = config(frame, motion.clone(), 72.0, seed);
+        cfg.mag.hard_iron = residual_hard_iron;
+        cfg.mag.soft_iron = residual_soft_iron;
+        let r = run(&cfg);
+        // From 1 s on, as the example (the filter and the learned reference settle).
+        let idx = r.idx(1.0, 72.0);
+        let rms = Run::rms(&r.err, &idx);
+        let honest = r.within_2_sigma(&idx);
+        // What the residuals alone do to the heading: the same poses, noise-free readings.
+        let floor = {
+            let e: Vec<f64> = r
+                .samples
+                .iter()
+                .filter(|s| s.time >= 1.0)
+                .map(|s| {
+                    let mag =
+                        (residual_soft_iron * s.truth.field_body + residual_hard_iron).as_vec3();
+                    let h =
+                        tilt_compensated_heading(s.truth.specific_force.as_vec3(), mag).unwrap();
+                    angle_diff(h, s.truth.magnetic_heading as f32).to_degrees() as f64
+                })
+                .collect();
+            (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt()
+        };
+        println!(
+            "slow wobbling turn {frame:?} seed {seed}: RMS {rms:.3}° (raw {:.2}°, residuals \
+             alone {floor:.3}°), max {:.2}°; |err| ≤ 2σ in {:.1} %; magnetic alarms {}",
+            Run::rms(&r.raw, &idx),
+            Run::max_abs(&r.err, &idx),
+            100.0 * honest,
+            r.mag_flag.iter().filter(|&&f| f).count()
+        );
+        square_sum += rms * rms * idx.len() as f64;
+        within += honest * idx.len() as f64;
+        total += idx.len();
+        worst_rms = worst_rms.max(rms);
+        assert!(!r.mag_flag.iter().any(|&f| f), "false magnetic alarm");
+    }
+    let rms = (square_sum / total as f64).sqrt();
+    let honest = within / total as f64;
+    println!(
+        "slow wobbling turn: RMS {rms:.3}° (worst run {worst_rms:.3}°); |err| ≤ 2σ in {:.1} %",
+        100.0 * honest
+    );
+    assert!(rms <= 0.3, "RMS {rms}°");
+    assert!(worst_rms <= 0.32, "worst run {worst_rms}°");
+    assert!(honest >= 0.9, "σ honest in {honest}");
+}
