@@ -682,6 +682,11 @@ struct FieldChange {
     weights: [f32; 5],
     /// Samples averaged into the baseline since the start or the last settle (saturating).
     samples: u16,
+    /// Standard deviation of `fast − long` and of `slow − long` for unit white noise.
+    unit_sigma: [f32; 2],
+    /// The weights have reached their steady state (an update leaves them unchanged to the
+    /// bit): from then on `alpha` and `unit_sigma` are constants and are not recomputed.
+    steady: bool,
 }
 
 impl FieldChange {
@@ -695,6 +700,8 @@ impl FieldChange {
             ],
             weights: [1.0; 5],
             samples: 0,
+            unit_sigma: [1.0; 2],
+            steady: false,
         }
     }
 
@@ -707,31 +714,40 @@ impl FieldChange {
             self.samples = 1;
             return [0.0; 2];
         };
-        self.samples = self.samples.saturating_add(1);
-        // While young, a mean is the plain average of what it has seen.
-        let young = 1.0 / f32::from(self.samples);
-        let alpha = self.alpha.map(|a| a.max(young));
+        let alpha = if self.steady {
+            self.alpha
+        } else {
+            self.samples = self.samples.saturating_add(1);
+            // While young, a mean is the plain average of what it has seen.
+            let young = 1.0 / f32::from(self.samples);
+            let alpha = self.alpha.map(|a| a.max(young));
+            // Each update scales the old weights by (1 − a) and gives the new sample the
+            // weight a.
+            let keep = alpha.map(|a| 1.0 - a);
+            let [ff, ss, ll, fl, sl] = self.weights;
+            let weights = [
+                keep[0] * keep[0] * ff + alpha[0] * alpha[0],
+                keep[1] * keep[1] * ss + alpha[1] * alpha[1],
+                keep[2] * keep[2] * ll + alpha[2] * alpha[2],
+                keep[0] * keep[2] * fl + alpha[0] * alpha[2],
+                keep[1] * keep[2] * sl + alpha[1] * alpha[2],
+            ];
+            self.steady = weights == self.weights && alpha == self.alpha;
+            self.weights = weights;
+            let [ff, ss, ll, fl, sl] = weights;
+            // var(short − long) = Σ (w_short − w_long)² for unit white noise.
+            self.unit_sigma = [
+                libm::sqrtf((ff + ll - 2.0 * fl).max(f32::MIN_POSITIVE)),
+                libm::sqrtf((ss + ll - 2.0 * sl).max(f32::MIN_POSITIVE)),
+            ];
+            alpha
+        };
         for (mean, a) in means.iter_mut().zip(alpha) {
             for i in 0..2 {
                 mean[i] += a * (value[i] - mean[i]);
             }
         }
-        // Each update scales the old weights by (1 − a) and gives the new sample the weight a.
-        let keep = alpha.map(|a| 1.0 - a);
-        let [ff, ss, ll, fl, sl] = self.weights;
-        self.weights = [
-            keep[0] * keep[0] * ff + alpha[0] * alpha[0],
-            keep[1] * keep[1] * ss + alpha[1] * alpha[1],
-            keep[2] * keep[2] * ll + alpha[2] * alpha[2],
-            keep[0] * keep[2] * fl + alpha[0] * alpha[2],
-            keep[1] * keep[2] * sl + alpha[1] * alpha[2],
-        ];
-        let [ff, ss, ll, fl, sl] = self.weights;
-        // var(short − long) = Σ (w_short − w_long)² for unit white noise.
-        let unit_sigma = [
-            libm::sqrtf((ff + ll - 2.0 * fl).max(f32::MIN_POSITIVE)),
-            libm::sqrtf((ss + ll - 2.0 * sl).max(f32::MIN_POSITIVE)),
-        ];
+        let unit_sigma = self.unit_sigma;
         let mut squares = [0.0f32; 2];
         for ((short, unit), square) in means[..2].iter().zip(unit_sigma).zip(&mut squares) {
             for i in 0..2 {
@@ -753,6 +769,7 @@ impl FieldChange {
             let ff = self.weights[0];
             self.weights = [ff; 5];
             self.samples = (1.0 / ff) as u16;
+            self.steady = false;
         }
     }
 }
