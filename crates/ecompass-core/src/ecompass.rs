@@ -390,10 +390,9 @@ impl HeadingFilter {
     /// `field_change`: the normalised change of |B| and dip, fast and slow ([`FieldChange`]).
     /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used
     /// (during an established turn, [`ESTABLISHED_TURN`], the state is predicted at its turn
-    /// rate, which does not decay as in a gate hold), no
-    /// manoeuvre is started, and one that started from rest within the last `HISTORY` samples is
-    /// undone. At rest (no manoeuvre for [`SETTLE_TIME`]) a manoeuvre that would
-    /// start now is postponed (holding meanwhile, so that the gate can catch a magnet first) by
+    /// rate, which does not decay as in a gate hold), no manoeuvre is started, and one that
+    /// started from rest within the last `HISTORY` samples is undone. At rest (no manoeuvre for
+    /// [`SETTLE_TIME`]) a manoeuvre that would start now is postponed (holding meanwhile, so that the gate can catch a magnet first) by
     /// up to [`MAX_POSTPONE`] samples unless the slow field change is below
     /// [`FIELD_CHANGE_DOUBT`], and by up to [`MAX_SLOW_POSTPONE`] samples if its re-fitted rate
     /// is slow.
