@@ -52,7 +52,8 @@
 //! long mean of |B| and of the dip, normalised by their noise; two time scales, 0.03 s and
 //! 0.1 s, against a 1 s baseline, so that a steady offset is ignored) watches for that:
 //!
-//! * while it is clearly above noise (3σ) the heading filter takes no magnetometer headings and
+//! * while it is clearly above noise (3σ) the heading filter takes no magnetometer headings
+//!   (during an established turn it predicts at the estimated rate: a short gap, not a hold) and
 //!   starts no manoeuvre, and if a manoeuvre started from rest within the last 8 samples it is
 //!   undone (rolled back like at a gate onset) — it was probably the magnet;
 //! * at rest, the start of a manoeuvre (the re-fit) is postponed by up to 2 samples unless the
@@ -235,7 +236,8 @@ const HISTORY: usize = 8;
 /// Measurements used by the re-fit.
 const REFIT: usize = 6;
 /// While the heading is held (no usable magnetometer), the turn-rate estimate decays to zero
-/// with this time constant, s: without a gyroscope nothing says the turn goes on.
+/// with this time constant, s: without a gyroscope nothing says the turn goes on. (Samples only
+/// the field-change test holds out do not decay the rate: see `HeadingFilter::step`.)
 const HOLD_RATE_TIME: f32 = 0.5;
 
 /// Time constant of the fast mean of |B| and of the dip in the field-change test, s (a magnet
@@ -260,6 +262,10 @@ const MAX_POSTPONE: u8 = 2;
 const MAX_SLOW_POSTPONE: u8 = 5;
 /// Slow manoeuvres are postponed only this long after the last manoeuvre started, s.
 const SETTLE_TIME: f32 = 2.0;
+/// A turn is established when its estimated rate is this many of its σ away from zero: then a
+/// sample that only the field-change test holds out is predicted at that rate (a short gap), not
+/// held with a decaying rate.
+const ESTABLISHED_TURN: f32 = 3.0;
 
 /// [`wrap_2pi`] without `fmodf` for the angles the filters produce (within (−2π, 4π)), and the
 /// general version otherwise. Bit for bit the same value: for `angle` in [2π, 4π) the
@@ -382,10 +388,11 @@ impl HeadingFilter {
     /// One step: predict by `dt`, update with `measurement = Some((heading, variance))`.
     ///
     /// `field_change`: the normalised change of |B| and dip, fast and slow ([`FieldChange`]).
-    /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used,
-    /// no manoeuvre is started, and one that started from rest within the last `HISTORY`
-    /// samples is undone. At rest (no manoeuvre for [`SETTLE_TIME`]) a manoeuvre that would
-    /// start now is postponed (holding meanwhile, so that the gate can catch a magnet first) by
+    /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used
+    /// (during an established turn, [`ESTABLISHED_TURN`], the state is predicted at its turn
+    /// rate, which does not decay as in a gate hold), no manoeuvre is started, and one that
+    /// started from rest within the last `HISTORY` samples is undone. At rest (no manoeuvre for
+    /// [`SETTLE_TIME`]) a manoeuvre that would start now is postponed (holding meanwhile, so that the gate can catch a magnet first) by
     /// up to [`MAX_POSTPONE`] samples unless the slow field change is below
     /// [`FIELD_CHANGE_DOUBT`], and by up to [`MAX_SLOW_POSTPONE`] samples if its re-fitted rate
     /// is slow.
@@ -414,10 +421,17 @@ impl HeadingFilter {
         self.newest = (self.newest + 1) % HISTORY;
         self.history[self.newest] = measurement.unwrap_or((0.0, 0.0));
         self.past[self.newest] = (self.x, self.p);
+        // Holding without a measurement: the rate decays (a Gauss-Markov rate). Not while a
+        // turn is established and only the field-change test holds the sample out: that is a
+        // gap of a few samples (and 2–3 % of all samples are its false alarms), in which the
+        // turn goes on as estimated; decaying the rate there made every slow turn lag. A rate
+        // that is not clearly non-zero (at rest, or a "turn" a magnet began, which is undone
+        // above or at the gate's roll-back) still decays.
+        let turning = self.x[1] * self.x[1] > ESTABLISHED_TURN * ESTABLISHED_TURN * self.p[(1, 1)];
+        let held_out = suspect && measurement.is_some() && turning;
         let measurement = measurement.filter(|_| !suspect);
         let q = self.q_step[usize::from(self.manoeuvring)];
-        // Holding without a measurement: the rate decays (a Gauss-Markov rate).
-        let decay = if measurement.is_some() {
+        let decay = if measurement.is_some() || held_out {
             1.0
         } else {
             self.hold_decay
@@ -648,49 +662,93 @@ impl TiltFilter {
 /// magnet that appears within a tenth of a second and [`FIELD_CHANGE_SLOW_TIME`] for one that
 /// fades in over a second (more samples, less noise); the statistic is the larger of the two
 /// root-sum-squares over |B| and dip (≈ χ with 2 degrees of freedom under white noise).
+///
+/// Each mean starts as the plain average of the samples so far (its smoothing factor is at least
+/// `1/n` for the `n`-th sample) and the standard deviation of each difference is tracked from
+/// the weights the means actually give to past samples, not taken from their steady state: at
+/// start-up, and after [`FieldChange::settle`] made the baseline the fast mean, the baseline is
+/// still young and noisy, and the steady-state normalisation called that noise a change (in the
+/// main example from 0.12 s to 0.84 s without a break, holding the heading filter without
+/// measurements while it should converge on the turn).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct FieldChange {
     /// Fast, slow and long means of `[|B| µT, dip rad]`; `None` before the first sample.
     means: Option<[[f32; 2]; 3]>,
-    /// Smoothing factors of the fast, slow and long mean per sample.
+    /// Smoothing factors of the fast, slow and long mean per sample (steady state).
     alpha: [f32; 3],
+    /// Sums over past samples of the products of the means' weights, for unit white noise:
+    /// `[fast², slow², long², fast·long, slow·long]`.
+    weights: [f32; 5],
+    /// Samples averaged into the baseline since the start or the last settle (saturating).
+    samples: u16,
     /// Standard deviation of `fast − long` and of `slow − long` for unit white noise.
     unit_sigma: [f32; 2],
+    /// The weights have reached their steady state (an update leaves them unchanged to the
+    /// bit): from then on `alpha` and `unit_sigma` are constants and are not recomputed.
+    steady: bool,
 }
 
 impl FieldChange {
     fn new(dt: f32) -> Self {
-        let alpha = [
-            dt / (dt + FIELD_CHANGE_FAST_TIME),
-            dt / (dt + FIELD_CHANGE_SLOW_TIME),
-            dt / (dt + FIELD_CHANGE_LONG_TIME),
-        ];
-        // var(short) + var(long) − 2 cov(short, long) of two exponential means of white noise.
-        let b = alpha[2];
-        let sigma = |a: f32| {
-            let var = a / (2.0 - a) + b / (2.0 - b) - 2.0 * a * b / (a + b - a * b);
-            libm::sqrtf(var.max(f32::MIN_POSITIVE))
-        };
         Self {
             means: None,
-            alpha,
-            unit_sigma: [sigma(alpha[0]), sigma(alpha[1])],
+            alpha: [
+                dt / (dt + FIELD_CHANGE_FAST_TIME),
+                dt / (dt + FIELD_CHANGE_SLOW_TIME),
+                dt / (dt + FIELD_CHANGE_LONG_TIME),
+            ],
+            weights: [1.0; 5],
+            samples: 0,
+            unit_sigma: [1.0; 2],
+            steady: false,
         }
     }
 
     /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
     fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
         let Some(means) = self.means.as_mut() else {
+            // Every mean is this one sample (weight 1).
             self.means = Some([value; 3]);
+            self.weights = [1.0; 5];
+            self.samples = 1;
             return [0.0; 2];
         };
-        for (mean, alpha) in means.iter_mut().zip(self.alpha) {
+        let alpha = if self.steady {
+            self.alpha
+        } else {
+            self.samples = self.samples.saturating_add(1);
+            // While young, a mean is the plain average of what it has seen.
+            let young = 1.0 / f32::from(self.samples);
+            let alpha = self.alpha.map(|a| a.max(young));
+            // Each update scales the old weights by (1 − a) and gives the new sample the
+            // weight a.
+            let keep = alpha.map(|a| 1.0 - a);
+            let [ff, ss, ll, fl, sl] = self.weights;
+            let weights = [
+                keep[0] * keep[0] * ff + alpha[0] * alpha[0],
+                keep[1] * keep[1] * ss + alpha[1] * alpha[1],
+                keep[2] * keep[2] * ll + alpha[2] * alpha[2],
+                keep[0] * keep[2] * fl + alpha[0] * alpha[2],
+                keep[1] * keep[2] * sl + alpha[1] * alpha[2],
+            ];
+            self.steady = weights == self.weights && alpha == self.alpha;
+            self.weights = weights;
+            let [ff, ss, ll, fl, sl] = weights;
+            // var(short − long) = Σ (w_short − w_long)² for unit white noise.
+            self.unit_sigma = [
+                libm::sqrtf((ff + ll - 2.0 * fl).max(f32::MIN_POSITIVE)),
+                libm::sqrtf((ss + ll - 2.0 * sl).max(f32::MIN_POSITIVE)),
+            ];
+            alpha
+        };
+        for (mean, a) in means.iter_mut().zip(alpha) {
             for i in 0..2 {
-                mean[i] += alpha * (value[i] - mean[i]);
+                mean[i] += a * (value[i] - mean[i]);
             }
         }
+        let unit_sigma = self.unit_sigma;
         let mut squares = [0.0f32; 2];
-        for ((short, unit), square) in means[..2].iter().zip(self.unit_sigma).zip(&mut squares) {
+        for ((short, unit), square) in means[..2].iter().zip(unit_sigma).zip(&mut squares) {
             for i in 0..2 {
                 let z = (short[i] - means[2][i]) / (sigma[i] * unit).max(f32::MIN_POSITIVE);
                 *square += z * z;
@@ -705,6 +763,12 @@ impl FieldChange {
         if let Some(means) = self.means.as_mut() {
             means[1] = means[0];
             means[2] = means[0];
+            // All three means now weigh the past as the fast one does; the baseline goes on as
+            // the average of as many samples as the fast mean effectively holds.
+            let ff = self.weights[0];
+            self.weights = [ff; 5];
+            self.samples = (1.0 / ff) as u16;
+            self.steady = false;
         }
     }
 }
@@ -1120,6 +1184,67 @@ mod tests {
         }
         let late_rate = late_over as f32 / 300.0;
         assert!(late_rate < 2.0 * rate + 0.01, "{late_rate} vs {rate}");
+    }
+
+    /// From the first sample on (a young baseline) and right after a settle, the field-change
+    /// statistic is as normalised as in its steady state: over many fresh starts, the first
+    /// second (50 samples) has E[χ²] ≈ 2 and few false alarms.
+    #[test]
+    fn field_change_is_normalised_from_the_first_sample() {
+        let dt = 0.02;
+        let sigma = [0.5, 0.011];
+        let mut state = 11u32;
+        let (mut sum, mut over, mut n) = (0.0f32, 0u32, 0u32);
+        let (mut settled_sum, mut settled_n) = (0.0f32, 0u32);
+        for _ in 0..1000 {
+            let mut fc = FieldChange::new(dt);
+            let draw = |state: &mut u32| {
+                [
+                    50.0 + sigma[0] * gaussian(state),
+                    1.15 + sigma[1] * gaussian(state),
+                ]
+            };
+            fc.update(draw(&mut state), sigma);
+            for _ in 0..50 {
+                let z = fc.update(draw(&mut state), sigma);
+                sum += z[0] * z[0] + z[1] * z[1];
+                n += 2;
+                if z[0].max(z[1]) > FIELD_CHANGE_THRESHOLD {
+                    over += 1;
+                }
+            }
+            // The gate held the heading for a while (the field sat 3 µT lower); it is over.
+            for _ in 0..20 {
+                let mut v = draw(&mut state);
+                v[0] -= 3.0;
+                fc.update(v, sigma);
+                fc.settle();
+            }
+            for _ in 0..50 {
+                let mut v = draw(&mut state);
+                v[0] -= 3.0;
+                let z = fc.update(v, sigma);
+                settled_sum += z[0] * z[0] + z[1] * z[1];
+                settled_n += 2;
+            }
+        }
+        let mean_square = sum / n as f32;
+        let rate = over as f32 / (n / 2) as f32;
+        let settled = settled_sum / settled_n as f32;
+        std::println!(
+            "first second: E[χ²] {mean_square:.2}, alarms {:.2} %; after a settle: E[χ²] \
+             {settled:.2}",
+            100.0 * rate
+        );
+        assert!(
+            (mean_square - 2.0).abs() < 0.3,
+            "first second: E[χ²] {mean_square}"
+        );
+        assert!(rate < 0.03, "first second: false alarms in {rate}");
+        assert!(
+            (settled - 2.0).abs() < 0.3,
+            "after a settle: E[χ²] {settled}"
+        );
     }
 
     /// The composed quaternion is the one `EulerAngles::to_quat` gives (to f32 rounding), also
