@@ -1,0 +1,113 @@
+//! Times `Ekf::update` (9-D) over a recorded log: ns per sample, best of 5 passes.
+//!
+//! ```sh
+//! cargo build --release -p ecompass-core --example fusion_time
+//! target/release/examples/fusion_time /tmp/broad02.f32        # also: ... ukf, ... ekf 6d
+//! ```
+//!
+//! The log is raw little-endian f32, 9 per row: gyroscope xyz (rad/s), accelerometer xyz
+//! (m/s²), magnetometer xyz (µT), ENU body frame, sampled at 2000/7 Hz (a BROAD trial dump).
+//! With `check` as the last argument it also prints a checksum of the estimates, to compare
+//! two builds' outputs bit for bit.
+use ecompass_core::conventions::Frame;
+use ecompass_core::fusion::{Ekf, Fusion, FusionSettings, Ukf};
+use glam::Vec3;
+use std::hint::black_box;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let path = args.first().map_or("/tmp/broad02.f32", String::as_str);
+    let filter = args.get(1).map_or("ekf", String::as_str);
+    let six_d = args.iter().any(|a| a == "6d");
+    let check = args.iter().any(|a| a == "check");
+    // `once`: one pass only (for callgrind / perf).
+    let passes = if args.iter().any(|a| a == "once") {
+        1
+    } else {
+        5
+    };
+    let bytes = std::fs::read(path).expect("read the log");
+    let values: Vec<f32> = bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    let rows: Vec<(Vec3, Vec3, Vec3)> = values
+        .chunks_exact(9)
+        .map(|r| {
+            (
+                Vec3::new(r[0], r[1], r[2]),
+                Vec3::new(r[3], r[4], r[5]),
+                Vec3::new(r[6], r[7], r[8]),
+            )
+        })
+        .collect();
+    let settings = FusionSettings::new(2000.0 / 7.0, Frame::Enu);
+    let make = || -> Box<dyn Fusion> {
+        match filter {
+            "ukf" => Box::new(Ukf::new(settings)),
+            _ => Box::new(Ekf::new(settings)),
+        }
+    };
+    if check {
+        // Everything the filter reports after each sample, bit for bit.
+        let (mut hash, mut sum) = (0u64, 0f64);
+        let mut mix = |v: f32| {
+            hash = (hash.rotate_left(5) ^ u64::from(v.to_bits())).wrapping_mul(0x100_0000_01b3);
+            sum += f64::from(v);
+        };
+        let mut ekf = Ekf::new(settings);
+        let mut ukf = Ukf::new(settings);
+        for &(g, a, m) in &rows {
+            let mag = (!six_d).then_some(m);
+            let e = if filter == "ukf" {
+                ukf.update(g, a, mag)
+            } else {
+                ekf.update(g, a, mag)
+            };
+            if let Ok(e) = e {
+                let q = e.quaternion;
+                let b = e.gyro_bias;
+                for v in [q.w, q.x, q.y, q.z, b.x, b.y, b.z] {
+                    mix(v);
+                }
+                for v in [e.heading_sigma, e.inclination_sigma] {
+                    mix(v);
+                }
+                let u = &e.euler;
+                for v in [u.roll, u.pitch, u.yaw] {
+                    mix(v);
+                }
+                mix(f32::from(
+                    u8::from(e.rest)
+                        | u8::from(e.mag_disturbed) << 1
+                        | u8::from(e.accelerating) << 2,
+                ));
+                if filter != "ukf" {
+                    for v in ekf.covariance().iter() {
+                        mix(*v);
+                    }
+                }
+            } else {
+                mix(-1.0);
+            }
+        }
+        println!("checksum {hash:016x} sum {sum:.9}");
+    }
+    let mut best = f64::INFINITY;
+    for _ in 0..passes {
+        let mut f = make();
+        let start = Instant::now();
+        for &(g, a, m) in &rows {
+            let mag = (!six_d).then_some(m);
+            black_box(f.update(black_box(g), black_box(a), mag).ok());
+        }
+        let ns = start.elapsed().as_secs_f64() * 1e9 / rows.len() as f64;
+        best = best.min(ns);
+    }
+    println!(
+        "{filter}{}: {best:.1} ns/sample (best of {passes}, {} rows)",
+        if six_d { " 6d" } else { "" },
+        rows.len()
+    );
+}
