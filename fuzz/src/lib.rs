@@ -267,7 +267,7 @@ fn check_estimate(e: &Estimate) {
         "not unit: {:?}",
         e.quaternion
     );
-    assert!(e.euler.roll.is_finite() && e.euler.pitch.is_finite() && e.euler.yaw.is_finite());
+    assert!(e.euler().roll.is_finite() && e.euler().pitch.is_finite() && e.euler().yaw.is_finite());
     assert!(e.heading_sigma.is_finite() && e.inclination_sigma.is_finite());
     assert_finite_vec(e.gyro_bias, "gyro bias");
 }

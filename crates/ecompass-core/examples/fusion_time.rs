@@ -74,7 +74,7 @@ fn main() {
                 for v in [e.heading_sigma, e.inclination_sigma] {
                     mix(v);
                 }
-                let u = &e.euler;
+                let u = &e.euler();
                 for v in [u.roll, u.pitch, u.yaw] {
                     mix(v);
                 }

@@ -381,9 +381,9 @@ fn finite(e: &Estimate) -> bool {
         && e.gyro_bias.is_finite()
         && e.heading_sigma.is_finite()
         && e.inclination_sigma.is_finite()
-        && e.euler.roll.is_finite()
-        && e.euler.pitch.is_finite()
-        && e.euler.yaw.is_finite()
+        && e.euler().roll.is_finite()
+        && e.euler().pitch.is_finite()
+        && e.euler().yaw.is_finite()
 }
 
 fn never_nan<F: Filter>() {
@@ -484,25 +484,25 @@ fn the_magnetometer_never_tilts_the_estimate() {
         for _ in 0..500 {
             ekf.update(Vec3::ZERO, acc, Some(field)).unwrap();
         }
-        let tilt_before = ekf.estimate().euler;
+        let tilt_before = ekf.estimate().euler();
         let turned = Quat::from_rotation_z(1.2) * Quat::from_rotation_x(0.5);
         for _ in 0..3000 {
             ekf.update(Vec3::ZERO, acc, Some(turned * field)).unwrap();
         }
         let e = ekf.estimate();
         assert!(
-            (e.euler.yaw - tilt_before.yaw).abs() > 0.3,
+            (e.euler().yaw - tilt_before.yaw).abs() > 0.3,
             "the heading follows the field"
         );
         assert!(
-            (e.euler.roll - tilt_before.roll).abs() < 1e-3,
+            (e.euler().roll - tilt_before.roll).abs() < 1e-3,
             "roll moved: {:?}",
-            e.euler
+            e.euler()
         );
         assert!(
-            (e.euler.pitch - tilt_before.pitch).abs() < 1e-3,
+            (e.euler().pitch - tilt_before.pitch).abs() < 1e-3,
             "pitch moved: {:?}",
-            e.euler
+            e.euler()
         );
     }
 }

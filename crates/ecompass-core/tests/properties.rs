@@ -214,7 +214,7 @@ fn assert_finite_estimate(e: &Estimate) {
         e.quaternion.is_finite() && (e.quaternion.length() - 1.0).abs() < 1e-3,
         "{e:?}"
     );
-    assert!(e.euler.roll.is_finite() && e.euler.pitch.is_finite() && e.euler.yaw.is_finite());
+    assert!(e.euler().roll.is_finite() && e.euler().pitch.is_finite() && e.euler().yaw.is_finite());
     assert!(
         e.heading_sigma.is_finite() && e.inclination_sigma.is_finite(),
         "{e:?}"

@@ -117,15 +117,15 @@ fn details<'py>(py: Python<'py>, batch: Batch) -> PyResult<Bound<'py, PyDict>> {
     out.set_item("quat", rows_out(py, quats, false)?)?;
     out.set_item(
         "heading",
-        col(&|e| (e.euler.yaw as f64).to_degrees()).into_pyarray(py),
+        col(&|e| (e.euler().yaw as f64).to_degrees()).into_pyarray(py),
     )?;
     out.set_item(
         "roll",
-        col(&|e| (e.euler.roll as f64).to_degrees()).into_pyarray(py),
+        col(&|e| (e.euler().roll as f64).to_degrees()).into_pyarray(py),
     )?;
     out.set_item(
         "pitch",
-        col(&|e| (e.euler.pitch as f64).to_degrees()).into_pyarray(py),
+        col(&|e| (e.euler().pitch as f64).to_degrees()).into_pyarray(py),
     )?;
     out.set_item(
         "heading_sigma",
@@ -242,7 +242,7 @@ macro_rules! fusion_class {
             /// The last heading, degrees in [0, 360), or None.
             #[getter]
             fn heading(&self) -> Option<f64> {
-                self.last.map(|e| (e.euler.yaw as f64).to_degrees())
+                self.last.map(|e| (e.euler().yaw as f64).to_degrees())
             }
             /// The last heading σ, degrees, or None.
             #[getter]

@@ -17,8 +17,8 @@
 //! let pitch = 10f32.to_radians();
 //! let acc = Vec3::new(pitch.sin(), 0.0, pitch.cos()) * 9.81; // +g on the axes that point up
 //! let e = ekf.update(Vec3::ZERO, acc, None).unwrap();
-//! assert!((e.euler.pitch - pitch).abs() < 1e-4 && e.euler.roll.abs() < 1e-4);
-//! assert!(e.euler.yaw.abs() < 1e-4 || (e.euler.yaw - core::f32::consts::TAU).abs() < 1e-4);
+//! assert!((e.euler().pitch - pitch).abs() < 1e-4 && e.euler().roll.abs() < 1e-4);
+//! assert!(e.euler().yaw.abs() < 1e-4 || (e.euler().yaw - core::f32::consts::TAU).abs() < 1e-4);
 //! assert!(e.mag_disturbed && e.heading_sigma > 0.5);
 //! ```
 use super::models::{

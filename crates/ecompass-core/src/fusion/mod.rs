@@ -45,7 +45,7 @@
 //! }
 //! let estimate = ekf.estimate();
 //! assert!(estimate.rest);
-//! assert!((estimate.euler.yaw.to_degrees() - 30.0).abs() < 0.5);
+//! assert!((estimate.euler().yaw.to_degrees() - 30.0).abs() < 0.5);
 //! assert!((estimate.gyro_bias.z.to_degrees() - 0.5).abs() < 0.05);
 //! // A non-finite sample is rejected and changes nothing.
 //! assert!(ekf.update(Vec3::NAN, acc, Some(mag)).is_err());
@@ -265,12 +265,15 @@ impl core::fmt::Display for FusionError {
 }
 
 /// What the filter knows after a sample.
+///
+/// The Euler angles are computed on demand ([`Estimate::euler`]): a filter that only needs the
+/// quaternion (a batch over a log) does not pay for three `atan2`s per sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Estimate {
     /// Orientation, rotating body vectors into the earth frame of the settings.
     pub quaternion: Quat,
-    /// Roll, pitch and heading (`yaw`), rad.
-    pub euler: EulerAngles,
+    /// The earth frame of `quaternion` (for [`Estimate::euler`]).
+    frame: Frame,
     /// Standard deviation of the heading, rad.
     pub heading_sigma: f32,
     /// Standard deviation of the inclination (the tilt error's magnitude: `√(σ_x² + σ_y²)` of
@@ -284,6 +287,14 @@ pub struct Estimate {
     pub mag_disturbed: bool,
     /// The last accelerometer sample was rejected as dominated by linear acceleration.
     pub accelerating: bool,
+}
+
+impl Estimate {
+    /// Roll, pitch and heading (`yaw`), rad, of [`quaternion`](Self::quaternion) in the
+    /// filter's frame ([`EulerAngles::from_quat`]).
+    pub fn euler(&self) -> EulerAngles {
+        EulerAngles::from_quat(self.quaternion, self.frame)
+    }
 }
 
 /// What both filters do: one sample at a time, or a whole log.

@@ -32,7 +32,7 @@
 //! assert!(heading_residual(truth, mag, frame, 0.0).unwrap().0.abs() < 1e-5);
 //! ```
 use super::{rest::RestDetector, Estimate, FusionError, FusionSettings};
-use crate::conventions::{EulerAngles, Frame, STANDARD_GRAVITY};
+use crate::conventions::{Frame, STANDARD_GRAVITY};
 use crate::gating::MagneticGate;
 use glam::{Mat3, Quat, Vec3};
 use nalgebra::{Matrix6, Vector6};
@@ -594,7 +594,7 @@ pub(crate) fn estimate(
     let sqrt = |v: f32| libm::sqrtf(v.max(0.0));
     Estimate {
         quaternion: q,
-        euler: EulerAngles::from_quat(q, settings.frame),
+        frame: settings.frame,
         heading_sigma: sqrt(cov[(2, 2)]),
         inclination_sigma: sqrt(cov[(0, 0)] + cov[(1, 1)]),
         gyro_bias: bias,
