@@ -23,11 +23,11 @@
 //! ```
 use super::models::{
     self, apply_correction, condition, increment, initial_covariance, initial_orientation,
-    process_noise, scalar_update, tilt_residual, Covariance, Policy, FULL_MASK, HEADING_MASK,
+    process_noise_with, scalar_update, tilt_residual, Covariance, Policy, FULL_MASK, HEADING_MASK,
     TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
-use glam::{Mat3, Quat, Vec3};
+use glam::{Mat3A, Quat, Vec3, Vec3A};
 use nalgebra::Vector6;
 
 /// The error-state EKF. See the [module docs](self).
@@ -110,35 +110,34 @@ impl Ekf {
 
     fn predict(&mut self, gyr: Vec3) -> Quat {
         let s = &self.settings;
-        let dt = s.dt();
+        let dt = self.policy.constants.dt;
         let omega = gyr - self.bias;
         // F = [[I, −G], [0, I]], G = R·dt; covariance blocks A (attitude), B (cross), C (bias):
-        // A' = A − G Bᵀ − B Gᵀ + G C Gᵀ + Q_θ, B' = B − G C, C' = C + Q_b. Written out on
-        // plain arrays (`[row][col]`; the covariance is stored column major, `p[col][row]`):
-        // fixed 3×3 products, no matrix views or iterator constructors.
-        let r = Mat3::from_quat(self.q).to_cols_array_2d();
-        let g: [[f32; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| r[j][i] * dt));
+        // A' = A − G Bᵀ − B Gᵀ + G C Gᵀ + Q_θ, B' = B − G C, C' = C + Q_b. On 3×3 blocks of
+        // SIMD columns (`Mat3A`: every product sums k = 0, 1, 2 in order, as a scalar loop
+        // would, so the result is the same to the bit). The covariance is stored column major,
+        // `p[col][row]`; the lower-left block is Bᵀ.
+        let g = Mat3A::from_quat(self.q) * dt;
         let p = &mut self.cov.data.0;
-        let a: [[f32; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| p[j][i]));
-        let b: [[f32; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| p[3 + j][i]));
-        let c: [[f32; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| p[3 + j][3 + i]));
-        let dot3 = |x: [f32; 3], y: [f32; 3]| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
-        let col = |m: &[[f32; 3]; 3], j: usize| [m[0][j], m[1][j], m[2][j]];
-        let gc: [[f32; 3]; 3] =
-            core::array::from_fn(|i| core::array::from_fn(|j| dot3(g[i], col(&c, j))));
-        let gbt: [[f32; 3]; 3] =
-            core::array::from_fn(|i| core::array::from_fn(|j| dot3(g[i], b[j])));
-        let (q_angle, q_bias) = process_noise(s, omega);
-        for i in 0..3 {
-            for j in 0..3 {
-                let diag = if i == j { 1.0 } else { 0.0 };
-                let gcgt = dot3(gc[i], g[j]);
-                p[j][i] = a[i][j] - gbt[i][j] - gbt[j][i] + gcgt + diag * q_angle;
-                let b_new = b[i][j] - gc[i][j];
-                p[3 + j][i] = b_new;
-                p[i][3 + j] = b_new;
-                p[3 + j][3 + i] = c[i][j] + diag * q_bias;
-            }
+        let col = |c: &[f32; 6], row: usize| Vec3A::new(c[row], c[row + 1], c[row + 2]);
+        let a = Mat3A::from_cols(col(&p[0], 0), col(&p[1], 0), col(&p[2], 0));
+        let b = Mat3A::from_cols(col(&p[3], 0), col(&p[4], 0), col(&p[5], 0));
+        let c = Mat3A::from_cols(col(&p[3], 3), col(&p[4], 3), col(&p[5], 3));
+        let gc = g * c;
+        let gbt = g * b.transpose();
+        let (q_angle, q_bias) = process_noise_with(s, &self.policy.constants, omega);
+        let a_new = a - gbt - gbt.transpose()
+            + gc * g.transpose()
+            + Mat3A::from_diagonal(Vec3::splat(q_angle));
+        let b_new = b - gc;
+        let c_new = c + Mat3A::from_diagonal(Vec3::splat(q_bias));
+        let b_new_t = b_new.transpose();
+        for j in 0..3 {
+            let (a_j, b_j, bt_j, c_j) = (a_new.col(j), b_new.col(j), b_new_t.col(j), c_new.col(j));
+            p[j][..3].copy_from_slice(&a_j.to_array());
+            p[j][3..].copy_from_slice(&bt_j.to_array());
+            p[3 + j][..3].copy_from_slice(&b_j.to_array());
+            p[3 + j][3..].copy_from_slice(&c_j.to_array());
         }
         let increment = increment(omega, dt);
         self.q = (self.q * increment).normalize();

@@ -34,7 +34,7 @@
 use super::{rest::RestDetector, Estimate, FusionError, FusionSettings};
 use crate::conventions::{Frame, STANDARD_GRAVITY};
 use crate::gating::MagneticGate;
-use glam::{Mat3, Quat, Vec3};
+use glam::{Mat3, Quat, Vec3, Vec4};
 use nalgebra::{Matrix6, Vector6};
 
 /// Covariance of the 6-state error `[δθ (rad), δb (rad/s)]`.
@@ -255,8 +255,29 @@ pub(crate) fn correlation(settings: &FusionSettings) -> f32 {
 /// `p` is the cross-covariance of the error state with the predicted measurement (`P·Hᵀ`), `s`
 /// the innovation variance, `gain_mask` which error components this measurement may change.
 /// The correction is accumulated into `dx`.
+///
+/// Where glam has 4-lane SIMD, the covariance columns are updated as vectors
+/// ([`scalar_update_columns`]), elsewhere (Cortex-M) on the upper triangle
+/// ([`scalar_update_triangle`]); both give the same result to the bit.
 #[inline(always)] // the masks are constants at every call site: inlined, their tests vanish
 pub(crate) fn scalar_update(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    p: &Vector6<f32>,
+    s: f32,
+    innovation: f32,
+    gain_mask: [bool; 6],
+) {
+    if cfg!(any(target_feature = "sse2", target_feature = "neon")) {
+        scalar_update_columns(cov, dx, p, s, innovation, gain_mask);
+    } else {
+        scalar_update_triangle(cov, dx, p, s, innovation, gain_mask);
+    }
+}
+
+/// [`scalar_update`] on the upper triangle, mirrored (21 entries, scalar arithmetic).
+#[inline(always)]
+pub(crate) fn scalar_update_triangle(
     cov: &mut Covariance,
     dx: &mut Vector6<f32>,
     p: &Vector6<f32>,
@@ -287,6 +308,62 @@ pub(crate) fn scalar_update(
                 let v = c[b][a] - p[a] * u[b];
                 c[b][a] = v;
                 c[a][b] = v;
+            }
+        }
+    }
+}
+
+/// [`scalar_update_triangle`] on whole columns of 4-lane vectors: rows 0–3 and 2–5 of each
+/// column (the overlap is computed twice, identically), each entry `c − p_a·u_b` exactly as
+/// there; then the upper triangle is mirrored and the entries the mask keeps are put back.
+#[inline(always)]
+pub(crate) fn scalar_update_columns(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    p: &Vector6<f32>,
+    s: f32,
+    innovation: f32,
+    gain_mask: [bool; 6],
+) {
+    if s.is_nan() || s <= 0.0 {
+        return;
+    }
+    let c = &mut cov.data.0;
+    let keep = |a: usize, b: usize| !(gain_mask[a] || gain_mask[b]);
+    let mut kept = [[0.0f32; 6]; 6];
+    for a in 0..6 {
+        for b in 0..6 {
+            if keep(a, b) {
+                kept[b][a] = c[b][a];
+            }
+        }
+    }
+    let p_lo = Vec4::new(p[0], p[1], p[2], p[3]);
+    let p_hi = Vec4::new(p[2], p[3], p[4], p[5]);
+    let u_lo = p_lo / s;
+    let u_hi = p_hi / s;
+    let u = [u_lo.x, u_lo.y, u_lo.z, u_lo.w, u_hi.z, u_hi.w];
+    for i in 0..6 {
+        if gain_mask[i] {
+            dx[i] += u[i] * innovation;
+        }
+    }
+    for (b, column) in c.iter_mut().enumerate() {
+        let ub = Vec4::splat(u[b]);
+        let lo = Vec4::from_slice(&column[..4]) - p_lo * ub;
+        let hi = Vec4::from_slice(&column[2..]) - p_hi * ub;
+        hi.write_to_slice(&mut column[2..]);
+        lo.write_to_slice(&mut column[..4]);
+    }
+    for b in 0..6 {
+        for a in 0..b {
+            c[a][b] = c[b][a];
+        }
+    }
+    for a in 0..6 {
+        for b in 0..6 {
+            if keep(a, b) {
+                c[b][a] = kept[b][a];
             }
         }
     }
@@ -343,6 +420,11 @@ impl GravityFilter {
     /// Feeds one sample (the body rotation over the sample, [`increment`]; specific force,
     /// m/s²); returns the filtered specific force in the current body frame, m/s².
     pub fn update(&mut self, settings: &FusionSettings, increment: Quat, acc: Vec3) -> Vec3 {
+        self.update_with(&GravityConstants::new(settings), increment, acc)
+    }
+
+    /// [`GravityFilter::update`] with the gains of the settings computed once.
+    pub(crate) fn update_with(&mut self, k: &GravityConstants, increment: Quat, acc: Vec3) -> Vec3 {
         if !self.primed {
             self.q_inertial = Quat::IDENTITY;
             self.stage1 = acc;
@@ -350,19 +432,15 @@ impl GravityFilter {
             self.primed = true;
             return acc;
         }
-        let dt = settings.dt();
         self.q_inertial = (self.q_inertial * increment).normalize();
         let a_inertial = self.q_inertial * acc;
         // Two first-order stages of τ/2 each: a critically damped second-order low-pass.
-        let alpha = (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0);
-        self.stage1 += (a_inertial - self.stage1) * alpha;
-        self.stage2 += (self.stage1 - self.stage2) * alpha;
+        self.stage1 += (a_inertial - self.stage1) * k.alpha;
+        self.stage2 += (self.stage1 - self.stage2) * k.alpha;
         // Oscillating accelerations (steps, vibration) average out over the disturbance time and
         // leave nothing behind the low-pass; an acceleration that keeps its direction does not.
-        let beta = (dt / settings.disturbance_time.max(dt)).min(1.0);
-        self.sustained += (a_inertial - self.stage2 - self.sustained) * beta;
-        let decay = (dt / settings.acc_filter_time.max(dt)).min(1.0);
-        self.level = self.sustained.length().max(self.level * (1.0 - decay));
+        self.sustained += (a_inertial - self.stage2 - self.sustained) * k.beta;
+        self.level = self.sustained.length().max(self.level * (1.0 - k.decay));
         self.q_inertial.inverse() * self.stage2
     }
 
@@ -371,6 +449,86 @@ impl GravityFilter {
     pub fn linear_acceleration_level(&self) -> f32 {
         self.level
     }
+}
+
+/// The gains of [`GravityFilter::update`] from the settings, computed once per filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct GravityConstants {
+    /// Gain of each low-pass stage per sample.
+    alpha: f32,
+    /// Gain of the sustained-acceleration mean per sample.
+    beta: f32,
+    /// Decay of the held level per sample.
+    decay: f32,
+}
+
+impl GravityConstants {
+    fn new(settings: &FusionSettings) -> Self {
+        let dt = settings.dt();
+        Self {
+            alpha: (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0),
+            beta: (dt / settings.disturbance_time.max(dt)).min(1.0),
+            decay: (dt / settings.acc_filter_time.max(dt)).min(1.0),
+        }
+    }
+}
+
+/// The per-sample constants of the settings that the policies and the process noise use,
+/// computed once per filter (each by the expression the per-sample code used, so the
+/// arithmetic of a sample is unchanged).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct SampleConstants {
+    /// Sample period, s.
+    pub dt: f32,
+    /// [`correlation`] of the settings.
+    pub correlation: f32,
+    /// Gyro noise density², (rad/s)²/Hz.
+    pub gyro_noise2: f32,
+    /// Bias process noise over one sample, (rad/s)².
+    pub bias_process: f32,
+    /// Variance of the zero-rate residual at rest, (rad/s)².
+    pub rest_var: f32,
+    /// Correlation inflation of the filtered accelerometer.
+    pub acc_inflation: f32,
+    /// Accelerometer noise², (m/s²)².
+    pub acc_noise2: f32,
+    /// Magnetometer noise², µT².
+    pub mag_noise2: f32,
+    /// Decay of the magnetic error level per sample.
+    pub mag_decay: f32,
+    rest: super::rest::RestConstants,
+    gravity: GravityConstants,
+}
+
+impl SampleConstants {
+    pub(crate) fn new(settings: &FusionSettings) -> Self {
+        let s = settings;
+        Self {
+            dt: s.dt(),
+            correlation: correlation(s),
+            gyro_noise2: s.gyro_noise_density * s.gyro_noise_density,
+            bias_process: s.gyro_bias_random_walk * s.gyro_bias_random_walk * s.dt(),
+            rest_var: s.gyro_noise_density * s.gyro_noise_density * s.sample_rate
+                + s.rest_rate_allowance * s.rest_rate_allowance,
+            acc_inflation: (2.0 * s.acc_filter_time * s.sample_rate).max(1.0),
+            acc_noise2: s.acc_noise * s.acc_noise,
+            mag_noise2: s.mag_noise * s.mag_noise,
+            mag_decay: (s.dt() / s.disturbance_time.max(s.dt())).min(1.0),
+            rest: super::rest::RestConstants::new(s),
+            gravity: GravityConstants::new(s),
+        }
+    }
+}
+
+/// [`process_noise`] from the constants computed once.
+pub(crate) fn process_noise_with(
+    settings: &FusionSettings,
+    k: &SampleConstants,
+    omega: Vec3,
+) -> (f32, f32) {
+    let scale = settings.gyro_scale_error * omega.length();
+    let angle = (k.gyro_noise2 + scale * scale * k.correlation * k.dt) * k.dt;
+    (angle, k.bias_process)
 }
 
 /// Which measurements one sample provides, and their variances.
@@ -408,6 +566,8 @@ pub(crate) struct Policy {
     mag_error_level: f32,
     /// Magnetic north, [`heading_reference`] of the settings' frame and declination.
     pub heading_reference: [f32; 2],
+    /// The per-sample constants of the settings.
+    pub constants: SampleConstants,
     /// Flags of the last sample.
     pub flags: Flags,
 }
@@ -434,6 +594,7 @@ impl Policy {
             heading_spread: 0.0,
             mag_error_level: 0.0,
             heading_reference: heading_reference(settings.frame, settings.declination),
+            constants: SampleConstants::new(settings),
             flags: Flags::default(),
         }
     }
@@ -453,29 +614,23 @@ impl Policy {
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Plan {
-        let rest = self.rest.update(gyr, acc, bias, settings);
-        let filtered = self.gravity.update(settings, increment, acc);
-        let rest_var = rest.then(|| {
-            let white =
-                settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
-            white + settings.rest_rate_allowance * settings.rest_rate_allowance
-        });
+        let k = self.constants;
+        let rest = self.rest.update_with(gyr, acc, bias, &k.rest);
+        let filtered = self.gravity.update_with(&k.gravity, increment, acc);
+        let rest_var = rest.then_some(k.rest_var);
 
         // Evidence of linear acceleration left after the filter: its |a| differs from g.
         let deviation = libm::fabsf(filtered.length() - STANDARD_GRAVITY);
         let acc_var = (deviation <= settings.acc_rejection && filtered.length() > 0.0).then(|| {
             // The filtered vector's errors are correlated over the filter time.
-            let inflation = (2.0 * settings.acc_filter_time * settings.sample_rate).max(1.0);
+            let inflation = k.acc_inflation;
             // The allowance bounds the linear acceleration left after the low-pass; how much
             // is left shows in the acceleration that kept its direction recently.
             let allowance = self
                 .gravity
                 .linear_acceleration_level()
                 .min(settings.linear_acceleration_allowance);
-            let sigma2 = (settings.acc_noise * settings.acc_noise
-                + allowance * allowance
-                + deviation * deviation)
-                * inflation;
+            let sigma2 = (k.acc_noise2 + allowance * allowance + deviation * deviation) * inflation;
             sigma2 / (STANDARD_GRAVITY * STANDARD_GRAVITY)
         });
 
@@ -492,7 +647,7 @@ impl Policy {
             } else {
                 (q.inverse() * settings.frame.down(), tilt_sigma)
             };
-            let status = self.gate.update(settings.dt(), m, down, down_sigma).ok()?;
+            let status = self.gate.update(k.dt, m, down, down_sigma).ok()?;
             if status.disturbed || status.weight <= 0.0 {
                 return None;
             }
@@ -506,7 +661,7 @@ impl Policy {
             // rises at once (a new anomaly is trusted less from its first sample) and decays
             // over the disturbance time; while the gate is still learning, the full allowance.
             let error2 = 2.0 * status.field_strength_error * status.field_strength_error;
-            let decay = (settings.dt() / settings.disturbance_time.max(settings.dt())).min(1.0);
+            let decay = k.mag_decay;
             self.mag_error_level = if error2 > self.mag_error_level {
                 error2
             } else {
@@ -518,10 +673,10 @@ impl Policy {
             } else {
                 libm::sqrtf(self.mag_error_level).min(bound)
             };
-            let noise2 = settings.mag_noise * settings.mag_noise;
+            let noise2 = k.mag_noise2;
             let h2 = horizontal * horizontal;
             self.heading_spread = (noise2 + allowance * allowance) / h2;
-            Some((noise2 + allowance * allowance * correlation(settings)) / (h2 * status.weight))
+            Some((noise2 + allowance * allowance * k.correlation) / (h2 * status.weight))
         });
 
         self.flags = Flags {
@@ -553,7 +708,7 @@ impl Policy {
             // Rejected for long: trust the magnetometer again until its innovations are normal.
             true
         } else {
-            self.heading_rejected_time += settings.dt();
+            self.heading_rejected_time += self.constants.dt;
             self.flags.mag_disturbed = true;
             false
         }

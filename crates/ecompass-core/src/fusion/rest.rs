@@ -41,29 +41,62 @@ impl RestDetector {
     /// Feeds one sample (gyro rad/s, accelerometer m/s², current bias estimate rad/s); returns
     /// whether the device is at rest.
     pub fn update(&mut self, gyr: Vec3, acc: Vec3, bias: Vec3, settings: &FusionSettings) -> bool {
+        self.update_with(gyr, acc, bias, &RestConstants::new(settings))
+    }
+
+    /// [`RestDetector::update`] with the constants of the settings computed once.
+    pub(crate) fn update_with(
+        &mut self,
+        gyr: Vec3,
+        acc: Vec3,
+        bias: Vec3,
+        k: &RestConstants,
+    ) -> bool {
         if !self.primed {
             self.gyr_lp = gyr;
             self.acc_lp = acc;
             self.primed = true;
         }
-        let alpha = (settings.dt() / REST_FILTER_TAU).min(1.0);
-        self.gyr_lp += (gyr - self.gyr_lp) * alpha;
-        self.acc_lp += (acc - self.acc_lp) * alpha;
-        let th_g = settings.rest_gyro_threshold;
-        let th_a = settings.rest_acc_threshold;
-        let still = (self.gyr_lp - bias).length_squared() < th_g * th_g
-            && (gyr - self.gyr_lp).length_squared() < th_g * th_g
-            && (acc - self.acc_lp).length_squared() < th_a * th_a;
+        self.gyr_lp += (gyr - self.gyr_lp) * k.alpha;
+        self.acc_lp += (acc - self.acc_lp) * k.alpha;
+        let still = (self.gyr_lp - bias).length_squared() < k.gyro_threshold2
+            && (gyr - self.gyr_lp).length_squared() < k.gyro_threshold2
+            && (acc - self.acc_lp).length_squared() < k.acc_threshold2;
         if still {
-            self.still_time += settings.dt();
+            self.still_time += k.dt;
         } else {
             self.still_time = 0.0;
         }
-        self.is_rest(settings)
+        self.still_time >= k.rest_time
     }
 
     /// Whether the device has been still for at least the rest time.
     pub fn is_rest(&self, settings: &FusionSettings) -> bool {
         self.still_time >= settings.rest_time
+    }
+}
+
+/// What [`RestDetector::update`] needs of the settings, computed once per filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct RestConstants {
+    dt: f32,
+    /// Gain of the low-pass filters per sample.
+    alpha: f32,
+    /// Squared thresholds, (rad/s)² and (m/s²)².
+    gyro_threshold2: f32,
+    acc_threshold2: f32,
+    rest_time: f32,
+}
+
+impl RestConstants {
+    pub(crate) fn new(settings: &FusionSettings) -> Self {
+        let (th_g, th_a) = (settings.rest_gyro_threshold, settings.rest_acc_threshold);
+        Self {
+            dt: settings.dt(),
+            alpha: (settings.dt() / REST_FILTER_TAU).min(1.0),
+            gyro_threshold2: th_g * th_g,
+            acc_threshold2: th_a * th_a,
+            rest_time: settings.rest_time,
+        }
     }
 }
