@@ -94,19 +94,31 @@ fn main() {
         }
         println!("checksum {hash:016x} sum {sum:.9}");
     }
+    // Best of 5 whole passes; and, for a shared machine where every pass gets preempted, the
+    // sum over 1000-row chunks of each chunk's fastest time in 20 passes (the same work).
+    let chunk = 1000;
+    let mut chunk_best = vec![f64::INFINITY; rows.len().div_ceil(chunk)];
     let mut best = f64::INFINITY;
-    for _ in 0..passes {
+    for pass in 0..if passes == 1 { 1 } else { 20 } {
         let mut f = make();
         let start = Instant::now();
-        for &(g, a, m) in &rows {
-            let mag = (!six_d).then_some(m);
-            black_box(f.update(black_box(g), black_box(a), mag).ok());
+        for (c, block) in rows.chunks(chunk).enumerate() {
+            let t = Instant::now();
+            for &(g, a, m) in block {
+                let mag = (!six_d).then_some(m);
+                black_box(f.update(black_box(g), black_box(a), mag).ok());
+            }
+            chunk_best[c] = chunk_best[c].min(t.elapsed().as_secs_f64());
         }
-        let ns = start.elapsed().as_secs_f64() * 1e9 / rows.len() as f64;
-        best = best.min(ns);
+        if pass < passes {
+            let ns = start.elapsed().as_secs_f64() * 1e9 / rows.len() as f64;
+            best = best.min(ns);
+        }
     }
+    let chunked = chunk_best.iter().sum::<f64>() * 1e9 / rows.len() as f64;
     println!(
-        "{filter}{}: {best:.1} ns/sample (best of {passes}, {} rows)",
+        "{filter}{}: {best:.1} ns/sample (best of {passes}, {} rows); {chunked:.1} ns/sample \
+         (fastest 1000-row chunks of 20 passes)",
         if six_d { " 6d" } else { "" },
         rows.len()
     );

@@ -23,11 +23,11 @@
 //! ```
 use super::models::{
     self, apply_correction, condition, increment, initial_covariance, initial_orientation,
-    process_noise_with, scalar_update, tilt_residual, Covariance, Policy, FULL_MASK, HEADING_MASK,
-    TILT_MASK,
+    process_noise_with, scalar_update, tilt_residual, Covariance, Policy, SampleConstants,
+    FULL_MASK, HEADING_MASK, TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
-use glam::{Mat3A, Quat, Vec3, Vec3A};
+use glam::{Mat3A, Quat, Vec3, Vec3A, Vec4};
 use nalgebra::Vector6;
 
 /// The error-state EKF. See the [module docs](self).
@@ -38,6 +38,8 @@ pub struct Ekf {
     bias: Vec3,
     cov: Covariance,
     policy: Policy,
+    /// The per-sample constants of `settings`.
+    constants: SampleConstants,
     initialised: bool,
     /// `settings.is_valid()`, checked once.
     valid: bool,
@@ -52,6 +54,7 @@ impl Ekf {
             bias: Vec3::ZERO,
             cov: initial_covariance(&settings, true),
             policy: Policy::new(&settings),
+            constants: SampleConstants::new(&settings),
             initialised: false,
             valid: settings.is_valid(),
         }
@@ -110,7 +113,7 @@ impl Ekf {
 
     fn predict(&mut self, gyr: Vec3) -> Quat {
         let s = &self.settings;
-        let dt = self.policy.constants.dt;
+        let dt = self.constants.dt;
         let omega = gyr - self.bias;
         // F = [[I, −G], [0, I]], G = R·dt; covariance blocks A (attitude), B (cross), C (bias):
         // A' = A − G Bᵀ − B Gᵀ + G C Gᵀ + Q_θ, B' = B − G C, C' = C + Q_b. On 3×3 blocks of
@@ -125,7 +128,7 @@ impl Ekf {
         let c = Mat3A::from_cols(col(&p[3], 3), col(&p[4], 3), col(&p[5], 3));
         let gc = g * c;
         let gbt = g * b.transpose();
-        let (q_angle, q_bias) = process_noise_with(s, &self.policy.constants, omega);
+        let (q_angle, q_bias) = process_noise_with(s, &self.constants, omega);
         let a_new = a - gbt - gbt.transpose()
             + gc * g.transpose()
             + Mat3A::from_diagonal(Vec3::splat(q_angle));
@@ -146,10 +149,18 @@ impl Ekf {
 
     fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
         let s = self.settings;
-        let tilt_sigma = libm::sqrtf(0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]));
-        let plan = self
-            .policy
-            .plan(&s, self.q, self.bias, tilt_sigma, increment, gyr, acc, mag);
+        let tilt_variance = 0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]);
+        let plan = self.policy.plan(
+            &s,
+            &self.constants,
+            self.q,
+            self.bias,
+            tilt_variance,
+            increment,
+            gyr,
+            acc,
+            mag,
+        );
         let mut dx = Vector6::zeros();
         let update =
             |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
@@ -174,10 +185,14 @@ impl Ekf {
             // the dip). The gain on the tilt stays masked (the magnetometer must not tilt), but
             // the tilt's uncertainty and its correlation with the bias enter the update.
             let [hx, hy] = plan.heading_tilt;
+            // P·Hᵀ = col 0 · h_x + col 1 · h_y + col 2, on 4-lane vectors (rows 0–3 and 2–5).
             let c = &self.cov.data.0;
-            let p = Vector6::from(core::array::from_fn(|i| {
-                c[0][i] * hx + c[1][i] * hy + c[2][i]
-            }));
+            let half = |row: usize| {
+                let col = |j: usize| Vec4::from_slice(&c[j][row..]);
+                col(0) * hx + col(1) * hy + col(2)
+            };
+            let (lo, hi) = (half(0), half(2));
+            let p = Vector6::new(lo.x, lo.y, lo.z, lo.w, hi.z, hi.w);
             let hph = hx * p[0] + hy * p[1] + p[2];
             let nu = plan.heading - (hx * dx[0] + hy * dx[1] + dx[2]);
             if self.policy.accept_heading(&s, nu, hph) {

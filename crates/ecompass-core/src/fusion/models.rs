@@ -213,8 +213,12 @@ pub(crate) fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<()
 /// Whether a state is finite (the last line of defence: a sample that breaks it is undone).
 pub(crate) fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
     // A NaN or infinity anywhere makes the sum non-finite (the range check on the inputs keeps
-    // finite entries far from overflow): one pass of additions instead of 36 tests.
-    q.is_finite() && bias.is_finite() && cov.sum().is_finite()
+    // finite entries far from overflow): additions instead of 36 tests, on 4-lane vectors in a
+    // tree (9 columns of 4, not a chain of 36 dependent additions).
+    let c = cov.as_slice();
+    let v = |i: usize| Vec4::from_slice(&c[4 * i..]);
+    let sum = ((v(0) + v(1)) + (v(2) + v(3))) + ((v(4) + v(5)) + (v(6) + v(7))) + v(8);
+    q.is_finite() && bias.is_finite() && sum.is_finite()
 }
 
 /// The covariance right after initialisation.
@@ -475,7 +479,8 @@ impl GravityConstants {
 
 /// The per-sample constants of the settings that the policies and the process noise use,
 /// computed once per filter (each by the expression the per-sample code used, so the
-/// arithmetic of a sample is unchanged).
+/// arithmetic of a sample is unchanged). Kept by the filter beside its [`Policy`], not in it:
+/// the policy is copied before every sample (to undo a failed one), the constants need not be.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct SampleConstants {
     /// Sample period, s.
@@ -566,8 +571,6 @@ pub(crate) struct Policy {
     mag_error_level: f32,
     /// Magnetic north, [`heading_reference`] of the settings' frame and declination.
     pub heading_reference: [f32; 2],
-    /// The per-sample constants of the settings.
-    pub constants: SampleConstants,
     /// Flags of the last sample.
     pub flags: Flags,
 }
@@ -594,27 +597,26 @@ impl Policy {
             heading_spread: 0.0,
             mag_error_level: 0.0,
             heading_reference: heading_reference(settings.frame, settings.declination),
-            constants: SampleConstants::new(settings),
             flags: Flags::default(),
         }
     }
 
     /// Decides which measurements this sample gives (state `q`, `bias` after the prediction,
-    /// `tilt_sigma` the per-axis σ of its tilt, rad; `increment` the gyro rotation of this
-    /// sample, [`increment`]).
+    /// `tilt_variance` the per-axis variance of its tilt, rad²; `increment` the gyro rotation
+    /// of this sample, [`increment`]; `k` the [`SampleConstants`] of `settings`).
     #[allow(clippy::too_many_arguments)]
     pub fn plan(
         &mut self,
         settings: &FusionSettings,
+        k: &SampleConstants,
         q: Quat,
         bias: Vec3,
-        tilt_sigma: f32,
+        tilt_variance: f32,
         increment: Quat,
         gyr: Vec3,
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Plan {
-        let k = self.constants;
         let rest = self.rest.update_with(gyr, acc, bias, &k.rest);
         let filtered = self.gravity.update_with(&k.gravity, increment, acc);
         let rest_var = rest.then_some(k.rest_var);
@@ -645,7 +647,10 @@ impl Policy {
             let (down, down_sigma) = if rest || self.gate.reference().is_none() {
                 (-acc, settings.acc_noise / STANDARD_GRAVITY)
             } else {
-                (q.inverse() * settings.frame.down(), tilt_sigma)
+                (
+                    q.inverse() * settings.frame.down(),
+                    libm::sqrtf(tilt_variance),
+                )
             };
             let status = self.gate.update(k.dt, m, down, down_sigma).ok()?;
             if status.disturbed || status.weight <= 0.0 {
@@ -708,7 +713,7 @@ impl Policy {
             // Rejected for long: trust the magnetometer again until its innovations are normal.
             true
         } else {
-            self.heading_rejected_time += self.constants.dt;
+            self.heading_rejected_time += settings.dt();
             self.flags.mag_disturbed = true;
             false
         }

@@ -24,7 +24,7 @@
 use super::models::{
     self, apply_correction, condition, exp, heading_residual_to, increment, initial_covariance,
     initial_orientation, integrate, log, process_noise, symmetrize, tilt_residual, Covariance,
-    Policy, FULL_MASK, HEADING_MASK, TILT_MASK,
+    Policy, SampleConstants, FULL_MASK, HEADING_MASK, TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
 use crate::conventions::wrap_pi;
@@ -43,6 +43,8 @@ pub struct Ukf {
     bias: Vec3,
     cov: Covariance,
     policy: Policy,
+    /// The per-sample constants of `settings`.
+    constants: SampleConstants,
     initialised: bool,
     /// `settings.is_valid()`, checked once.
     valid: bool,
@@ -79,6 +81,7 @@ impl Ukf {
             bias: Vec3::ZERO,
             cov: initial_covariance(&settings, true),
             policy: Policy::new(&settings),
+            constants: SampleConstants::new(&settings),
             initialised: false,
             valid: settings.is_valid(),
         }
@@ -226,10 +229,18 @@ impl Ukf {
 
     fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
         let s = self.settings;
-        let tilt_sigma = libm::sqrtf(0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]));
-        let plan = self
-            .policy
-            .plan(&s, self.q, self.bias, tilt_sigma, increment, gyr, acc, mag);
+        let tilt_variance = 0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]);
+        let plan = self.policy.plan(
+            &s,
+            &self.constants,
+            self.q,
+            self.bias,
+            tilt_variance,
+            increment,
+            gyr,
+            acc,
+            mag,
+        );
         if let Some(var) = plan.rest {
             self.unscented_update::<3>(
                 var,
