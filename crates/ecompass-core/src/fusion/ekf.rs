@@ -148,10 +148,10 @@ impl Ekf {
     }
 
     fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
-        let s = self.settings;
+        let s = &self.settings;
         let tilt_variance = 0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]);
         let plan = self.policy.plan(
-            &s,
+            s,
             &self.constants,
             self.q,
             self.bias,
@@ -195,7 +195,7 @@ impl Ekf {
             let p = Vector6::new(lo.x, lo.y, lo.z, lo.w, hi.z, hi.w);
             let hph = hx * p[0] + hy * p[1] + p[2];
             let nu = plan.heading - (hx * dx[0] + hy * dx[1] + dx[2]);
-            if self.policy.accept_heading(&s, nu, hph) {
+            if self.policy.accept_heading(s, nu, hph) {
                 scalar_update(&mut self.cov, &mut dx, &p, hph + var, nu, HEADING_MASK);
             }
         }

@@ -33,7 +33,7 @@
 //! ```
 use super::{rest::RestDetector, Estimate, FusionError, FusionSettings};
 use crate::conventions::{Frame, STANDARD_GRAVITY};
-use crate::gating::MagneticGate;
+use crate::gating::{strength_and_dip, MagneticGate};
 use glam::{Mat3, Quat, Vec3, Vec4};
 use nalgebra::{Matrix6, Vector6};
 
@@ -652,7 +652,15 @@ impl Policy {
                     libm::sqrtf(tilt_variance),
                 )
             };
-            let status = self.gate.update(k.dt, m, down, down_sigma).ok()?;
+            // `MagneticGate::update` without its finiteness and time-step checks, which every
+            // argument here passes (checked sample, finite state, valid settings): only the two
+            // zero-length rejections remain.
+            let down_unit = down.try_normalize()?;
+            if m.length_squared() <= f32::MIN_POSITIVE {
+                return None;
+            }
+            let (strength, dip) = strength_and_dip(m, down_unit);
+            let status = self.gate.update_measured(k.dt, strength, dip, down_sigma);
             if status.disturbed || status.weight <= 0.0 {
                 return None;
             }
@@ -761,5 +769,47 @@ pub(crate) fn estimate(
         rest: flags.rest,
         mag_disturbed: flags.mag_disturbed,
         accelerating: flags.accelerating,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator of values in [−1, 1).
+    fn values(seed: u32) -> impl FnMut() -> f32 {
+        let mut x = seed;
+        move || {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (x >> 8) as f32 / (1u32 << 23) as f32 - 1.0
+        }
+    }
+
+    #[test]
+    fn the_column_and_triangle_scalar_updates_agree_to_the_bit() {
+        for seed in 0..50 {
+            let mut next = values(seed);
+            // A covariance-like matrix (positive diagonal), slightly asymmetric as one is after
+            // the f32 prediction, with the cross-covariance of one of its columns.
+            let mut cov = Covariance::from_fn(|_, _| 1e-3 * next());
+            for i in 0..6 {
+                cov[(i, i)] = 1e-2 + 1e-3 * next().abs();
+            }
+            let j = seed as usize % 6;
+            let p = Vector6::from(cov.data.0[j]);
+            let s = p[j] + 1e-3 * (1.5 + next());
+            let innovation = 0.1 * next();
+            for mask in [TILT_MASK, HEADING_MASK, FULL_MASK] {
+                let dx0 = Vector6::from_fn(|_, _| 1e-3 * next());
+                let (mut c1, mut dx1) = (cov, dx0);
+                let (mut c2, mut dx2) = (cov, dx0);
+                scalar_update_triangle(&mut c1, &mut dx1, &p, s, innovation, mask);
+                scalar_update_columns(&mut c2, &mut dx2, &p, s, innovation, mask);
+                let bits = |m: &Covariance| m.map(f32::to_bits);
+                assert_eq!(bits(&c1), bits(&c2), "seed {seed}, mask {mask:?}");
+                assert_eq!(dx1.map(f32::to_bits), dx2.map(f32::to_bits));
+                assert_ne!(bits(&c1), bits(&cov), "the update changed something");
+            }
+        }
     }
 }
