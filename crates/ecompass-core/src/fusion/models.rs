@@ -359,9 +359,11 @@ pub(crate) fn scalar_update_columns(
         hi.write_to_slice(&mut column[2..]);
         lo.write_to_slice(&mut column[..4]);
     }
-    for b in 0..6 {
-        for a in 0..b {
-            c[a][b] = c[b][a];
+    // Lower triangle from the upper: entry (row b, column a) = entry (row a, column b), a < b.
+    for b in 1..6 {
+        let (left, right) = c.split_at_mut(b);
+        for (a, column_a) in left.iter_mut().enumerate() {
+            column_a[b] = right[0][a];
         }
     }
     for a in 0..6 {
