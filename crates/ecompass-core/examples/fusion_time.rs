@@ -1,4 +1,6 @@
-//! Times `Ekf::update` (9-D) over a recorded log: ns per sample, best of 5 passes.
+//! Times `Ekf::update` (or `Ukf::update`) over a recorded log, in ns per sample: the best of 5
+//! whole passes, and the sum over 1000-row chunks of each chunk's fastest time in 20 passes
+//! (the same work; steadier on a shared, loaded machine where every whole pass is preempted).
 //!
 //! ```sh
 //! cargo build --release -p ecompass-core --example fusion_time
@@ -7,8 +9,9 @@
 //!
 //! The log is raw little-endian f32, 9 per row: gyroscope xyz (rad/s), accelerometer xyz
 //! (m/s²), magnetometer xyz (µT), ENU body frame, sampled at 2000/7 Hz (a BROAD trial dump).
-//! With `check` as the last argument it also prints a checksum of the estimates, to compare
-//! two builds' outputs bit for bit.
+//! Arguments after the path, in any order after the filter name: `6d` (no magnetometer),
+//! `check` (first print a hash of every reported value after every sample, to compare two
+//! builds' outputs bit for bit), `once` (a single pass, for callgrind or perf).
 use ecompass_core::conventions::Frame;
 use ecompass_core::fusion::{Ekf, Fusion, FusionSettings, Ukf};
 use glam::Vec3;
