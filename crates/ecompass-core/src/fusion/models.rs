@@ -32,9 +32,9 @@
 //! assert!(heading_residual(truth, mag, frame, 0.0).unwrap().0.abs() < 1e-5);
 //! ```
 use super::{rest::RestDetector, Estimate, FusionError, FusionSettings};
-use crate::conventions::{EulerAngles, Frame, STANDARD_GRAVITY};
-use crate::gating::MagneticGate;
-use glam::{Mat3, Quat, Vec3};
+use crate::conventions::{Frame, STANDARD_GRAVITY};
+use crate::gating::{strength_and_dip, MagneticGate};
+use glam::{Mat3, Quat, Vec3, Vec4};
 use nalgebra::{Matrix6, Vector6};
 
 /// Covariance of the 6-state error `[δθ (rad), δb (rad/s)]`.
@@ -213,8 +213,12 @@ pub(crate) fn check_sample(gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<()
 /// Whether a state is finite (the last line of defence: a sample that breaks it is undone).
 pub(crate) fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
     // A NaN or infinity anywhere makes the sum non-finite (the range check on the inputs keeps
-    // finite entries far from overflow): one pass of additions instead of 36 tests.
-    q.is_finite() && bias.is_finite() && cov.sum().is_finite()
+    // finite entries far from overflow): additions instead of 36 tests, on 4-lane vectors in a
+    // tree (9 columns of 4, not a chain of 36 dependent additions).
+    let c = cov.as_slice();
+    let v = |i: usize| Vec4::from_slice(&c[4 * i..]);
+    let sum = ((v(0) + v(1)) + (v(2) + v(3))) + ((v(4) + v(5)) + (v(6) + v(7))) + v(8);
+    q.is_finite() && bias.is_finite() && sum.is_finite()
 }
 
 /// The covariance right after initialisation.
@@ -255,8 +259,29 @@ pub(crate) fn correlation(settings: &FusionSettings) -> f32 {
 /// `p` is the cross-covariance of the error state with the predicted measurement (`P·Hᵀ`), `s`
 /// the innovation variance, `gain_mask` which error components this measurement may change.
 /// The correction is accumulated into `dx`.
+///
+/// Where glam has 4-lane SIMD, the covariance columns are updated as vectors
+/// ([`scalar_update_columns`]), elsewhere (Cortex-M) on the upper triangle
+/// ([`scalar_update_triangle`]); both give the same result to the bit.
 #[inline(always)] // the masks are constants at every call site: inlined, their tests vanish
 pub(crate) fn scalar_update(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    p: &Vector6<f32>,
+    s: f32,
+    innovation: f32,
+    gain_mask: [bool; 6],
+) {
+    if cfg!(any(target_feature = "sse2", target_feature = "neon")) {
+        scalar_update_columns(cov, dx, p, s, innovation, gain_mask);
+    } else {
+        scalar_update_triangle(cov, dx, p, s, innovation, gain_mask);
+    }
+}
+
+/// [`scalar_update`] on the upper triangle, mirrored (21 entries, scalar arithmetic).
+#[inline(always)]
+pub(crate) fn scalar_update_triangle(
     cov: &mut Covariance,
     dx: &mut Vector6<f32>,
     p: &Vector6<f32>,
@@ -287,6 +312,64 @@ pub(crate) fn scalar_update(
                 let v = c[b][a] - p[a] * u[b];
                 c[b][a] = v;
                 c[a][b] = v;
+            }
+        }
+    }
+}
+
+/// [`scalar_update_triangle`] on whole columns of 4-lane vectors: rows 0–3 and 2–5 of each
+/// column (the overlap is computed twice, identically), each entry `c − p_a·u_b` exactly as
+/// there; then the upper triangle is mirrored and the entries the mask keeps are put back.
+#[inline(always)]
+pub(crate) fn scalar_update_columns(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    p: &Vector6<f32>,
+    s: f32,
+    innovation: f32,
+    gain_mask: [bool; 6],
+) {
+    if s.is_nan() || s <= 0.0 {
+        return;
+    }
+    let c = &mut cov.data.0;
+    let keep = |a: usize, b: usize| !(gain_mask[a] || gain_mask[b]);
+    let mut kept = [[0.0f32; 6]; 6];
+    for a in 0..6 {
+        for b in 0..6 {
+            if keep(a, b) {
+                kept[b][a] = c[b][a];
+            }
+        }
+    }
+    let p_lo = Vec4::new(p[0], p[1], p[2], p[3]);
+    let p_hi = Vec4::new(p[2], p[3], p[4], p[5]);
+    let u_lo = p_lo / s;
+    let u_hi = p_hi / s;
+    let u = [u_lo.x, u_lo.y, u_lo.z, u_lo.w, u_hi.z, u_hi.w];
+    for i in 0..6 {
+        if gain_mask[i] {
+            dx[i] += u[i] * innovation;
+        }
+    }
+    for (b, column) in c.iter_mut().enumerate() {
+        let ub = Vec4::splat(u[b]);
+        let lo = Vec4::from_slice(&column[..4]) - p_lo * ub;
+        let hi = Vec4::from_slice(&column[2..]) - p_hi * ub;
+        hi.write_to_slice(&mut column[2..]);
+        lo.write_to_slice(&mut column[..4]);
+    }
+    // Lower triangle from the upper: entry (row b, column a) = entry (row a, column b), a < b.
+    for b in 1..6 {
+        let (left, right) = c.split_at_mut(b);
+        for (a, column_a) in left.iter_mut().enumerate() {
+            column_a[b] = right[0][a];
+        }
+    }
+    for a in 0..6 {
+        for b in 0..6 {
+            if keep(a, b) {
+                c[b][a] = kept[b][a];
             }
         }
     }
@@ -343,6 +426,11 @@ impl GravityFilter {
     /// Feeds one sample (the body rotation over the sample, [`increment`]; specific force,
     /// m/s²); returns the filtered specific force in the current body frame, m/s².
     pub fn update(&mut self, settings: &FusionSettings, increment: Quat, acc: Vec3) -> Vec3 {
+        self.update_with(&GravityConstants::new(settings), increment, acc)
+    }
+
+    /// [`GravityFilter::update`] with the gains of the settings computed once.
+    pub(crate) fn update_with(&mut self, k: &GravityConstants, increment: Quat, acc: Vec3) -> Vec3 {
         if !self.primed {
             self.q_inertial = Quat::IDENTITY;
             self.stage1 = acc;
@@ -350,19 +438,15 @@ impl GravityFilter {
             self.primed = true;
             return acc;
         }
-        let dt = settings.dt();
         self.q_inertial = (self.q_inertial * increment).normalize();
         let a_inertial = self.q_inertial * acc;
         // Two first-order stages of τ/2 each: a critically damped second-order low-pass.
-        let alpha = (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0);
-        self.stage1 += (a_inertial - self.stage1) * alpha;
-        self.stage2 += (self.stage1 - self.stage2) * alpha;
+        self.stage1 += (a_inertial - self.stage1) * k.alpha;
+        self.stage2 += (self.stage1 - self.stage2) * k.alpha;
         // Oscillating accelerations (steps, vibration) average out over the disturbance time and
         // leave nothing behind the low-pass; an acceleration that keeps its direction does not.
-        let beta = (dt / settings.disturbance_time.max(dt)).min(1.0);
-        self.sustained += (a_inertial - self.stage2 - self.sustained) * beta;
-        let decay = (dt / settings.acc_filter_time.max(dt)).min(1.0);
-        self.level = self.sustained.length().max(self.level * (1.0 - decay));
+        self.sustained += (a_inertial - self.stage2 - self.sustained) * k.beta;
+        self.level = self.sustained.length().max(self.level * (1.0 - k.decay));
         self.q_inertial.inverse() * self.stage2
     }
 
@@ -371,6 +455,87 @@ impl GravityFilter {
     pub fn linear_acceleration_level(&self) -> f32 {
         self.level
     }
+}
+
+/// The gains of [`GravityFilter::update`] from the settings, computed once per filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct GravityConstants {
+    /// Gain of each low-pass stage per sample.
+    alpha: f32,
+    /// Gain of the sustained-acceleration mean per sample.
+    beta: f32,
+    /// Decay of the held level per sample.
+    decay: f32,
+}
+
+impl GravityConstants {
+    fn new(settings: &FusionSettings) -> Self {
+        let dt = settings.dt();
+        Self {
+            alpha: (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0),
+            beta: (dt / settings.disturbance_time.max(dt)).min(1.0),
+            decay: (dt / settings.acc_filter_time.max(dt)).min(1.0),
+        }
+    }
+}
+
+/// The per-sample constants of the settings that the policies and the process noise use,
+/// computed once per filter (each by the expression the per-sample code used, so the
+/// arithmetic of a sample is unchanged). Kept by the filter beside its [`Policy`], not in it:
+/// the policy is copied before every sample (to undo a failed one), the constants need not be.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct SampleConstants {
+    /// Sample period, s.
+    pub dt: f32,
+    /// [`correlation`] of the settings.
+    pub correlation: f32,
+    /// Gyro noise density², (rad/s)²/Hz.
+    pub gyro_noise2: f32,
+    /// Bias process noise over one sample, (rad/s)².
+    pub bias_process: f32,
+    /// Variance of the zero-rate residual at rest, (rad/s)².
+    pub rest_var: f32,
+    /// Correlation inflation of the filtered accelerometer.
+    pub acc_inflation: f32,
+    /// Accelerometer noise², (m/s²)².
+    pub acc_noise2: f32,
+    /// Magnetometer noise², µT².
+    pub mag_noise2: f32,
+    /// Decay of the magnetic error level per sample.
+    pub mag_decay: f32,
+    rest: super::rest::RestConstants,
+    gravity: GravityConstants,
+}
+
+impl SampleConstants {
+    pub(crate) fn new(settings: &FusionSettings) -> Self {
+        let s = settings;
+        Self {
+            dt: s.dt(),
+            correlation: correlation(s),
+            gyro_noise2: s.gyro_noise_density * s.gyro_noise_density,
+            bias_process: s.gyro_bias_random_walk * s.gyro_bias_random_walk * s.dt(),
+            rest_var: s.gyro_noise_density * s.gyro_noise_density * s.sample_rate
+                + s.rest_rate_allowance * s.rest_rate_allowance,
+            acc_inflation: (2.0 * s.acc_filter_time * s.sample_rate).max(1.0),
+            acc_noise2: s.acc_noise * s.acc_noise,
+            mag_noise2: s.mag_noise * s.mag_noise,
+            mag_decay: (s.dt() / s.disturbance_time.max(s.dt())).min(1.0),
+            rest: super::rest::RestConstants::new(s),
+            gravity: GravityConstants::new(s),
+        }
+    }
+}
+
+/// [`process_noise`] from the constants computed once.
+pub(crate) fn process_noise_with(
+    settings: &FusionSettings,
+    k: &SampleConstants,
+    omega: Vec3,
+) -> (f32, f32) {
+    let scale = settings.gyro_scale_error * omega.length();
+    let angle = (k.gyro_noise2 + scale * scale * k.correlation * k.dt) * k.dt;
+    (angle, k.bias_process)
 }
 
 /// Which measurements one sample provides, and their variances.
@@ -439,43 +604,37 @@ impl Policy {
     }
 
     /// Decides which measurements this sample gives (state `q`, `bias` after the prediction,
-    /// `tilt_sigma` the per-axis σ of its tilt, rad; `increment` the gyro rotation of this
-    /// sample, [`increment`]).
+    /// `tilt_variance` the per-axis variance of its tilt, rad²; `increment` the gyro rotation
+    /// of this sample, [`increment`]; `k` the [`SampleConstants`] of `settings`).
     #[allow(clippy::too_many_arguments)]
     pub fn plan(
         &mut self,
         settings: &FusionSettings,
+        k: &SampleConstants,
         q: Quat,
         bias: Vec3,
-        tilt_sigma: f32,
+        tilt_variance: f32,
         increment: Quat,
         gyr: Vec3,
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Plan {
-        let rest = self.rest.update(gyr, acc, bias, settings);
-        let filtered = self.gravity.update(settings, increment, acc);
-        let rest_var = rest.then(|| {
-            let white =
-                settings.gyro_noise_density * settings.gyro_noise_density * settings.sample_rate;
-            white + settings.rest_rate_allowance * settings.rest_rate_allowance
-        });
+        let rest = self.rest.update_with(gyr, acc, bias, &k.rest);
+        let filtered = self.gravity.update_with(&k.gravity, increment, acc);
+        let rest_var = rest.then_some(k.rest_var);
 
         // Evidence of linear acceleration left after the filter: its |a| differs from g.
         let deviation = libm::fabsf(filtered.length() - STANDARD_GRAVITY);
         let acc_var = (deviation <= settings.acc_rejection && filtered.length() > 0.0).then(|| {
             // The filtered vector's errors are correlated over the filter time.
-            let inflation = (2.0 * settings.acc_filter_time * settings.sample_rate).max(1.0);
+            let inflation = k.acc_inflation;
             // The allowance bounds the linear acceleration left after the low-pass; how much
             // is left shows in the acceleration that kept its direction recently.
             let allowance = self
                 .gravity
                 .linear_acceleration_level()
                 .min(settings.linear_acceleration_allowance);
-            let sigma2 = (settings.acc_noise * settings.acc_noise
-                + allowance * allowance
-                + deviation * deviation)
-                * inflation;
+            let sigma2 = (k.acc_noise2 + allowance * allowance + deviation * deviation) * inflation;
             sigma2 / (STANDARD_GRAVITY * STANDARD_GRAVITY)
         });
 
@@ -490,9 +649,20 @@ impl Policy {
             let (down, down_sigma) = if rest || self.gate.reference().is_none() {
                 (-acc, settings.acc_noise / STANDARD_GRAVITY)
             } else {
-                (q.inverse() * settings.frame.down(), tilt_sigma)
+                (
+                    q.inverse() * settings.frame.down(),
+                    libm::sqrtf(tilt_variance),
+                )
             };
-            let status = self.gate.update(settings.dt(), m, down, down_sigma).ok()?;
+            // `MagneticGate::update` without its finiteness and time-step checks, which every
+            // argument here passes (checked sample, finite state, valid settings): only the two
+            // zero-length rejections remain.
+            let down_unit = down.try_normalize()?;
+            if m.length_squared() <= f32::MIN_POSITIVE {
+                return None;
+            }
+            let (strength, dip) = strength_and_dip(m, down_unit);
+            let status = self.gate.update_measured(k.dt, strength, dip, down_sigma);
             if status.disturbed || status.weight <= 0.0 {
                 return None;
             }
@@ -506,7 +676,7 @@ impl Policy {
             // rises at once (a new anomaly is trusted less from its first sample) and decays
             // over the disturbance time; while the gate is still learning, the full allowance.
             let error2 = 2.0 * status.field_strength_error * status.field_strength_error;
-            let decay = (settings.dt() / settings.disturbance_time.max(settings.dt())).min(1.0);
+            let decay = k.mag_decay;
             self.mag_error_level = if error2 > self.mag_error_level {
                 error2
             } else {
@@ -518,10 +688,10 @@ impl Policy {
             } else {
                 libm::sqrtf(self.mag_error_level).min(bound)
             };
-            let noise2 = settings.mag_noise * settings.mag_noise;
+            let noise2 = k.mag_noise2;
             let h2 = horizontal * horizontal;
             self.heading_spread = (noise2 + allowance * allowance) / h2;
-            Some((noise2 + allowance * allowance * correlation(settings)) / (h2 * status.weight))
+            Some((noise2 + allowance * allowance * k.correlation) / (h2 * status.weight))
         });
 
         self.flags = Flags {
@@ -594,12 +764,54 @@ pub(crate) fn estimate(
     let sqrt = |v: f32| libm::sqrtf(v.max(0.0));
     Estimate {
         quaternion: q,
-        euler: EulerAngles::from_quat(q, settings.frame),
+        frame: settings.frame,
         heading_sigma: sqrt(cov[(2, 2)]),
         inclination_sigma: sqrt(cov[(0, 0)] + cov[(1, 1)]),
         gyro_bias: bias,
         rest: flags.rest,
         mag_disturbed: flags.mag_disturbed,
         accelerating: flags.accelerating,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator of values in [−1, 1).
+    fn values(seed: u32) -> impl FnMut() -> f32 {
+        let mut x = seed;
+        move || {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (x >> 8) as f32 / (1u32 << 23) as f32 - 1.0
+        }
+    }
+
+    #[test]
+    fn the_column_and_triangle_scalar_updates_agree_to_the_bit() {
+        for seed in 0..50 {
+            let mut next = values(seed);
+            // A covariance-like matrix (positive diagonal), slightly asymmetric as one is after
+            // the f32 prediction, with the cross-covariance of one of its columns.
+            let mut cov = Covariance::from_fn(|_, _| 1e-3 * next());
+            for i in 0..6 {
+                cov[(i, i)] = 1e-2 + 1e-3 * next().abs();
+            }
+            let j = seed as usize % 6;
+            let p = Vector6::from(cov.data.0[j]);
+            let s = p[j] + 1e-3 * (1.5 + next());
+            let innovation = 0.1 * next();
+            for mask in [TILT_MASK, HEADING_MASK, FULL_MASK] {
+                let dx0 = Vector6::from_fn(|_, _| 1e-3 * next());
+                let (mut c1, mut dx1) = (cov, dx0);
+                let (mut c2, mut dx2) = (cov, dx0);
+                scalar_update_triangle(&mut c1, &mut dx1, &p, s, innovation, mask);
+                scalar_update_columns(&mut c2, &mut dx2, &p, s, innovation, mask);
+                let bits = |m: &Covariance| m.map(f32::to_bits);
+                assert_eq!(bits(&c1), bits(&c2), "seed {seed}, mask {mask:?}");
+                assert_eq!(dx1.map(f32::to_bits), dx2.map(f32::to_bits));
+                assert_ne!(bits(&c1), bits(&cov), "the update changed something");
+            }
+        }
     }
 }
