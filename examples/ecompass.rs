@@ -438,7 +438,7 @@ fn stage_fusion(config: &SimConfig, calibration: &MagCalibration) {
                 "  {:>6.1}  {:>9.1}  {:>9.1}  {:>8.2}  {:>8.2}  {:>8.2}  {:>8.2}  {:>11.3}  {:>6}",
                 s.time,
                 s.truth.heading.to_degrees(),
-                e.euler.yaw.to_degrees(),
+                e.euler().yaw.to_degrees(),
                 h,
                 e.heading_sigma.to_degrees(),
                 incl,
