@@ -200,8 +200,8 @@ fn check_ecompass_output(o: &ECompassOutput) {
     );
     for (name, v) in [
         ("heading", o.heading),
-        ("roll", o.roll),
-        ("pitch", o.pitch),
+        ("roll", o.roll()),
+        ("pitch", o.pitch()),
         ("heading_sigma", o.heading_sigma),
         ("turn_rate", o.turn_rate),
     ] {

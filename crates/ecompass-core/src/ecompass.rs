@@ -95,7 +95,7 @@
 //!     out = compass.update(acc, mag).unwrap();
 //! }
 //! assert!((out.heading.to_degrees() - 120.0).abs() < 0.01);
-//! assert!((out.pitch - 0.17).abs() < 1e-4);
+//! assert!((out.pitch() - 0.17).abs() < 1e-4);
 //! assert!(!out.magnetic_disturbance && !out.accelerating);
 //! // Bad input is refused and changes nothing.
 //! assert!(compass.update(acc, glam::Vec3::ZERO).is_err());
@@ -178,6 +178,9 @@ impl Default for ECompassSettings {
 }
 
 /// The estimate after one sample.
+///
+/// Roll and pitch are methods: they are computed from the estimated "down" direction only when
+/// asked for (two arctangents that most callers, e.g. a batch of quaternions, never read).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ECompassOutput {
     /// Orientation, rotating body vectors into the earth frame of the settings (north = magnetic
@@ -186,10 +189,6 @@ pub struct ECompassOutput {
     /// Heading of the body x axis, rad in `[0, 2π)`, clockwise from (magnetic + declination)
     /// north.
     pub heading: f32,
-    /// Roll, rad, positive right side down.
-    pub roll: f32,
-    /// Pitch, rad, positive nose up.
-    pub pitch: f32,
     /// 1σ uncertainty of `heading`, rad.
     pub heading_sigma: f32,
     /// Estimated turn rate (rate of change of heading), rad/s, positive clockwise from above.
@@ -198,11 +197,15 @@ pub struct ECompassOutput {
     pub magnetic_disturbance: bool,
     /// |a| departs from g; the accelerometer is trusted less.
     pub accelerating: bool,
+    /// The tilt filter's unit down vector in the NED (FRD) body frame, from which `orientation`,
+    /// [`ECompassOutput::roll`] and [`ECompassOutput::pitch`] are composed.
+    down: Vec3,
 }
 
 impl ECompassOutput {
     /// The orientation as scalar-first `[w, x, y, z]` (the order of VQF, BROAD and the Python
     /// bindings), with `w ≥ 0`.
+    #[inline]
     pub fn quaternion_wxyz(&self) -> [f32; 4] {
         let q = if self.orientation.w < 0.0 {
             -self.orientation
@@ -210,6 +213,80 @@ impl ECompassOutput {
             self.orientation
         };
         [q.w, q.x, q.y, q.z]
+    }
+
+    /// Roll, rad in `(−π, π]`, positive right side down (0 within ~0.00006° of pitch ±90°,
+    /// where roll is undefined). The roll of `orientation`.
+    pub fn roll(&self) -> f32 {
+        let d = self.down;
+        if horizontal_length(d) > MIN_HORIZONTAL_DOWN {
+            atan2(d.y, d.z)
+        } else {
+            0.0
+        }
+    }
+
+    /// Pitch, rad in `[−π/2, π/2]`, positive nose up. The pitch of `orientation`.
+    pub fn pitch(&self) -> f32 {
+        let d = self.down;
+        atan2(-d.x, horizontal_length(d))
+    }
+}
+
+/// `√(d_y² + d_z²)` of a unit down vector in FRD: the cosine of the pitch.
+#[inline]
+fn horizontal_length(d: Vec3) -> f32 {
+    libm::sqrtf(d.y * d.y + d.z * d.z)
+}
+
+/// Within ~0.00006° of pitch ±90° (`cos pitch` below this) roll is undefined, and `y/ρ`, `z/ρ`
+/// (squares near the subnormal range) are no longer a unit pair: roll is taken as 0 there.
+const MIN_HORIZONTAL_DOWN: f32 = 1e-6;
+
+/// The quaternion (body → earth of `frame`) of the attitude with unit down vector `d` (NED/FRD
+/// body frame) and `heading` (rad): `EulerAngles::to_quat` (yaw · pitch · roll) with roll and
+/// pitch those of `d`, their half-angle sines and cosines taken from `d` itself (half-angle
+/// formulas) instead of `atan2` and `sincosf`.
+///
+/// The three elementary quaternions have two zero components each, so the two products are
+/// written out without the terms that are exactly zero; each component is the same sum of the
+/// same two rounded products as in `glam`'s general product (and so is the NED → ENU
+/// conversion, `NED_TO_ENU · q · FRD_TO_FLU` of `Frame::convert_orientation`): the same value
+/// bit for bit, for about a third of the instructions.
+#[inline]
+fn compose_orientation(d: Vec3, heading: f32, frame: Frame) -> Quat {
+    let rho = horizontal_length(d);
+    let (sr, cr) = if rho > MIN_HORIZONTAL_DOWN {
+        half_angle(d.z / rho, d.y / rho)
+    } else {
+        (0.0, 1.0)
+    };
+    // cos pitch = ρ ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
+    let cp = libm::sqrtf(0.5 * (1.0 + rho));
+    let sp = -d.x / (2.0 * cp);
+    let (sy, cy) = libm::sincosf(heading * 0.5);
+    // yaw · pitch = (0, 0, sy, cy) · (0, sp, 0, cp), as (x, y, z, w).
+    let (ax, ay, az, aw) = (-(sy * sp), cy * sp, sy * cp, cy * cp);
+    // · roll = (sr, 0, 0, cr).
+    let (qx, qy, qz, qw) = (
+        aw * sr + ax * cr,
+        ay * cr + az * sr,
+        az * cr - ay * sr,
+        aw * cr - ax * sr,
+    );
+    match frame {
+        Frame::Ned => Quat::from_xyzw(qx, qy, qz, qw),
+        Frame::Enu => {
+            // NED_TO_ENU = (s, s, 0, 0) (s = 1/√2) times q, then times FRD_TO_FLU = (1, 0, 0, 0).
+            let s = core::f32::consts::FRAC_1_SQRT_2;
+            let (tx, ty, tz, tw) = (
+                s * qw + s * qz,
+                s * qw - s * qz,
+                s * qy - s * qx,
+                -(s * qx) - s * qy,
+            );
+            Quat::from_xyzw(tw, tz, -ty, -tx)
+        }
     }
 }
 
@@ -956,6 +1033,7 @@ impl ECompass {
         Ok(out)
     }
 
+    #[inline]
     fn compose(
         &self,
         f: &Filters,
@@ -965,40 +1043,19 @@ impl ECompass {
         let frame = self.settings.frame;
         let (psi, var, rate) = f.heading.estimate();
         let heading = wrap(psi + self.settings.declination);
-        // The half-angle formulas below need an exactly unit vector; the filter's down vector is
-        // unit only to its own rounding (the fuzzer found |q| = 0.997 without this).
-        let d = frame
+        // The half-angle formulas need an exactly unit vector; the filter's down vector is unit
+        // only to its own rounding (the fuzzer found |q| = 0.997 without this).
+        let down = frame
             .convert_body_vector(f.tilt.down(), Frame::Ned)
             .normalize_or(Vec3::Z);
-        // Roll and pitch as `roll_pitch_from_down`; the quaternion as `EulerAngles::to_quat`
-        // (yaw · pitch · roll), with the half-angle sines and cosines of roll and pitch taken
-        // from the down vector itself (half-angle formulas) instead of two `sincosf` calls.
-        let rho = libm::sqrtf(d.y * d.y + d.z * d.z);
-        let pitch = atan2(-d.x, rho);
-        // Within ~0.00006° of pitch ±90° roll is undefined, and y/ρ, z/ρ (squares near the
-        // subnormal range) are no longer a unit pair: take roll = 0 there.
-        let (roll, (sin_half_roll, cos_half_roll)) = if rho > 1e-6 {
-            (atan2(d.y, d.z), half_angle(d.z / rho, d.y / rho))
-        } else {
-            (0.0, (0.0, 1.0))
-        };
-        // cos pitch = ρ ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
-        let cos_half_pitch = libm::sqrtf(0.5 * (1.0 + rho));
-        let sin_half_pitch = -d.x / (2.0 * cos_half_pitch);
-        let (sin_half_yaw, cos_half_yaw) = libm::sincosf(heading * 0.5);
-        let ned = Quat::from_xyzw(0.0, 0.0, sin_half_yaw, cos_half_yaw)
-            * Quat::from_xyzw(0.0, sin_half_pitch, 0.0, cos_half_pitch)
-            * Quat::from_xyzw(sin_half_roll, 0.0, 0.0, cos_half_roll);
-        let orientation = Frame::Ned.convert_orientation(ned, frame);
         ECompassOutput {
-            orientation,
+            orientation: compose_orientation(down, heading, frame),
             heading,
-            roll,
-            pitch,
             heading_sigma: libm::sqrtf(var.max(0.0)),
             turn_rate: rate,
             magnetic_disturbance,
             accelerating,
+            down,
         }
     }
 }
@@ -1146,8 +1203,8 @@ mod tests {
                 compass.reset();
                 let out = compass.update(acc, mag).unwrap();
                 let expected = EulerAngles {
-                    roll: out.roll,
-                    pitch: out.pitch,
+                    roll: out.roll(),
+                    pitch: out.pitch(),
                     yaw: out.heading,
                 }
                 .to_quat(frame);

@@ -204,7 +204,7 @@ fn assert_finite_ecompass(o: &ECompassOutput) {
         "heading {}",
         o.heading
     );
-    for v in [o.roll, o.pitch, o.heading_sigma, o.turn_rate] {
+    for v in [o.roll(), o.pitch(), o.heading_sigma, o.turn_rate] {
         assert!(v.is_finite(), "{o:?}");
     }
 }

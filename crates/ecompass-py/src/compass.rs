@@ -171,11 +171,11 @@ impl PyECompass {
         )?;
         out.set_item(
             "roll",
-            col(&|o| (o.roll as f64).to_degrees()).into_pyarray(py),
+            col(&|o| (o.roll() as f64).to_degrees()).into_pyarray(py),
         )?;
         out.set_item(
             "pitch",
-            col(&|o| (o.pitch as f64).to_degrees()).into_pyarray(py),
+            col(&|o| (o.pitch() as f64).to_degrees()).into_pyarray(py),
         )?;
         let flags = |f: &dyn Fn(&ECompassOutput) -> bool| {
             Array1::from(batch.outputs.iter().map(f).collect::<Vec<_>>())

@@ -1,0 +1,85 @@
+//! Times `ECompass::update` over a BROAD trial dump (wall clock, best of 5):
+//!
+//! ```sh
+//! cargo run --release -p ecompass-core --example ecompass_timing -- SAMPLES.f32 [RATE] [--out OUT.f32]
+//! ```
+//!
+//! `SAMPLES.f32` holds little-endian f32 rows `gyr_xyz (rad/s), acc_xyz (m/s²), mag_xyz (µT)`
+//! in the ENU/FLU body frame (as for the `broad` example); `RATE` is the sample rate in Hz
+//! (default 2000/7, BROAD's). Prints ns per sample; `--out` writes every output as f32 rows
+//! `w x y z heading roll pitch heading_sigma turn_rate disturbed accelerating` so that two
+//! builds can be compared bit for bit.
+use ecompass_core::conventions::Frame;
+use ecompass_core::ecompass::{ECompass, ECompassOutput, ECompassSettings};
+use glam::Vec3;
+use std::hint::black_box;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let path = args
+        .get(1)
+        .expect("usage: ecompass_timing SAMPLES.f32 [RATE] [--out OUT.f32]");
+    let rate: f32 = args
+        .get(2)
+        .filter(|a| !a.starts_with("--"))
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(2000.0 / 7.0);
+    let out_path = args
+        .iter()
+        .position(|a| a == "--out")
+        .and_then(|i| args.get(i + 1));
+    let bytes = std::fs::read(path).expect("read samples");
+    let values: Vec<f32> = bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    let rows: Vec<(Vec3, Vec3)> = values
+        .chunks_exact(9)
+        .map(|r| (Vec3::new(r[3], r[4], r[5]), Vec3::new(r[6], r[7], r[8])))
+        .collect();
+    let settings = ECompassSettings::new(rate, Frame::Enu);
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let mut compass = ECompass::new(settings);
+        let start = Instant::now();
+        for &(acc, mag) in &rows {
+            let _ = black_box(compass.update(black_box(acc), black_box(mag)));
+        }
+        best = best.min(start.elapsed().as_secs_f64());
+    }
+    println!(
+        "{} samples: {:.1} ns/sample (best of 5)",
+        rows.len(),
+        best * 1e9 / rows.len() as f64
+    );
+    if let Some(out_path) = out_path {
+        let mut compass = ECompass::new(settings);
+        let mut out = Vec::new();
+        for &(acc, mag) in &rows {
+            let row = match compass.update(acc, mag) {
+                Ok(o) => fields(&o),
+                Err(_) => [f32::NAN; 11],
+            };
+            out.extend(row.iter().flat_map(|v| v.to_le_bytes()));
+        }
+        std::fs::write(out_path, out).expect("write outputs");
+    }
+}
+
+fn fields(o: &ECompassOutput) -> [f32; 11] {
+    let [w, x, y, z] = o.quaternion_wxyz();
+    [
+        w,
+        x,
+        y,
+        z,
+        o.heading,
+        o.roll(),
+        o.pitch(),
+        o.heading_sigma,
+        o.turn_rate,
+        f32::from(u8::from(o.magnetic_disturbance)),
+        f32::from(u8::from(o.accelerating)),
+    ]
+}
