@@ -675,16 +675,19 @@ struct TiltFilter {
     moving_for: f32,
     /// Random-walk densities while holding and while moving, rad²/s.
     q: [f32; 2],
+    /// Smoothing factor of the manoeuvre detector per sample.
+    alpha: f32,
 }
 
 impl TiltFilter {
-    fn new(down: Vec3, variance: f32, q: [f32; 2]) -> Self {
+    fn new(dt: f32, down: Vec3, variance: f32, q: [f32; 2]) -> Self {
         Self {
             down,
             variance,
             detector: Vec3::ZERO,
             moving_for: 0.0,
             q,
+            alpha: dt / (dt + MANOEUVRE_TIME_CONSTANT),
         }
     }
 
@@ -708,8 +711,7 @@ impl TiltFilter {
         let k = p / s;
         self.down = (self.down + nu * k).try_normalize().unwrap_or(self.down);
         self.variance = (1.0 - k) * p;
-        let alpha = dt / (dt + MANOEUVRE_TIME_CONSTANT);
-        self.detector += (nu / libm::sqrtf(s) - self.detector) * alpha;
+        self.detector += (nu / libm::sqrtf(s) - self.detector) * self.alpha;
     }
 
     fn down(&self) -> Vec3 {
@@ -809,6 +811,8 @@ pub struct ECompass {
     /// Variance of the measured down direction at rest (|a| within the acceleration gate's
     /// tolerance), rad²: `(σ_acc / g)²`.
     rest_tilt_var: f32,
+    /// The acceleration gate's smoothing factor per sample (`AccelerationGate::smoothing`).
+    acc_alpha: f32,
 }
 
 impl ECompass {
@@ -846,6 +850,7 @@ impl ECompass {
             dt: 1.0 / s.sample_rate,
             magnetic_gate,
             acceleration_gate: AccelerationGate::new(s.acceleration_gate),
+            acc_alpha: AccelerationGate::new(s.acceleration_gate).smoothing(1.0 / s.sample_rate),
             filters: None,
             last: None,
             rest_tilt_var: {
@@ -923,9 +928,13 @@ impl ECompass {
         }
         let dt = self.dt;
         let s = self.settings;
-        let mut acceleration_gate = self.acceleration_gate.clone();
-        let mut magnetic_gate = self.magnetic_gate.clone();
-        let acc_status = acceleration_gate.update_magnitude(dt, acc_length);
+        // The gates change in place; the copies restore them should the defensive check below
+        // reject the sample.
+        let gates = (self.acceleration_gate.clone(), self.magnetic_gate.clone());
+        let was_disturbed = self.magnetic_gate.is_disturbed();
+        let acc_status = self
+            .acceleration_gate
+            .update_magnitude_smoothed(self.acc_alpha, acc_length);
         let gravity = s.acceleration_gate.gravity;
         let down_sigma = acc_status.down_sigma(s.accelerometer_noise, gravity);
         // |B| and the dip as `MagneticGate::update` measures them; the dip as atan2 of the
@@ -935,7 +944,9 @@ impl ECompass {
         let horizontal = (mag - measured_down * vertical).length().max(1e-6);
         let strength = mag_length;
         let dip = atan2(vertical, horizontal);
-        let mag_status = magnetic_gate.update_measured(dt, strength, dip, down_sigma);
+        let mag_status = self
+            .magnetic_gate
+            .update_measured(dt, strength, dip, down_sigma);
 
         let measured_heading = atan2(east.x, north.x);
         // Measurement variance of the heading (see the module docs).
@@ -993,12 +1004,12 @@ impl ECompass {
                         omega * omega,
                         omega / 3.0,
                     ),
-                    tilt: TiltFilter::new(measured_down, tilt_var, q_tilt),
+                    tilt: TiltFilter::new(dt, measured_down, tilt_var, q_tilt),
                     field_change: FieldChange::new(dt),
                 });
             }
             Some(f) => {
-                if mag_status.disturbed && !self.magnetic_gate.is_disturbed() {
+                if mag_status.disturbed && !was_disturbed {
                     f.heading.roll_back();
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
@@ -1025,15 +1036,14 @@ impl ECompass {
         let Some(out) = out else {
             // Defensive: never let NaN into the state. Unreachable for validated input.
             self.filters = backup;
+            (self.acceleration_gate, self.magnetic_gate) = gates;
             return Err(SampleError::NotFinite(Sensor::Magnetometer));
         };
-        self.acceleration_gate = acceleration_gate;
-        self.magnetic_gate = magnetic_gate;
         self.last = Some(out);
         Ok(out)
     }
 
-    #[inline]
+    #[inline(always)]
     fn compose(
         &self,
         f: &Filters,

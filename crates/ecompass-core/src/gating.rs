@@ -491,10 +491,25 @@ impl AccelerationGate {
     /// [`AccelerationGate::update`] after validation, from the measured |a| (m/s², > 0): for
     /// callers that have already checked their input and computed it (the eCompass).
     pub(crate) fn update_magnitude(&mut self, dt: f32, magnitude: f32) -> AccelerationStatus {
+        self.update_magnitude_smoothed(self.smoothing(dt), magnitude)
+    }
+
+    /// The smoothing factor of the RMS level for a time step `dt`, s.
+    pub(crate) fn smoothing(&self, dt: f32) -> f32 {
+        dt / (dt + self.settings.time_constant.max(0.0))
+    }
+
+    /// [`AccelerationGate::update_magnitude`] with the smoothing factor `alpha` of a fixed time
+    /// step computed once ([`AccelerationGate::smoothing`]): the same values.
+    #[inline]
+    pub(crate) fn update_magnitude_smoothed(
+        &mut self,
+        alpha: f32,
+        magnitude: f32,
+    ) -> AccelerationStatus {
         let s = &self.settings;
         let deviation = magnitude - s.gravity;
         let square = deviation * deviation;
-        let alpha = dt / (dt + s.time_constant.max(0.0));
         let mean_square = match self.mean_square {
             None => square,
             Some(m) => m + alpha * (square - m),
