@@ -253,7 +253,7 @@ const MIN_HORIZONTAL_DOWN: f32 = 1e-6;
 /// same two rounded products as in `glam`'s general product (and so is the NED → ENU
 /// conversion, `NED_TO_ENU · q · FRD_TO_FLU` of `Frame::convert_orientation`): the same value
 /// bit for bit, for about a third of the instructions.
-#[inline]
+#[inline(always)]
 fn compose_orientation(d: Vec3, heading: f32, frame: Frame) -> Quat {
     let rho = horizontal_length(d);
     let (sr, cr) = if rho > MIN_HORIZONTAL_DOWN {
@@ -373,6 +373,15 @@ fn half_angle(c: f32, s: f32) -> (f32, f32) {
         let sin_half = libm::sqrtf(0.5 * (1.0 - c)).copysign(s);
         (sin_half, s / (2.0 * sin_half))
     }
+}
+
+/// `v.try_normalize()` (the same value: `v · (1/|v|)`, `None` unless that factor is positive
+/// and finite) with the check written as two comparisons, which `is_finite() && > 0` does not
+/// compile to.
+#[inline(always)]
+fn normalized(v: Vec3) -> Option<Vec3> {
+    let recip = 1.0 / v.length();
+    (recip > 0.0 && recip < f32::INFINITY).then(|| v * recip)
 }
 
 /// [`angle_diff`] through [`wrap`]: the same value bit for bit.
@@ -709,7 +718,7 @@ impl TiltFilter {
         // Only the part tangent to the sphere is information about the direction.
         let nu = nu - self.down * nu.dot(self.down);
         let k = p / s;
-        self.down = (self.down + nu * k).try_normalize().unwrap_or(self.down);
+        self.down = normalized(self.down + nu * k).unwrap_or(self.down);
         self.variance = (1.0 - k) * p;
         self.detector += (nu / libm::sqrtf(s) - self.detector) * self.alpha;
     }
@@ -927,7 +936,7 @@ impl ECompass {
             return Err(SampleError::ZeroLength(Sensor::Magnetometer));
         }
         let dt = self.dt;
-        let s = self.settings;
+        let s = &self.settings;
         // The gates change in place; the copies restore them should the defensive check below
         // reject the sample.
         let gates = (self.acceleration_gate.clone(), self.magnetic_gate.clone());
@@ -1055,9 +1064,8 @@ impl ECompass {
         let heading = wrap(psi + self.settings.declination);
         // The half-angle formulas need an exactly unit vector; the filter's down vector is unit
         // only to its own rounding (the fuzzer found |q| = 0.997 without this).
-        let down = frame
-            .convert_body_vector(f.tilt.down(), Frame::Ned)
-            .normalize_or(Vec3::Z);
+        let down = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
+        let down = normalized(down).unwrap_or(Vec3::Z);
         ECompassOutput {
             orientation: compose_orientation(down, heading, frame),
             heading,

@@ -85,7 +85,8 @@ fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> 
     }
     let length = v.length();
     let recip = 1.0 / length;
-    if recip.is_finite() && recip > 0.0 {
+    // `is_finite() && > 0` as two comparisons (the same decision, fewer instructions).
+    if recip > 0.0 && recip < f32::INFINITY {
         Ok((v * recip, length))
     } else {
         Err(SampleError::ZeroLength(sensor))
