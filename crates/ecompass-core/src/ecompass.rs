@@ -665,10 +665,77 @@ impl HeadingFilter {
             .then(|| (Vector2::new(z0 + x[0], x[1]), p))
     }
 
+    /// Whether the next [`HeadingFilter::step`] may undo a manoeuvre (roll back, rewriting the
+    /// whole history): a superset of the condition at its start. Every other path of `step`
+    /// changes only the scalar state and the next slot of the ring buffers
+    /// ([`HeadingFilter::checkpoint`]); the unit test `a_checkpoint_restores_every_step` checks
+    /// both on turns and magnets.
+    #[inline]
+    fn may_roll_back(&self) -> bool {
+        !self.suspect && self.manoeuvre_from_rest && usize::from(self.manoeuvre_age) < HISTORY
+    }
+
+    /// What a step without a roll-back changes: the scalar state and the ring-buffer slot the
+    /// step will overwrite.
+    #[inline]
+    fn checkpoint(&self) -> HeadingCheckpoint {
+        let slot = (self.newest + 1) % HISTORY;
+        HeadingCheckpoint {
+            x: self.x,
+            p: self.p,
+            detector: self.detector,
+            manoeuvring: self.manoeuvring,
+            newest: self.newest,
+            postponed: self.postponed,
+            manoeuvre_age: self.manoeuvre_age,
+            manoeuvre_from_rest: self.manoeuvre_from_rest,
+            since_start_from_rest: self.since_start_from_rest,
+            suspect: self.suspect,
+            history: self.history[slot],
+            past: self.past[slot],
+        }
+    }
+
+    /// The state at `c` (taken just before the step that is undone).
+    fn restore(&mut self, c: &HeadingCheckpoint) {
+        let slot = (c.newest + 1) % HISTORY;
+        self.x = c.x;
+        self.p = c.p;
+        self.detector = c.detector;
+        self.manoeuvring = c.manoeuvring;
+        self.newest = c.newest;
+        self.postponed = c.postponed;
+        self.manoeuvre_age = c.manoeuvre_age;
+        self.manoeuvre_from_rest = c.manoeuvre_from_rest;
+        self.since_start_from_rest = c.since_start_from_rest;
+        self.suspect = c.suspect;
+        self.history[slot] = c.history;
+        self.past[slot] = c.past;
+    }
+
     /// Heading (rad), its variance (rad²) and the turn rate (rad/s).
     fn estimate(&self) -> (f32, f32, f32) {
         (self.x[0], self.p[(0, 0)], self.x[1])
     }
+}
+
+/// The part of a [`HeadingFilter`] that a step without a roll-back changes (the settings-derived
+/// constants never change).
+#[derive(Clone, Copy, Debug)]
+struct HeadingCheckpoint {
+    x: Vector2<f32>,
+    p: Matrix2<f32>,
+    detector: f32,
+    manoeuvring: bool,
+    newest: usize,
+    postponed: u8,
+    manoeuvre_age: u16,
+    manoeuvre_from_rest: bool,
+    since_start_from_rest: u16,
+    suspect: bool,
+    /// `history` and `past` at `(newest + 1) % HISTORY`, the slot the step overwrites.
+    history: (f32, f32),
+    past: (Vector2<f32>, Matrix2<f32>),
 }
 
 /// The tilt filter: the unit down vector as an isotropic random walk, process noise raised
@@ -803,6 +870,47 @@ struct Filters {
     heading: HeadingFilter,
     tilt: TiltFilter,
     field_change: FieldChange,
+}
+
+/// What one sample usually changes in the [`Filters`], kept so that a rejected sample can be
+/// undone.
+///
+/// A heading step changes the scalar part of the [`HeadingFilter`] and one slot of its ring
+/// buffers ([`HeadingCheckpoint`]): copying the whole filter (its 8-sample history, ~0.5 KB) for
+/// every sample cost as much as a tenth of the update. A roll-back rewrites the whole history:
+/// before a sample in which one may happen ([`Filters::needs_whole_copy`]) the whole filters are
+/// copied instead.
+#[derive(Clone, Copy, Debug)]
+struct Checkpoint {
+    heading: HeadingCheckpoint,
+    tilt: TiltFilter,
+    field_change: FieldChange,
+}
+
+impl Filters {
+    /// Whether the next sample may change more than a [`Checkpoint`] keeps; `onset`: the gate
+    /// flags a new disturbance, so that the heading filter rolls back.
+    #[inline]
+    fn needs_whole_copy(&self, onset: bool) -> bool {
+        onset || self.heading.may_roll_back()
+    }
+
+    /// What a sample without a roll-back changes.
+    #[inline]
+    fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            heading: self.heading.checkpoint(),
+            tilt: self.tilt,
+            field_change: self.field_change,
+        }
+    }
+
+    /// The state at `checkpoint`.
+    fn restore(&mut self, checkpoint: &Checkpoint) {
+        self.heading.restore(&checkpoint.heading);
+        self.tilt = checkpoint.tilt;
+        self.field_change = checkpoint.field_change;
+    }
 }
 
 /// The eCompass estimator. See the [module documentation](self) for the model.
@@ -987,8 +1095,12 @@ impl ECompass {
         let heading_measurement =
             (mag_status.weight > 0.0).then(|| (measured_heading, r_heading / mag_status.weight));
 
-        // The filters change in place; a copy is kept only for the defensive check below.
-        let backup = self.filters;
+        // The filters change in place; what a step changes is kept only for the defensive check
+        // below: usually a `Checkpoint`, the whole filters only before a roll-back (two
+        // variables, so that the large copy is made only then), neither while there are no
+        // filters yet.
+        let mut whole_backup = None;
+        let mut backup = None;
         match self.filters.as_mut() {
             None => {
                 let omega = s.expected_angular_rate;
@@ -1018,7 +1130,13 @@ impl ECompass {
                 });
             }
             Some(f) => {
-                if mag_status.disturbed && !was_disturbed {
+                let onset = mag_status.disturbed && !was_disturbed;
+                if f.needs_whole_copy(onset) {
+                    whole_backup = Some(*f);
+                } else {
+                    backup = Some(f.checkpoint());
+                }
+                if onset {
                     f.heading.roll_back();
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
@@ -1044,7 +1162,11 @@ impl ECompass {
             .filter(|out| out.orientation.is_finite() && out.heading_sigma.is_finite());
         let Some(out) = out else {
             // Defensive: never let NaN into the state. Unreachable for validated input.
-            self.filters = backup;
+            match (whole_backup, backup, self.filters.as_mut()) {
+                (Some(whole), _, _) => self.filters = Some(whole),
+                (None, Some(checkpoint), Some(f)) => f.restore(&checkpoint),
+                _ => self.filters = None,
+            }
             (self.acceleration_gate, self.magnetic_gate) = gates;
             return Err(SampleError::NotFinite(Sensor::Magnetometer));
         };
@@ -1234,6 +1356,74 @@ mod tests {
                 assert!(out.orientation.dot(q).abs() > 1.0 - 1e-5, "{euler:?}");
             }
         }
+    }
+
+    /// A rejected sample is undone from a `Checkpoint` unless `Filters::needs_whole_copy` said
+    /// a whole copy was needed: on turns from rest, magnets that fade in just after a turn
+    /// started (the field-change test's undo) and magnets the gate catches (its roll-back), the
+    /// checkpoint restores every other step exactly, and the roll-backs it does not cover happen.
+    #[test]
+    fn a_checkpoint_restores_every_step() {
+        use crate::conventions::{EarthField, EulerAngles};
+        let frame = Frame::Ned;
+        let field = EarthField::default().vector(frame);
+        let (mut plain, mut whole, mut undone_by_field, mut undone_by_gate) = (0, 0, 0, 0);
+        for (offset, magnet) in (0..12).flat_map(|k| [(k, 4.0), (k, 12.0), (k, 40.0)]) {
+            let mut compass = ECompass::new(ECompassSettings::new(50.0, frame));
+            let mut state = 3 + offset as u32;
+            for k in 0..400 {
+                let t = k as f32 * 0.02;
+                // At rest for 3 s, then a 90°/s turn for 1 s.
+                let yaw = 0.5 + FRAC_PI_2 * (t - 3.0).clamp(0.0, 1.0);
+                let q = EulerAngles {
+                    roll: 0.1,
+                    pitch: -0.2,
+                    yaw,
+                }
+                .to_quat(frame);
+                // A magnet fading in over 0.1 s, `offset` samples after the turn began.
+                let onset = 3.0 + offset as f32 * 0.02;
+                let ramp = ((t - onset) / 0.1).clamp(0.0, 1.0);
+                let bump = Vec3::new(0.3, 0.5, 0.8) * (magnet * ramp);
+                let mut noise = || 0.3 * gaussian(&mut state);
+                let mag = q.inverse() * (field + bump) + Vec3::new(noise(), noise(), noise());
+                let acc = q.inverse() * frame.gravity_specific_force()
+                    + Vec3::new(noise(), noise(), noise()) * 0.1;
+                let before = compass.clone();
+                compass.update(acc, mag).unwrap();
+                let (Some(old), Some(new)) = (before.filters, compass.filters) else {
+                    continue;
+                };
+                let onset =
+                    compass.magnetic_gate.is_disturbed() && !before.magnetic_gate.is_disturbed();
+                if old.needs_whole_copy(onset) {
+                    whole += 1;
+                    let rewritten = (0..HISTORY)
+                        .filter(|&i| old.heading.past[i] != new.heading.past[i])
+                        .count();
+                    if rewritten > 1 {
+                        if onset {
+                            undone_by_gate += 1;
+                        } else {
+                            undone_by_field += 1;
+                        }
+                    }
+                } else {
+                    plain += 1;
+                    let mut restored = new;
+                    restored.restore(&old.checkpoint());
+                    assert_eq!(
+                        restored, old,
+                        "offset {offset}, magnet {magnet}, sample {k}"
+                    );
+                }
+            }
+        }
+        assert!(plain > 10 * whole, "{plain} plain, {whole} whole");
+        assert!(
+            undone_by_field > 0 && undone_by_gate > 0,
+            "{undone_by_field} {undone_by_gate}"
+        );
     }
 
     #[test]
