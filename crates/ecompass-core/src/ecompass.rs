@@ -101,7 +101,7 @@
 //! assert!(compass.update(acc, glam::Vec3::ZERO).is_err());
 //! ```
 use crate::conventions::{angle_diff, wrap_2pi, Frame};
-use crate::fastmath::atan2;
+use crate::fastmath::{atan2, sin_cos};
 
 /// Largest accepted |acc|, m/s² (10⁴ g; as the fusion filters).
 const MAX_ACCELERATION: f32 = 1e5;
@@ -246,7 +246,8 @@ const MIN_HORIZONTAL_DOWN: f32 = 1e-6;
 /// The quaternion (body → earth of `frame`) of the attitude with unit down vector `d` (NED/FRD
 /// body frame) and `heading` (rad): `EulerAngles::to_quat` (yaw · pitch · roll) with roll and
 /// pitch those of `d`, their half-angle sines and cosines taken from `d` itself (half-angle
-/// formulas) instead of `atan2` and `sincosf`.
+/// formulas) instead of `atan2` and `sincosf`, those of the half heading from the f32
+/// [`sin_cos`] (within 1 ulp of `libm::sincosf`, whose f64 kernels a Cortex-M4F emulates).
 ///
 /// The three elementary quaternions have two zero components each, so the two products are
 /// written out without the terms that are exactly zero; each component is the same sum of the
@@ -264,7 +265,7 @@ fn compose_orientation(d: Vec3, heading: f32, frame: Frame) -> Quat {
     // cos pitch = ρ ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
     let cp = libm::sqrtf(0.5 * (1.0 + rho));
     let sp = -d.x / (2.0 * cp);
-    let (sy, cy) = libm::sincosf(heading * 0.5);
+    let (sy, cy) = sin_cos(heading * 0.5);
     // yaw · pitch = (0, 0, sy, cy) · (0, sp, 0, cp), as (x, y, z, w).
     let (ax, ay, az, aw) = (-(sy * sp), cy * sp, sy * cp, cy * cp);
     // · roll = (sr, 0, 0, cr).
