@@ -6,11 +6,13 @@
 //!
 //! `SAMPLES.f32` holds little-endian f32 rows `gyr_xyz (rad/s), acc_xyz (m/s²), mag_xyz (µT)`
 //! in the ENU/FLU body frame (as for the `broad` example); `RATE` is the sample rate in Hz
-//! (default 2000/7, BROAD's). Prints ns per sample; `--out` writes every output as f32 rows
+//! (default 2000/7, BROAD's). Prints ns per sample of `update` in a loop and of `update_batch`;
+//! `--out` writes every output as f32 rows
 //! `w x y z heading roll pitch heading_sigma turn_rate disturbed accelerating` so that two
 //! builds can be compared bit for bit.
 use ecompass_core::conventions::Frame;
 use ecompass_core::ecompass::{ECompass, ECompassOutput, ECompassSettings};
+use ecompass_core::tilt::SampleError;
 use glam::Vec3;
 use std::hint::black_box;
 use std::time::Instant;
@@ -49,7 +51,21 @@ fn main() {
         best = best.min(start.elapsed().as_secs_f64());
     }
     println!(
-        "{} samples: {:.1} ns/sample (best of 5)",
+        "{} samples: update {:.1} ns/sample (best of 5)",
+        rows.len(),
+        best * 1e9 / rows.len() as f64
+    );
+    let (acc, mag): (Vec<Vec3>, Vec<Vec3>) = rows.iter().copied().unzip();
+    let mut results = vec![Err(SampleError::FieldAlongGravity); rows.len()];
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let mut compass = ECompass::new(settings);
+        let start = Instant::now();
+        black_box(compass.update_batch(black_box(&acc), black_box(&mag), &mut results));
+        best = best.min(start.elapsed().as_secs_f64());
+    }
+    println!(
+        "{} samples: update_batch {:.1} ns/sample (best of 5)",
         rows.len(),
         best * 1e9 / rows.len() as f64
     );
@@ -64,6 +80,15 @@ fn main() {
             out.extend(row.iter().flat_map(|v| v.to_le_bytes()));
         }
         std::fs::write(out_path, out).expect("write outputs");
+        // The batch gives the same outputs bit for bit.
+        let mut batch = ECompass::new(settings);
+        batch.update_batch(&acc, &mag, &mut results);
+        let mut again = ECompass::new(settings);
+        for (i, &(a, m)) in rows.iter().enumerate() {
+            assert_eq!(again.update(a, m), results[i], "row {i}");
+        }
+        assert_eq!(again, batch);
+        println!("update_batch == update loop on all rows");
     }
 }
 

@@ -1026,24 +1026,79 @@ impl ECompass {
     /// ([`SampleError`]).
     /// The estimator's state is then exactly as before the call.
     pub fn update(&mut self, acc: Vec3, mag: Vec3) -> Result<ECompassOutput, SampleError> {
-        // Everything that can fail happens before any state changes.
-        let ([north, east, measured_down], acc_length, mag_length) =
-            earth_axes_and_lengths(acc, mag)?;
-        // Squares of absurd (finite) readings would overflow inside the filters and gates.
-        if acc_length > MAX_ACCELERATION {
-            return Err(SampleError::OutOfRange(Sensor::Accelerometer));
+        let measurement = Measurement::new(&self.settings, acc, mag)?;
+        let mut out = self.apply(&measurement)?;
+        out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
+        self.last = Some(out);
+        Ok(out)
+    }
+
+    /// [`ECompass::update`] on each pair `(acc[i], mag[i])` in turn, with each result written
+    /// to `results[i]`: the same results and the same final state, bit for bit. Rows beyond
+    /// the shortest of the three slices are left alone; returns the number of rows processed.
+    ///
+    /// Faster than the loop: it works through blocks of 32 rows in three passes — what each
+    /// sample says on its own (validation, the square roots, divisions and arctangents of the
+    /// tilt compensation), then the filters, sample after sample, then the output quaternions —
+    /// so that the independent samples' long-latency arithmetic of the first and last pass
+    /// overlaps instead of waiting on the filters.
+    ///
+    /// ```
+    /// use ecompass_core::conventions::{EarthField, Frame};
+    /// use ecompass_core::ecompass::{ECompass, ECompassSettings};
+    /// use ecompass_core::tilt::SampleError;
+    ///
+    /// let acc = vec![Frame::Ned.gravity_specific_force(); 100];
+    /// let mut mag = vec![EarthField::default().vector(Frame::Ned); 100];
+    /// mag[7] = glam::Vec3::ZERO; // rejected, as `update` would
+    /// let mut one_by_one = ECompass::new(ECompassSettings::default());
+    /// let mut batched = one_by_one.clone();
+    /// let mut results = vec![Err(SampleError::FieldAlongGravity); 100];
+    /// assert_eq!(batched.update_batch(&acc, &mag, &mut results), 100);
+    /// for (i, (a, m)) in acc.iter().zip(&mag).enumerate() {
+    ///     assert_eq!(one_by_one.update(*a, *m), results[i]);
+    /// }
+    /// assert!(results[7].is_err());
+    /// assert_eq!(one_by_one, batched);
+    /// ```
+    pub fn update_batch(
+        &mut self,
+        acc: &[Vec3],
+        mag: &[Vec3],
+        results: &mut [Result<ECompassOutput, SampleError>],
+    ) -> usize {
+        const BLOCK: usize = 32;
+        let n = acc.len().min(mag.len()).min(results.len());
+        let frame = self.settings.frame;
+        let mut measurements = [Err(SampleError::FieldAlongGravity); BLOCK];
+        for ((acc, mag), results) in acc[..n]
+            .chunks(BLOCK)
+            .zip(mag[..n].chunks(BLOCK))
+            .zip(results[..n].chunks_mut(BLOCK))
+        {
+            for ((m, a), b) in measurements.iter_mut().zip(acc).zip(mag) {
+                *m = Measurement::new(&self.settings, *a, *b);
+            }
+            for (result, m) in results.iter_mut().zip(&measurements) {
+                *result = m.and_then(|m| self.apply(&m));
+            }
+            for out in results.iter_mut().flatten() {
+                out.orientation = compose_orientation(out.down, out.heading, frame);
+            }
+            if let Some(last) = results.iter().rev().find_map(|r| r.ok()) {
+                self.last = Some(last);
+            }
         }
-        if mag_length > MAX_FIELD {
-            return Err(SampleError::OutOfRange(Sensor::Magnetometer));
-        }
-        // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`), on the
-        // lengths already computed: everything else they check is known to hold here.
-        if acc_length <= f32::MIN_POSITIVE {
-            return Err(SampleError::ZeroLength(Sensor::Accelerometer));
-        }
-        if mag.length_squared() <= f32::MIN_POSITIVE {
-            return Err(SampleError::ZeroLength(Sensor::Magnetometer));
-        }
+        n
+    }
+
+    /// The stateful part of [`ECompass::update`]: the gates and the filters take the sample;
+    /// the output without its `orientation` (composed by the caller from `down` and `heading`).
+    /// A rejected sample leaves the state as it was.
+    #[inline(always)]
+    fn apply(&mut self, m: &Measurement) -> Result<ECompassOutput, SampleError> {
+        let measured_down = m.down;
+        let measured_heading = m.heading;
         let dt = self.dt;
         let s = &self.settings;
         // The gates change in place; the copies restore them should the defensive check below
@@ -1052,26 +1107,13 @@ impl ECompass {
         let was_disturbed = self.magnetic_gate.is_disturbed();
         let acc_status = self
             .acceleration_gate
-            .update_magnitude_smoothed(self.acc_alpha, acc_length);
+            .update_magnitude_smoothed(self.acc_alpha, m.acc_length);
         let gravity = s.acceleration_gate.gravity;
         let down_sigma = acc_status.down_sigma(s.accelerometer_noise, gravity);
-        // |B| and the dip as `MagneticGate::update` measures them; the dip as atan2 of the
-        // vertical and horizontal components (the same angle as its asin of the vertical
-        // fraction, better conditioned near ±90°, and needed for `R` below anyway).
-        let vertical = mag.dot(measured_down);
-        let horizontal = (mag - measured_down * vertical).length().max(1e-6);
-        let strength = mag_length;
-        let dip = atan2(vertical, horizontal);
         let mag_status = self
             .magnetic_gate
-            .update_measured(dt, strength, dip, down_sigma);
+            .update_measured(dt, m.strength, m.dip, down_sigma);
 
-        let measured_heading = atan2(east.x, north.x);
-        // Measurement variance of the heading (see the module docs).
-        let tan_dip = vertical / horizontal;
-        let dx = measured_down.x;
-        let cos2_pitch = (1.0 - dx * dx).max(MIN_COS_PITCH * MIN_COS_PITCH);
-        let tan2_pitch = dx * dx / cos2_pitch;
         let down_var = down_sigma * down_sigma;
         // The tilt filter trusts the direction of each sample unless |a| departs from g by more
         // than the gate's tolerance: a vertical acceleration changes |a| but not the direction,
@@ -1091,8 +1133,8 @@ impl ECompass {
             self.rest_tilt_var
         };
         let sigma_mag = s.magnetometer_noise;
-        let r_heading = sigma_mag * sigma_mag / (horizontal * horizontal)
-            + down_var * (tan_dip * tan_dip + tan2_pitch);
+        // Measurement variance of the heading (see the module docs).
+        let r_heading = m.field_term + down_var * m.geometry;
         let heading_measurement =
             (mag_status.weight > 0.0).then(|| (measured_heading, r_heading / mag_status.weight));
 
@@ -1141,10 +1183,7 @@ impl ECompass {
                     f.heading.roll_back();
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
-                let dip_sigma = libm::sqrtf(
-                    sigma_mag * sigma_mag / (mag_status.field_strength * mag_status.field_strength)
-                        + down_var,
-                );
+                let dip_sigma = libm::sqrtf(m.strength_term + down_var);
                 let change = f.field_change.update(
                     [mag_status.field_strength, mag_status.dip],
                     [sigma_mag, dip_sigma],
@@ -1156,11 +1195,14 @@ impl ECompass {
                 f.tilt.step(dt, measured_down, tilt_var);
             }
         }
+        // The quaternion is finite exactly when the heading is (it is composed from a finite
+        // unit vector and the half heading's sine and cosine), so checking the heading is
+        // checking the output.
         let out = self
             .filters
             .as_ref()
-            .map(|f| self.compose(f, mag_status.disturbed, acc_status.accelerating))
-            .filter(|out| out.orientation.is_finite() && out.heading_sigma.is_finite());
+            .map(|f| self.estimate(f, mag_status.disturbed, acc_status.accelerating))
+            .filter(|out| out.heading.is_finite() && out.heading_sigma.is_finite());
         let Some(out) = out else {
             // Defensive: never let NaN into the state. Unreachable for validated input.
             match (whole_backup, backup, self.filters.as_mut()) {
@@ -1171,12 +1213,24 @@ impl ECompass {
             (self.acceleration_gate, self.magnetic_gate) = gates;
             return Err(SampleError::NotFinite(Sensor::Magnetometer));
         };
-        self.last = Some(out);
         Ok(out)
     }
 
-    #[inline(always)]
+    /// The output from the filters.
     fn compose(
+        &self,
+        f: &Filters,
+        magnetic_disturbance: bool,
+        accelerating: bool,
+    ) -> ECompassOutput {
+        let mut out = self.estimate(f, magnetic_disturbance, accelerating);
+        out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
+        out
+    }
+
+    /// The output from the filters, without its `orientation` (identity).
+    #[inline(always)]
+    fn estimate(
         &self,
         f: &Filters,
         magnetic_disturbance: bool,
@@ -1190,7 +1244,7 @@ impl ECompass {
         let down = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
         let down = normalized(down).unwrap_or(Vec3::Z);
         ECompassOutput {
-            orientation: compose_orientation(down, heading, frame),
+            orientation: Quat::IDENTITY,
             heading,
             heading_sigma: libm::sqrtf(var.max(0.0)),
             turn_rate: rate,
@@ -1198,6 +1252,76 @@ impl ECompass {
             accelerating,
             down,
         }
+    }
+}
+
+/// What one sample says on its own, before any state is involved: validated, with the square
+/// roots, divisions and arctangents of the tilt compensation done.
+#[derive(Clone, Copy, Debug)]
+struct Measurement {
+    /// The measured unit down vector (body frame).
+    down: Vec3,
+    /// |acc|, m/s².
+    acc_length: f32,
+    /// |B|, µT.
+    strength: f32,
+    /// The dip, rad.
+    dip: f32,
+    /// The tilt-compensated heading, rad in (−π, π].
+    heading: f32,
+    /// `σ_mag²/H²`: the magnetometer's part of the heading's measurement variance, rad².
+    field_term: f32,
+    /// `tan² I + tan² θ`: what multiplies `σ_down²` in the heading's measurement variance.
+    geometry: f32,
+    /// `σ_mag²/|B|²`: the magnetometer's part of the dip's variance, rad².
+    strength_term: f32,
+}
+
+impl Measurement {
+    /// Validates one sample and does the arithmetic that depends on it alone.
+    #[inline(always)]
+    fn new(settings: &ECompassSettings, acc: Vec3, mag: Vec3) -> Result<Self, SampleError> {
+        // Everything that can fail happens before any state changes.
+        let ([north, east, measured_down], acc_length, mag_length) =
+            earth_axes_and_lengths(acc, mag)?;
+        // Squares of absurd (finite) readings would overflow inside the filters and gates.
+        if acc_length > MAX_ACCELERATION {
+            return Err(SampleError::OutOfRange(Sensor::Accelerometer));
+        }
+        if mag_length > MAX_FIELD {
+            return Err(SampleError::OutOfRange(Sensor::Magnetometer));
+        }
+        // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`), on the
+        // lengths already computed: everything else they check is known to hold here.
+        if acc_length <= f32::MIN_POSITIVE {
+            return Err(SampleError::ZeroLength(Sensor::Accelerometer));
+        }
+        if mag.length_squared() <= f32::MIN_POSITIVE {
+            return Err(SampleError::ZeroLength(Sensor::Magnetometer));
+        }
+        // |B| and the dip as `MagneticGate::update` measures them; the dip as atan2 of the
+        // vertical and horizontal components (the same angle as its asin of the vertical
+        // fraction, better conditioned near ±90°, and needed for `R` anyway).
+        let vertical = mag.dot(measured_down);
+        let horizontal = (mag - measured_down * vertical).length().max(1e-6);
+        let strength = mag_length;
+        let dip = atan2(vertical, horizontal);
+        let heading = atan2(east.x, north.x);
+        let tan_dip = vertical / horizontal;
+        let dx = measured_down.x;
+        let cos2_pitch = (1.0 - dx * dx).max(MIN_COS_PITCH * MIN_COS_PITCH);
+        let tan2_pitch = dx * dx / cos2_pitch;
+        let sigma_mag = settings.magnetometer_noise;
+        Ok(Self {
+            down: measured_down,
+            acc_length,
+            strength,
+            dip,
+            heading,
+            field_term: sigma_mag * sigma_mag / (horizontal * horizontal),
+            geometry: tan_dip * tan_dip + tan2_pitch,
+            strength_term: sigma_mag * sigma_mag / (strength * strength),
+        })
     }
 }
 
