@@ -1027,7 +1027,7 @@ impl ECompass {
     /// The estimator's state is then exactly as before the call.
     pub fn update(&mut self, acc: Vec3, mag: Vec3) -> Result<ECompassOutput, SampleError> {
         let measurement = Measurement::new(&self.settings, acc, mag)?;
-        let mut out = self.apply(&measurement)?;
+        let mut out = self.apply::<true>(&measurement)?;
         out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
         self.last = Some(out);
         Ok(out)
@@ -1079,8 +1079,23 @@ impl ECompass {
             for ((m, a), b) in measurements.iter_mut().zip(acc).zip(mag) {
                 *m = Measurement::new(&self.settings, *a, *b);
             }
+            // The filters without undo information per sample: one copy of the state per block
+            // instead. Should the defensive check reject a sample (never for sane settings),
+            // the block is done again from that copy, sample by sample with undo.
+            let before = self.clone();
+            let mut undo_needed = false;
             for (result, m) in results.iter_mut().zip(&measurements) {
-                *result = m.and_then(|m| self.apply(&m));
+                *result = m.and_then(|m| self.apply::<false>(&m));
+                if m.is_ok() && result.is_err() {
+                    undo_needed = true;
+                    break;
+                }
+            }
+            if undo_needed {
+                *self = before;
+                for (result, m) in results.iter_mut().zip(&measurements) {
+                    *result = m.and_then(|m| self.apply::<true>(&m));
+                }
             }
             for out in results.iter_mut().flatten() {
                 out.orientation = compose_orientation(out.down, out.heading, frame);
@@ -1094,16 +1109,17 @@ impl ECompass {
 
     /// The stateful part of [`ECompass::update`]: the gates and the filters take the sample;
     /// the output without its `orientation` (composed by the caller from `down` and `heading`).
-    /// A rejected sample leaves the state as it was.
+    /// With `UNDO` a rejected sample leaves the state as it was; without, the caller must
+    /// restore the state it kept.
     #[inline(always)]
-    fn apply(&mut self, m: &Measurement) -> Result<ECompassOutput, SampleError> {
+    fn apply<const UNDO: bool>(&mut self, m: &Measurement) -> Result<ECompassOutput, SampleError> {
         let measured_down = m.down;
         let measured_heading = m.heading;
         let dt = self.dt;
         let s = &self.settings;
         // The gates change in place; the copies restore them should the defensive check below
         // reject the sample.
-        let gates = (self.acceleration_gate.clone(), self.magnetic_gate.clone());
+        let gates = UNDO.then(|| (self.acceleration_gate.clone(), self.magnetic_gate.clone()));
         let was_disturbed = self.magnetic_gate.is_disturbed();
         let acc_status = self
             .acceleration_gate
@@ -1174,10 +1190,12 @@ impl ECompass {
             }
             Some(f) => {
                 let onset = mag_status.disturbed && !was_disturbed;
-                if f.needs_whole_copy(onset) {
-                    whole_backup = Some(*f);
-                } else {
-                    backup = Some(f.checkpoint());
+                if UNDO {
+                    if f.needs_whole_copy(onset) {
+                        whole_backup = Some(*f);
+                    } else {
+                        backup = Some(f.checkpoint());
+                    }
                 }
                 if onset {
                     f.heading.roll_back();
@@ -1205,12 +1223,14 @@ impl ECompass {
             .filter(|out| out.heading.is_finite() && out.heading_sigma.is_finite());
         let Some(out) = out else {
             // Defensive: never let NaN into the state. Unreachable for validated input.
-            match (whole_backup, backup, self.filters.as_mut()) {
-                (Some(whole), _, _) => self.filters = Some(whole),
-                (None, Some(checkpoint), Some(f)) => f.restore(&checkpoint),
-                _ => self.filters = None,
+            if let Some(gates) = gates {
+                match (whole_backup, backup, self.filters.as_mut()) {
+                    (Some(whole), _, _) => self.filters = Some(whole),
+                    (None, Some(checkpoint), Some(f)) => f.restore(&checkpoint),
+                    _ => self.filters = None,
+                }
+                (self.acceleration_gate, self.magnetic_gate) = gates;
             }
-            (self.acceleration_gate, self.magnetic_gate) = gates;
             return Err(SampleError::NotFinite(Sensor::Magnetometer));
         };
         Ok(out)
@@ -1549,6 +1569,59 @@ mod tests {
             undone_by_field > 0 && undone_by_gate > 0,
             "{undone_by_field} {undone_by_gate}"
         );
+    }
+
+    /// `update_batch` gives what the `update` loop gives, row for row, and the same final state:
+    /// with valid and invalid rows mixed in, and with an absurd magnetometer noise (10³⁰ µT)
+    /// that makes the filter's variance overflow, so that the defensive check rejects samples
+    /// inside blocks and the batch must undo and redo them.
+    #[test]
+    fn update_batch_is_the_update_loop() {
+        use crate::conventions::{EarthField, EulerAngles};
+        use std::{vec, vec::Vec};
+        let frame = Frame::Enu;
+        let n = 200;
+        let mut state = 9u32;
+        let (mut acc, mut mag) = (Vec::new(), Vec::new());
+        for k in 0..n {
+            let q = EulerAngles {
+                roll: 0.2,
+                pitch: 0.1,
+                yaw: 0.03 * k as f32,
+            }
+            .to_quat(frame);
+            let mut noise = || 0.2 * gaussian(&mut state);
+            acc.push(q.inverse() * frame.gravity_specific_force() + Vec3::splat(0.1 * noise()));
+            mag.push(q.inverse() * EarthField::default().vector(frame) + Vec3::splat(noise()));
+        }
+        mag[3] = Vec3::ZERO;
+        acc[40] = Vec3::NAN;
+        mag[41] = Vec3::new(f32::INFINITY, 0.0, 0.0);
+        acc[77] = Vec3::splat(1e30);
+        for noise in [0.5, 1e30] {
+            let settings = ECompassSettings {
+                magnetometer_noise: noise,
+                ..ECompassSettings::new(50.0, frame)
+            };
+            let mut one_by_one = ECompass::new(settings);
+            let mut batched = ECompass::new(settings);
+            let mut results = vec![Err(SampleError::FieldAlongGravity); n];
+            assert_eq!(batched.update_batch(&acc, &mag, &mut results), n);
+            let mut rejected_by_check = 0;
+            for (i, (a, m)) in acc.iter().zip(&mag).enumerate() {
+                let expected = one_by_one.update(*a, *m);
+                assert_eq!(expected, results[i], "noise {noise}, row {i}");
+                if expected == Err(SampleError::NotFinite(Sensor::Magnetometer))
+                    && a.is_finite()
+                    && m.is_finite()
+                {
+                    rejected_by_check += 1;
+                }
+            }
+            assert_eq!(one_by_one, batched, "noise {noise}");
+            // The absurd noise does reach the defensive check; the sane one never.
+            assert_eq!(rejected_by_check > 0, noise > 1.0, "noise {noise}");
+        }
     }
 
     #[test]
