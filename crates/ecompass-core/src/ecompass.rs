@@ -197,8 +197,8 @@ pub struct ECompassOutput {
     pub magnetic_disturbance: bool,
     /// |a| departs from g; the accelerometer is trusted less.
     pub accelerating: bool,
-    /// The tilt filter's unit down vector in the NED (FRD) body frame, from which `orientation`,
-    /// [`ECompassOutput::roll`] and [`ECompassOutput::pitch`] are composed.
+    /// The tilt filter's down vector in the NED (FRD) body frame (unit to its rounding), from
+    /// which `orientation`, [`ECompassOutput::roll`] and [`ECompassOutput::pitch`] are composed.
     down: Vec3,
 }
 
@@ -218,7 +218,7 @@ impl ECompassOutput {
     /// Roll, rad in `(−π, π]`, positive right side down (0 within ~0.00006° of pitch ±90°,
     /// where roll is undefined). The roll of `orientation`.
     pub fn roll(&self) -> f32 {
-        let d = self.down;
+        let d = self.unit_down();
         if horizontal_length(d) > MIN_HORIZONTAL_DOWN {
             atan2(d.y, d.z)
         } else {
@@ -228,8 +228,13 @@ impl ECompassOutput {
 
     /// Pitch, rad in `[−π/2, π/2]`, positive nose up. The pitch of `orientation`.
     pub fn pitch(&self) -> f32 {
-        let d = self.down;
+        let d = self.unit_down();
         atan2(-d.x, horizontal_length(d))
+    }
+
+    /// The down vector normalised (the filter's is unit only to its own rounding).
+    fn unit_down(&self) -> Vec3 {
+        normalized(self.down).unwrap_or(Vec3::Z)
     }
 }
 
@@ -243,28 +248,49 @@ fn horizontal_length(d: Vec3) -> f32 {
 /// (squares near the subnormal range) are no longer a unit pair: roll is taken as 0 there.
 const MIN_HORIZONTAL_DOWN: f32 = 1e-6;
 
-/// The quaternion (body → earth of `frame`) of the attitude with unit down vector `d` (NED/FRD
-/// body frame) and `heading` (rad): `EulerAngles::to_quat` (yaw · pitch · roll) with roll and
-/// pitch those of `d`, their half-angle sines and cosines taken from `d` itself (half-angle
-/// formulas) instead of `atan2` and `sincosf`, those of the half heading from the f32
-/// [`sin_cos`] (within 1 ulp of `libm::sincosf`, whose f64 kernels a Cortex-M4F emulates).
+/// The quaternion (body → earth of `frame`) of the attitude with down vector `d` (NED/FRD
+/// body frame, any length) and `heading` (rad): `EulerAngles::to_quat` (yaw · pitch · roll)
+/// with roll and pitch those of `d`, their half-angle sines and cosines taken from `d` itself
+/// instead of `atan2` and `sincosf`, those of the half heading from the f32 [`sin_cos`]
+/// (within 1 ulp of `libm::sincosf`, whose f64 kernels a Cortex-M4F emulates).
+///
+/// With `L = |d|` and `ρ = √(d_y² + d_z²)` (cos pitch = ρ/L, cos roll = d_z/ρ), the half-angle
+/// formulas `cos(a/2) = √((1 + cos a)/2)`, `sin(a/2) = sin a / (2 cos(a/2))` become
+/// `cos(p/2) = (L + ρ)/w₂`, `sin(p/2) = −d_x/w₂` with `w₂ = √(2L(L + ρ))`, and for the roll
+/// `cos(r/2) = (ρ + d_z)/w`, `sin(r/2) = d_y/w` with `w = √(2ρ(ρ + d_z))` (for `d_z ≥ 0`; for
+/// `d_z < 0` the well-conditioned pair is `sin(r/2) = ±(ρ − d_z)/w`, `cos(r/2) = |d_y|/w`,
+/// `w = √(2ρ(ρ − d_z))`): four square roots and one division (`1/(w·w₂)`), and since all of
+/// them are invariant to the length of `d`, the quaternion is unit even where `d` is not
+/// exactly (the fuzzer once found |q| = 0.997 from formulas that assumed it).
 ///
 /// The three elementary quaternions have two zero components each, so the two products are
-/// written out without the terms that are exactly zero; each component is the same sum of the
-/// same two rounded products as in `glam`'s general product (and so is the NED → ENU
-/// conversion, `NED_TO_ENU · q · FRD_TO_FLU` of `Frame::convert_orientation`): the same value
-/// bit for bit, for about a third of the instructions.
+/// written out without the terms that are exactly zero (each component the same sum of the
+/// same two rounded products as in `glam`'s general product, and so is the NED → ENU
+/// conversion, `NED_TO_ENU · q · FRD_TO_FLU` of `Frame::convert_orientation`).
 #[inline(always)]
 fn compose_orientation(d: Vec3, heading: f32, frame: Frame) -> Quat {
     let rho = horizontal_length(d);
-    let (sr, cr) = if rho > MIN_HORIZONTAL_DOWN {
-        half_angle(d.z / rho, d.y / rho)
+    let length = libm::sqrtf(d.x * d.x + rho * rho);
+    let lp = length + rho;
+    let w2 = libm::sqrtf(2.0 * length * lp);
+    // Within ~0.00006° of pitch ±90° roll is undefined: roll = 0 there (as `roll()`).
+    let (sr, cr, inv_w2) = if rho > MIN_HORIZONTAL_DOWN * length {
+        let t = rho + d.z.abs();
+        let w = libm::sqrtf(2.0 * rho * t);
+        let inv = 1.0 / (w * w2);
+        let inv_w = inv * w2;
+        let (sr, cr) = if d.z >= 0.0 {
+            (d.y * inv_w, t * inv_w)
+        } else {
+            ((t * inv_w).copysign(d.y), d.y.abs() * inv_w)
+        };
+        (sr, cr, inv * w)
     } else {
-        (0.0, 1.0)
+        (0.0, 1.0, 1.0 / w2)
     };
-    // cos pitch = ρ ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
-    let cp = libm::sqrtf(0.5 * (1.0 + rho));
-    let sp = -d.x / (2.0 * cp);
+    // cos pitch = ρ/L ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
+    let cp = lp * inv_w2;
+    let sp = -d.x * inv_w2;
     let (sy, cy) = sin_cos(heading * 0.5);
     // yaw · pitch = (0, 0, sy, cy) · (0, sp, 0, cp), as (x, y, z, w).
     let (ax, ay, az, aw) = (-(sy * sp), cy * sp, sy * cp, cy * cp);
@@ -358,21 +384,6 @@ fn wrap(angle: f32) -> f32 {
         }
     } else {
         wrap_2pi(angle)
-    }
-}
-
-/// `(sin a/2, cos a/2)` of the angle `a ∈ (−π, π]` with `cos a = c`, `sin a = s` (`c² + s² = 1`),
-/// without trigonometry: the well-conditioned one of `√((1 ± c)/2)` first, the other from
-/// `sin a = 2 sin(a/2) cos(a/2)`. `cos a/2 ≥ 0`; the sign of `sin a/2` is that of `s` (that of
-/// the angle, as `atan2(s, c)` gives it, also for `s = ±0`).
-#[inline]
-fn half_angle(c: f32, s: f32) -> (f32, f32) {
-    if c >= 0.0 {
-        let cos_half = libm::sqrtf(0.5 * (1.0 + c));
-        (s / (2.0 * cos_half), cos_half)
-    } else {
-        let sin_half = libm::sqrtf(0.5 * (1.0 - c)).copysign(s);
-        (sin_half, s / (2.0 * sin_half))
     }
 }
 
@@ -1259,10 +1270,9 @@ impl ECompass {
         let frame = self.settings.frame;
         let (psi, var, rate) = f.heading.estimate();
         let heading = wrap(psi + self.settings.declination);
-        // The half-angle formulas need an exactly unit vector; the filter's down vector is unit
-        // only to its own rounding (the fuzzer found |q| = 0.997 without this).
+        // Unit to the filter's rounding: `compose_orientation` does not need more, `roll()` and
+        // `pitch()` normalise it.
         let down = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
-        let down = normalized(down).unwrap_or(Vec3::Z);
         ECompassOutput {
             orientation: Quat::IDENTITY,
             heading,
@@ -1621,6 +1631,35 @@ mod tests {
             assert_eq!(one_by_one, batched, "noise {noise}");
             // The absurd noise does reach the defensive check; the sane one never.
             assert_eq!(rejected_by_check > 0, noise > 1.0, "noise {noise}");
+        }
+    }
+
+    /// The composed quaternion does not depend on the length of the down vector: unit and the
+    /// same for `d` and `d · 0.7`, `d · 1.3` — level, tilted, upside down and within 0.001° of
+    /// pitch ±90°.
+    #[test]
+    fn composed_orientation_is_unit_for_any_length_of_down() {
+        let mut state = 21u32;
+        for k in 0..20_000 {
+            let mut draw = || {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+            };
+            let d = match k % 4 {
+                0 => Vec3::new(draw(), draw(), draw()),
+                1 => Vec3::new(draw() * 1e-3, draw(), -1.0),
+                2 => Vec3::new(1.0, draw() * 2e-5, draw() * 2e-5),
+                _ => Vec3::new(-1.0, draw() * 1e-8, draw() * 1e-8),
+            };
+            let Some(d) = normalized(d) else { continue };
+            let heading = (draw() + 1.0) * PI;
+            let q = compose_orientation(d, heading, Frame::Ned);
+            assert!((q.length() - 1.0).abs() < 1e-6, "{d:?}");
+            for scale in [0.7, 1.3] {
+                let scaled = compose_orientation(d * scale, heading, Frame::Ned);
+                assert!((scaled.length() - 1.0).abs() < 1e-6, "{d:?} {scale}");
+                assert!(scaled.dot(q).abs() > 1.0 - 1e-6, "{d:?} {scale}");
+            }
         }
     }
 
