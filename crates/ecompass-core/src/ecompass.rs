@@ -1087,7 +1087,20 @@ impl ECompass {
             .zip(mag[..n].chunks(BLOCK))
             .zip(results[..n].chunks_mut(BLOCK))
         {
-            for ((m, a), b) in measurements.iter_mut().zip(acc).zip(mag) {
+            // Four samples at a time in SIMD lanes where the platform has them (the same values).
+            let four = acc.len() / 4 * 4;
+            for ((m, a), b) in measurements[..four]
+                .chunks_exact_mut(4)
+                .zip(acc.chunks_exact(4))
+                .zip(mag.chunks_exact(4))
+            {
+                measure4(&self.settings, a, b, m);
+            }
+            for ((m, a), b) in measurements[four..]
+                .iter_mut()
+                .zip(&acc[four..])
+                .zip(&mag[four..])
+            {
                 *m = Measurement::new(&self.settings, *a, *b);
             }
             // The filters without undo information per sample: one copy of the state per block
@@ -1283,6 +1296,117 @@ impl ECompass {
             down,
         }
     }
+}
+
+/// [`Measurement::new`] for four samples at once, in `glam::Vec4` lanes (SSE2 on x86-64, plain
+/// f32 elsewhere): the same operations in the same order on each lane, hence the same values
+/// bit for bit (each lane of an SSE2 operation rounds as its scalar form). A lane that fails
+/// any check, or whose arctangent needs `libm::atan2f` (zero or infinite arguments), is done
+/// again by `Measurement::new`, so that errors and special cases are exactly its own.
+#[inline(always)]
+fn measure4(
+    settings: &ECompassSettings,
+    acc: &[Vec3],
+    mag: &[Vec3],
+    out: &mut [Result<Measurement, SampleError>],
+) {
+    use glam::Vec4;
+    let lanes = |v: &[Vec3], f: fn(&Vec3) -> f32| Vec4::new(f(&v[0]), f(&v[1]), f(&v[2]), f(&v[3]));
+    let (ax, ay, az) = (
+        lanes(acc, |v| v.x),
+        lanes(acc, |v| v.y),
+        lanes(acc, |v| v.z),
+    );
+    let (mx, my, mz) = (
+        lanes(mag, |v| v.x),
+        lanes(mag, |v| v.y),
+        lanes(mag, |v| v.z),
+    );
+    let finite = ax.is_finite_mask()
+        & ay.is_finite_mask()
+        & az.is_finite_mask()
+        & mx.is_finite_mask()
+        & my.is_finite_mask()
+        & mz.is_finite_mask();
+    let zero = Vec4::ZERO;
+    let infinity = Vec4::splat(f32::INFINITY);
+    // `unit_and_length` of both.
+    let acc_length = (ax * ax + ay * ay + az * az).sqrt();
+    let acc_recip = Vec4::ONE / acc_length;
+    let mag_squared = mx * mx + my * my + mz * mz;
+    let mag_length = mag_squared.sqrt();
+    let mag_recip = Vec4::ONE / mag_length;
+    let valid_recip = acc_recip.cmpgt(zero)
+        & acc_recip.cmplt(infinity)
+        & mag_recip.cmpgt(zero)
+        & mag_recip.cmplt(infinity);
+    let (dx, dy, dz) = (-(ax * acc_recip), -(ay * acc_recip), -(az * acc_recip));
+    let (ux, uy, uz) = (mx * mag_recip, my * mag_recip, mz * mag_recip);
+    // east = down × unit mag, north = east × down.
+    let (ex, ey, ez) = (dy * uz - uy * dz, dz * ux - uz * dx, dx * uy - ux * dy);
+    let east_squared = ex * ex + ey * ey + ez * ez;
+    let has_east = east_squared.cmpgt(Vec4::splat(1e-6));
+    let east_recip = Vec4::ONE / east_squared.sqrt();
+    let (ex, ey, ez) = (ex * east_recip, ey * east_recip, ez * east_recip);
+    let nx = ey * dz - dy * ez;
+    let in_range = acc_length.cmple(Vec4::splat(MAX_ACCELERATION))
+        & mag_length.cmple(Vec4::splat(MAX_FIELD))
+        & acc_length.cmpgt(Vec4::splat(f32::MIN_POSITIVE))
+        & mag_squared.cmpgt(Vec4::splat(f32::MIN_POSITIVE));
+    let vertical = mx * dx + my * dy + mz * dz;
+    let (hx, hy, hz) = (mx - dx * vertical, my - dy * vertical, mz - dz * vertical);
+    let horizontal = (hx * hx + hy * hy + hz * hz).sqrt().max(Vec4::splat(1e-6));
+    let (dip, dip_ok) = atan2x4(vertical, horizontal);
+    let (heading, heading_ok) = atan2x4(ex, nx);
+    let tan_dip = vertical / horizontal;
+    let cos2_pitch = (Vec4::ONE - dx * dx).max(Vec4::splat(MIN_COS_PITCH * MIN_COS_PITCH));
+    let tan2_pitch = dx * dx / cos2_pitch;
+    let sigma2 = Vec4::splat(settings.magnetometer_noise * settings.magnetometer_noise);
+    let field_term = sigma2 / (horizontal * horizontal);
+    let geometry = tan_dip * tan_dip + tan2_pitch;
+    let strength_term = sigma2 / (mag_length * mag_length);
+    let ok = finite & valid_recip & has_east & in_range & dip_ok & heading_ok;
+    for (i, out) in out.iter_mut().enumerate() {
+        *out = if ok.test(i) {
+            Ok(Measurement {
+                down: Vec3::new(dx[i], dy[i], dz[i]),
+                acc_length: acc_length[i],
+                strength: mag_length[i],
+                dip: dip[i],
+                heading: heading[i],
+                field_term: field_term[i],
+                geometry: geometry[i],
+                strength_term: strength_term[i],
+            })
+        } else {
+            Measurement::new(settings, acc[i], mag[i])
+        };
+    }
+}
+
+/// [`atan2`] on four lanes, with the mask of the lanes it computed (the others need
+/// `libm::atan2f`: zero, infinite or NaN arguments).
+#[inline(always)]
+fn atan2x4(y: glam::Vec4, x: glam::Vec4) -> (glam::Vec4, glam::BVec4A) {
+    use crate::fastmath::{ATAN_POLY as C, TAN_PI_8};
+    use core::f32::consts::{FRAC_PI_4, PI};
+    use glam::Vec4;
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay.cmpgt(ax);
+    let num = Vec4::select(swap, ax, ay);
+    let den = Vec4::select(swap, ay, ax);
+    let ok = den.cmpgt(Vec4::ZERO) & den.cmplt(Vec4::splat(f32::INFINITY));
+    let t = num / den;
+    let big = t.cmpgt(Vec4::splat(TAN_PI_8));
+    let u = Vec4::select(big, (t - Vec4::ONE) / (t + Vec4::ONE), t);
+    let base = Vec4::select(big, Vec4::splat(FRAC_PI_4), Vec4::ZERO);
+    let z = u * u;
+    let c = |k: usize| Vec4::splat(C[k]);
+    let poly = c(0) + z * (c(1) + z * (c(2) + z * (c(3) + z * (c(4) + z * c(5)))));
+    let a = base + u * poly;
+    let a = Vec4::select(swap, Vec4::splat(FRAC_PI_2) - a, a);
+    let a = Vec4::select(x.cmplt(Vec4::ZERO), Vec4::splat(PI) - a, a);
+    (a.copysign(y), ok)
 }
 
 /// What one sample says on its own, before any state is involved: validated, with the square
@@ -1661,6 +1785,62 @@ mod tests {
                 assert!(scaled.dot(q).abs() > 1.0 - 1e-6, "{d:?} {scale}");
             }
         }
+    }
+
+    /// Four samples in SIMD lanes give `Measurement::new`'s results bit for bit, errors
+    /// included: random attitudes and fields, and lanes with zero, tiny, huge, infinite and NaN
+    /// components, fields along gravity and a vertical x axis (where the arctangent needs libm).
+    #[test]
+    fn four_lanes_measure_like_one() {
+        use std::format;
+        let settings = ECompassSettings::default();
+        let mut state = 17u32;
+        let mut draw = |scale: f32| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * scale
+        };
+        let special = [
+            Vec3::ZERO,
+            Vec3::new(0.0, 0.0, 9.8),
+            Vec3::new(1e-30, 0.0, 0.0),
+            Vec3::new(2e5, 0.0, 0.0),
+            Vec3::new(f32::INFINITY, 1.0, 0.0),
+            Vec3::new(0.0, f32::NAN, 1.0),
+            Vec3::new(9.8, 0.0, 0.0),
+            Vec3::new(-0.0, 1.17e-38, -2.6e-23),
+        ];
+        let mut lanes_checked = 0;
+        for k in 0..20_000 {
+            let mut pick = |k: usize, scale: f32| {
+                if k % 7 == 0 {
+                    special[(k / 7) % special.len()]
+                } else {
+                    Vec3::new(draw(scale), draw(scale), draw(scale))
+                }
+            };
+            let acc: [Vec3; 4] = core::array::from_fn(|i| pick(k * 4 + i, 12.0));
+            let mag: [Vec3; 4] = core::array::from_fn(|i| {
+                if (k + i) % 11 == 0 {
+                    acc[i] * 3.0 // along gravity
+                } else {
+                    pick(k * 4 + i + 3, 60.0)
+                }
+            });
+            let mut out = [Err(SampleError::FieldAlongGravity); 4];
+            measure4(&settings, &acc, &mag, &mut out);
+            for i in 0..4 {
+                let one = Measurement::new(&settings, acc[i], mag[i]);
+                assert_eq!(
+                    format!("{:?}", out[i]),
+                    format!("{one:?}"),
+                    "{:?} {:?}",
+                    acc[i],
+                    mag[i]
+                );
+                lanes_checked += 1;
+            }
+        }
+        assert_eq!(lanes_checked, 80_000);
     }
 
     #[test]

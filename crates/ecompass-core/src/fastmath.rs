@@ -3,6 +3,18 @@
 //! more, on a Cortex-M4F especially; these stay within 2 ulp of π.
 use core::f32::consts::FRAC_PI_2;
 
+/// tan(π/8): [`atan2`] reduces its argument below this.
+pub(crate) const TAN_PI_8: f32 = 0.414_213_57;
+/// The odd polynomial of [`atan2`] on the reduced range, coefficients of `u, u³, …, u¹¹`.
+pub(crate) const ATAN_POLY: [f32; 6] = [
+    1.0,
+    -0.333_333_05,
+    0.199_981_32,
+    -0.142_394_6,
+    0.105_730_65,
+    -0.060_405_85,
+];
+
 /// `atan2(y, x)` for the estimators' inner loops: octant reduction to |u| ≤ tan(π/8) and an
 /// odd degree-11 polynomial (least-squares fit with Lawson iterations; error 3·10⁻⁸ rad on
 /// the reduced range, ≤ 5·10⁻⁷ rad (2 ulp of π) overall, checked against `libm::atan2f` in
@@ -11,16 +23,7 @@ use core::f32::consts::FRAC_PI_2;
 #[inline]
 pub(crate) fn atan2(y: f32, x: f32) -> f32 {
     use core::f32::consts::{FRAC_PI_4, PI};
-    /// tan(π/8).
-    const TAN_PI_8: f32 = 0.414_213_57;
-    const C: [f32; 6] = [
-        1.0,
-        -0.333_333_05,
-        0.199_981_32,
-        -0.142_394_6,
-        0.105_730_65,
-        -0.060_405_85,
-    ];
+    const C: [f32; 6] = ATAN_POLY;
     let (ax, ay) = (x.abs(), y.abs());
     let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
     if !(den > 0.0 && den < f32::INFINITY) {
