@@ -1812,7 +1812,7 @@ mod tests {
         let mut lanes_checked = 0;
         for k in 0..20_000 {
             let mut pick = |k: usize, scale: f32| {
-                if k % 7 == 0 {
+                if k.is_multiple_of(7) {
                     special[(k / 7) % special.len()]
                 } else {
                     Vec3::new(draw(scale), draw(scale), draw(scale))
@@ -1820,7 +1820,7 @@ mod tests {
             };
             let acc: [Vec3; 4] = core::array::from_fn(|i| pick(k * 4 + i, 12.0));
             let mag: [Vec3; 4] = core::array::from_fn(|i| {
-                if (k + i) % 11 == 0 {
+                if (k + i).is_multiple_of(11) {
                     acc[i] * 3.0 // along gravity
                 } else {
                     pick(k * 4 + i + 3, 60.0)
