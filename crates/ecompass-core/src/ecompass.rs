@@ -113,7 +113,7 @@ use crate::gating::{
 };
 use crate::tilt::{earth_axes_and_lengths, SampleError, Sensor};
 use core::f32::consts::FRAC_PI_2;
-use glam::{Quat, Vec3};
+use glam::{Quat, Vec3, Vec3A};
 use nalgebra::{Matrix2, Vector2};
 
 /// Settings of the [`ECompass`]. Every field has a physical unit and a default that works for a
@@ -754,11 +754,14 @@ struct HeadingCheckpoint {
 /// while the device tilts.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct TiltFilter {
-    down: Vec3,
+    /// The unit down vector. `Vec3A` (SIMD lanes on x86-64): the same values as `Vec3`, whose
+    /// operations are lane for lane the same IEEE operations in the same order (also the dot
+    /// product, `(x² + y²) + z²`), for fewer instructions.
+    down: Vec3A,
     /// Per-axis variance of the direction, rad².
     variance: f32,
     /// Fading-memory mean of the normalised (tangent) innovation vectors.
-    detector: Vec3,
+    detector: Vec3A,
     /// Time left in the moving mode, s.
     moving_for: f32,
     /// Random-walk densities while holding and while moving, rad²/s.
@@ -770,9 +773,9 @@ struct TiltFilter {
 impl TiltFilter {
     fn new(dt: f32, down: Vec3, variance: f32, q: [f32; 2]) -> Self {
         Self {
-            down,
+            down: down.into(),
             variance,
-            detector: Vec3::ZERO,
+            detector: Vec3A::ZERO,
             moving_for: 0.0,
             q,
             alpha: dt / (dt + MANOEUVRE_TIME_CONSTANT),
@@ -793,17 +796,22 @@ impl TiltFilter {
         };
         let p = self.variance + q * dt;
         let s = p + r;
-        let nu = measured_down - self.down;
+        let nu = Vec3A::from(measured_down) - self.down;
         // Only the part tangent to the sphere is information about the direction.
         let nu = nu - self.down * nu.dot(self.down);
         let k = p / s;
-        self.down = normalized(self.down + nu * k).unwrap_or(self.down);
+        // `normalized` (`try_normalize`) on `Vec3A`: the same value.
+        let down = self.down + nu * k;
+        let recip = 1.0 / down.length();
+        if recip > 0.0 && recip < f32::INFINITY {
+            self.down = down * recip;
+        }
         self.variance = (1.0 - k) * p;
         self.detector += (nu / libm::sqrtf(s) - self.detector) * self.alpha;
     }
 
     fn down(&self) -> Vec3 {
-        self.down
+        self.down.into()
     }
 }
 
