@@ -1129,8 +1129,17 @@ impl ECompass {
                     *result = m.and_then(|m| self.apply::<true>(&m));
                 }
             }
-            for out in results.iter_mut().flatten() {
-                out.orientation = compose_orientation(out.down, out.heading, frame);
+            // Four at a time where four consecutive rows were accepted (nearly always).
+            for results in results.chunks_mut(4) {
+                if let [Ok(a), Ok(b), Ok(c), Ok(d)] = results {
+                    let mut four = [*a, *b, *c, *d];
+                    compose4(&mut four, frame);
+                    [*a, *b, *c, *d] = four;
+                } else {
+                    for out in results.iter_mut().flatten() {
+                        out.orientation = compose_orientation(out.down, out.heading, frame);
+                    }
+                }
             }
             if let Some(last) = results.iter().rev().find_map(|r| r.ok()) {
                 self.last = Some(last);
@@ -1303,6 +1312,69 @@ impl ECompass {
             accelerating,
             down,
         }
+    }
+}
+
+/// [`compose_orientation`] for four outputs at once, in `glam::Vec4` lanes: the same
+/// operations lane for lane, hence the same quaternions bit for bit (a lane whose half heading
+/// needs `libm::sincosf` is composed by `compose_orientation` itself).
+#[inline(always)]
+fn compose4(out: &mut [ECompassOutput], frame: Frame) {
+    use crate::fastmath::sin_cos4;
+    use glam::Vec4;
+    let lanes =
+        |f: fn(&ECompassOutput) -> f32| Vec4::new(f(&out[0]), f(&out[1]), f(&out[2]), f(&out[3]));
+    let (dx, dy, dz) = (
+        lanes(|o| o.down.x),
+        lanes(|o| o.down.y),
+        lanes(|o| o.down.z),
+    );
+    let heading = lanes(|o| o.heading);
+    let two = Vec4::splat(2.0);
+    let rho = (dy * dy + dz * dz).sqrt();
+    let length = (dx * dx + rho * rho).sqrt();
+    let lp = length + rho;
+    let w2 = (two * length * lp).sqrt();
+    let roll_defined = rho.cmpgt(length * MIN_HORIZONTAL_DOWN);
+    let t = rho + dz.abs();
+    let w = (two * rho * t).sqrt();
+    let inv = Vec4::ONE / (w * w2);
+    let inv_w = inv * w2;
+    let dz_positive = dz.cmpge(Vec4::ZERO);
+    let sr = Vec4::select(dz_positive, dy * inv_w, (t * inv_w).copysign(dy));
+    let cr = Vec4::select(dz_positive, t * inv_w, dy.abs() * inv_w);
+    let sr = Vec4::select(roll_defined, sr, Vec4::ZERO);
+    let cr = Vec4::select(roll_defined, cr, Vec4::ONE);
+    let inv_w2 = Vec4::select(roll_defined, inv * w, Vec4::ONE / w2);
+    let cp = lp * inv_w2;
+    let sp = -dx * inv_w2;
+    let (sy, cy, ok) = sin_cos4(heading * 0.5);
+    let (ax, ay, az, aw) = (-(sy * sp), cy * sp, sy * cp, cy * cp);
+    let (qx, qy, qz, qw) = (
+        aw * sr + ax * cr,
+        ay * cr + az * sr,
+        az * cr - ay * sr,
+        aw * cr - ax * sr,
+    );
+    let (qx, qy, qz, qw) = match frame {
+        Frame::Ned => (qx, qy, qz, qw),
+        Frame::Enu => {
+            let s = Vec4::splat(core::f32::consts::FRAC_1_SQRT_2);
+            let (tx, ty, tz, tw) = (
+                s * qw + s * qz,
+                s * qw - s * qz,
+                s * qy - s * qx,
+                -(s * qx) - s * qy,
+            );
+            (tw, tz, -ty, -tx)
+        }
+    };
+    for (i, o) in out.iter_mut().enumerate() {
+        o.orientation = if ok.test(i) {
+            Quat::from_xyzw(qx[i], qy[i], qz[i], qw[i])
+        } else {
+            compose_orientation(o.down, o.heading, frame)
+        };
     }
 }
 
@@ -1849,6 +1921,49 @@ mod tests {
             }
         }
         assert_eq!(lanes_checked, 80_000);
+    }
+
+    /// Four quaternions in SIMD lanes are `compose_orientation`'s bit for bit, in both frames:
+    /// random down vectors (not quite unit), pitch ±90°, upside down, and headings outside
+    /// [0, 2π) whose half needs libm.
+    #[test]
+    fn four_lanes_compose_like_one() {
+        use std::format;
+        let mut state = 29u32;
+        let mut draw = |scale: f32| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * scale
+        };
+        for frame in [Frame::Ned, Frame::Enu] {
+            for k in 0..20_000 {
+                let mut four: [ECompassOutput; 4] = core::array::from_fn(|i| {
+                    let down = match (k + i) % 5 {
+                        0 => Vec3::new(1.0, draw(1e-7), draw(1e-7)),
+                        1 => Vec3::new(draw(0.1), draw(0.1), -1.0),
+                        _ => Vec3::new(draw(1.0), draw(1.0), draw(1.0)),
+                    };
+                    let heading = if (k + i).is_multiple_of(13) {
+                        draw(20.0)
+                    } else {
+                        (draw(1.0) + 1.0) * PI
+                    };
+                    ECompassOutput {
+                        orientation: Quat::IDENTITY,
+                        heading,
+                        heading_sigma: 0.0,
+                        turn_rate: 0.0,
+                        magnetic_disturbance: false,
+                        accelerating: false,
+                        down: down * (1.0 + draw(1e-6)),
+                    }
+                });
+                let expected = four.map(|o| compose_orientation(o.down, o.heading, frame));
+                compose4(&mut four, frame);
+                for (o, e) in four.iter().zip(expected) {
+                    assert_eq!(format!("{:?}", o.orientation), format!("{e:?}"), "{o:?}");
+                }
+            }
+        }
     }
 
     #[test]
