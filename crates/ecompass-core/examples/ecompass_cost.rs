@@ -6,9 +6,13 @@
 //!     target/release/examples/ecompass_cost $n 2>&1 | grep refs; done
 //! # per update = (refs of the 2000 run − refs of the 0 run) / 2000
 //! ```
+//!
+//! With a second argument `batch` the N samples go through one `ECompass::update_batch` call
+//! instead (`... ecompass_cost $n batch`).
 use ecompass_core::conventions::Frame;
 use ecompass_core::ecompass::{ECompass, ECompassSettings};
 use ecompass_core::sim::{AccErrors, MagErrors, Motion, SimConfig};
+use ecompass_core::tilt::SampleError;
 use std::hint::black_box;
 
 fn main() {
@@ -32,6 +36,13 @@ fn main() {
     };
     let data: Vec<_> = config.simulate().iter().map(|s| (s.acc, s.mag)).collect();
     let mut compass = ECompass::new(ECompassSettings::new(50.0, Frame::Ned));
+    if std::env::args().nth(2).as_deref() == Some("batch") {
+        let (acc, mag): (Vec<_>, Vec<_>) = (0..n).map(|i| data[i % data.len()]).unzip();
+        let mut results = vec![Err(SampleError::FieldAlongGravity); n];
+        black_box(compass.update_batch(black_box(&acc), black_box(&mag), &mut results));
+        black_box(&results);
+        return;
+    }
     for i in 0..n {
         let (acc, mag) = data[i % data.len()];
         black_box(compass.update(black_box(acc), black_box(mag)).ok());

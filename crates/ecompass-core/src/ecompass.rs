@@ -113,7 +113,9 @@ use crate::gating::{
 };
 use crate::tilt::{earth_axes_and_lengths, SampleError, Sensor};
 use core::f32::consts::FRAC_PI_2;
-use glam::{Quat, Vec3, Vec3A};
+#[cfg(target_feature = "sse2")]
+use glam::Vec3A;
+use glam::{Quat, Vec3};
 use nalgebra::{Matrix2, Vector2};
 
 /// Settings of the [`ECompass`]. Every field has a physical unit and a default that works for a
@@ -750,18 +752,25 @@ struct HeadingCheckpoint {
     past: (Vector2<f32>, Matrix2<f32>),
 }
 
+/// The tilt filter's vectors: `Vec3A` where it has SIMD lanes (SSE2), whose operations are lane
+/// for lane the same IEEE operations in the same order as `Vec3`'s (also the dot product,
+/// `(x² + y²) + z²`), hence the same values for fewer instructions; `Vec3` elsewhere (on a
+/// Cortex-M4F the padded `Vec3A` only costs copies).
+#[cfg(target_feature = "sse2")]
+type TiltVector = Vec3A;
+#[cfg(not(target_feature = "sse2"))]
+type TiltVector = Vec3;
+
 /// The tilt filter: the unit down vector as an isotropic random walk, process noise raised
 /// while the device tilts.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct TiltFilter {
-    /// The unit down vector. `Vec3A` (SIMD lanes on x86-64): the same values as `Vec3`, whose
-    /// operations are lane for lane the same IEEE operations in the same order (also the dot
-    /// product, `(x² + y²) + z²`), for fewer instructions.
-    down: Vec3A,
+    /// The unit down vector.
+    down: TiltVector,
     /// Per-axis variance of the direction, rad².
     variance: f32,
     /// Fading-memory mean of the normalised (tangent) innovation vectors.
-    detector: Vec3A,
+    detector: TiltVector,
     /// Time left in the moving mode, s.
     moving_for: f32,
     /// Random-walk densities while holding and while moving, rad²/s.
@@ -775,7 +784,7 @@ impl TiltFilter {
         Self {
             down: down.into(),
             variance,
-            detector: Vec3A::ZERO,
+            detector: TiltVector::ZERO,
             moving_for: 0.0,
             q,
             alpha: dt / (dt + MANOEUVRE_TIME_CONSTANT),
@@ -796,11 +805,11 @@ impl TiltFilter {
         };
         let p = self.variance + q * dt;
         let s = p + r;
-        let nu = Vec3A::from(measured_down) - self.down;
+        let nu = TiltVector::from(measured_down) - self.down;
         // Only the part tangent to the sphere is information about the direction.
         let nu = nu - self.down * nu.dot(self.down);
         let k = p / s;
-        // `normalized` (`try_normalize`) on `Vec3A`: the same value.
+        // `normalized` (`try_normalize`) on `TiltVector`: the same value.
         let down = self.down + nu * k;
         let recip = 1.0 / down.length();
         if recip > 0.0 && recip < f32::INFINITY {
