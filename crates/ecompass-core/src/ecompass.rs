@@ -1141,9 +1141,7 @@ impl ECompass {
             // Four at a time where four consecutive rows were accepted (nearly always).
             for results in results.chunks_mut(4) {
                 if let [Ok(a), Ok(b), Ok(c), Ok(d)] = results {
-                    let mut four = [*a, *b, *c, *d];
-                    compose4(&mut four, frame);
-                    [*a, *b, *c, *d] = four;
+                    compose4([a, b, c, d], frame);
                 } else {
                     for out in results.iter_mut().flatten() {
                         out.orientation = compose_orientation(out.down, out.heading, frame);
@@ -1328,11 +1326,11 @@ impl ECompass {
 /// operations lane for lane, hence the same quaternions bit for bit (a lane whose half heading
 /// needs `libm::sincosf` is composed by `compose_orientation` itself).
 #[inline(always)]
-fn compose4(out: &mut [ECompassOutput], frame: Frame) {
+fn compose4(out: [&mut ECompassOutput; 4], frame: Frame) {
     use crate::fastmath::sin_cos4;
     use glam::Vec4;
     let lanes =
-        |f: fn(&ECompassOutput) -> f32| Vec4::new(f(&out[0]), f(&out[1]), f(&out[2]), f(&out[3]));
+        |f: fn(&ECompassOutput) -> f32| Vec4::new(f(out[0]), f(out[1]), f(out[2]), f(out[3]));
     let (dx, dy, dz) = (
         lanes(|o| o.down.x),
         lanes(|o| o.down.y),
@@ -1378,7 +1376,7 @@ fn compose4(out: &mut [ECompassOutput], frame: Frame) {
             (tw, tz, -ty, -tx)
         }
     };
-    for (i, o) in out.iter_mut().enumerate() {
+    for (i, o) in out.into_iter().enumerate() {
         o.orientation = if ok.test(i) {
             Quat::from_xyzw(qx[i], qy[i], qz[i], qw[i])
         } else {
@@ -1967,7 +1965,8 @@ mod tests {
                     }
                 });
                 let expected = four.map(|o| compose_orientation(o.down, o.heading, frame));
-                compose4(&mut four, frame);
+                let [a, b, c, d] = &mut four;
+                compose4([a, b, c, d], frame);
                 for (o, e) in four.iter().zip(expected) {
                     assert_eq!(format!("{:?}", o.orientation), format!("{e:?}"), "{o:?}");
                 }
