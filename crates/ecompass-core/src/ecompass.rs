@@ -1377,7 +1377,7 @@ fn compose4(out: [&mut ECompassOutput; 4], frame: Frame) {
         }
     };
     for (i, o) in out.into_iter().enumerate() {
-        o.orientation = if ok.test(i) {
+        o.orientation = if ok & (1 << i) != 0 {
             Quat::from_xyzw(qx[i], qy[i], qz[i], qw[i])
         } else {
             compose_orientation(o.down, o.heading, frame)
@@ -1409,12 +1409,11 @@ fn measure4(
         lanes(mag, |v| v.y),
         lanes(mag, |v| v.z),
     );
-    let finite = ax.is_finite_mask()
-        & ay.is_finite_mask()
-        & az.is_finite_mask()
-        & mx.is_finite_mask()
-        & my.is_finite_mask()
-        & mz.is_finite_mask();
+    // Lane masks as bits (bit i: lane i): glam's mask types differ between its SIMD and scalar
+    // builds, their bitmasks do not.
+    let finite = [ax, ay, az, mx, my, mz]
+        .iter()
+        .fold(0b1111, |m, v| m & v.is_finite_mask().bitmask());
     let zero = Vec4::ZERO;
     let infinity = Vec4::splat(f32::INFINITY);
     // `unit_and_length` of both.
@@ -1423,23 +1422,25 @@ fn measure4(
     let mag_squared = mx * mx + my * my + mz * mz;
     let mag_length = mag_squared.sqrt();
     let mag_recip = Vec4::ONE / mag_length;
-    let valid_recip = acc_recip.cmpgt(zero)
+    let valid_recip = (acc_recip.cmpgt(zero)
         & acc_recip.cmplt(infinity)
         & mag_recip.cmpgt(zero)
-        & mag_recip.cmplt(infinity);
+        & mag_recip.cmplt(infinity))
+    .bitmask();
     let (dx, dy, dz) = (-(ax * acc_recip), -(ay * acc_recip), -(az * acc_recip));
     let (ux, uy, uz) = (mx * mag_recip, my * mag_recip, mz * mag_recip);
     // east = down × unit mag, north = east × down.
     let (ex, ey, ez) = (dy * uz - uy * dz, dz * ux - uz * dx, dx * uy - ux * dy);
     let east_squared = ex * ex + ey * ey + ez * ez;
-    let has_east = east_squared.cmpgt(Vec4::splat(1e-6));
+    let has_east = east_squared.cmpgt(Vec4::splat(1e-6)).bitmask();
     let east_recip = Vec4::ONE / east_squared.sqrt();
     let (ex, ey, ez) = (ex * east_recip, ey * east_recip, ez * east_recip);
     let nx = ey * dz - dy * ez;
-    let in_range = acc_length.cmple(Vec4::splat(MAX_ACCELERATION))
+    let in_range = (acc_length.cmple(Vec4::splat(MAX_ACCELERATION))
         & mag_length.cmple(Vec4::splat(MAX_FIELD))
         & acc_length.cmpgt(Vec4::splat(f32::MIN_POSITIVE))
-        & mag_squared.cmpgt(Vec4::splat(f32::MIN_POSITIVE));
+        & mag_squared.cmpgt(Vec4::splat(f32::MIN_POSITIVE)))
+    .bitmask();
     let vertical = mx * dx + my * dy + mz * dz;
     let (hx, hy, hz) = (mx - dx * vertical, my - dy * vertical, mz - dz * vertical);
     let horizontal = (hx * hx + hy * hy + hz * hz).sqrt().max(Vec4::splat(1e-6));
@@ -1454,7 +1455,7 @@ fn measure4(
     let strength_term = sigma2 / (mag_length * mag_length);
     let ok = finite & valid_recip & has_east & in_range & dip_ok & heading_ok;
     for (i, out) in out.iter_mut().enumerate() {
-        *out = if ok.test(i) {
+        *out = if ok & (1 << i) != 0 {
             Ok(Measurement {
                 down: Vec3::new(dx[i], dy[i], dz[i]),
                 acc_length: acc_length[i],
@@ -1471,10 +1472,10 @@ fn measure4(
     }
 }
 
-/// [`atan2`] on four lanes, with the mask of the lanes it computed (the others need
+/// [`atan2`] on four lanes, with the lanes it computed as bits (bit i: lane i; the others need
 /// `libm::atan2f`: zero, infinite or NaN arguments).
 #[inline(always)]
-fn atan2x4(y: glam::Vec4, x: glam::Vec4) -> (glam::Vec4, glam::BVec4A) {
+fn atan2x4(y: glam::Vec4, x: glam::Vec4) -> (glam::Vec4, u32) {
     use crate::fastmath::{ATAN_POLY as C, TAN_PI_8};
     use core::f32::consts::{FRAC_PI_4, PI};
     use glam::Vec4;
@@ -1482,7 +1483,7 @@ fn atan2x4(y: glam::Vec4, x: glam::Vec4) -> (glam::Vec4, glam::BVec4A) {
     let swap = ay.cmpgt(ax);
     let num = Vec4::select(swap, ax, ay);
     let den = Vec4::select(swap, ay, ax);
-    let ok = den.cmpgt(Vec4::ZERO) & den.cmplt(Vec4::splat(f32::INFINITY));
+    let ok = (den.cmpgt(Vec4::ZERO) & den.cmplt(Vec4::splat(f32::INFINITY))).bitmask();
     let t = num / den;
     let big = t.cmpgt(Vec4::splat(TAN_PI_8));
     let u = Vec4::select(big, (t - Vec4::ONE) / (t + Vec4::ONE), t);

@@ -88,13 +88,13 @@ pub(crate) fn sin_cos(x: f32) -> (f32, f32) {
 }
 
 /// [`sin_cos`] on four lanes (`glam::Vec4`: SSE2 on x86-64), the same operations lane for
-/// lane, hence the same values; with the mask of the lanes in `[0, π]` (the others need
-/// `libm::sincosf`).
+/// lane, hence the same values; with the lanes in `[0, π]` as bits (bit i: lane i; the others
+/// need `libm::sincosf`).
 #[inline(always)]
-pub(crate) fn sin_cos4(x: glam::Vec4) -> (glam::Vec4, glam::Vec4, glam::BVec4A) {
+pub(crate) fn sin_cos4(x: glam::Vec4) -> (glam::Vec4, glam::Vec4, u32) {
     use core::f32::consts::{FRAC_2_PI, PI};
     use glam::Vec4;
-    let ok = x.cmpge(Vec4::ZERO) & x.cmple(Vec4::splat(PI));
+    let ok = (x.cmpge(Vec4::ZERO) & x.cmple(Vec4::splat(PI))).bitmask();
     // `as u32` of a number in [0.5, 2.5] is its floor.
     let kf = (x * FRAC_2_PI + Vec4::splat(0.5)).floor();
     let r = ((x - kf * P1) - kf * P2) - kf * P3;
