@@ -96,13 +96,13 @@
 //!     out = compass.update(acc, mag).unwrap();
 //! }
 //! assert!((out.heading.to_degrees() - 120.0).abs() < 0.01);
-//! assert!((out.pitch - 0.17).abs() < 1e-4);
+//! assert!((out.pitch() - 0.17).abs() < 1e-4);
 //! assert!(!out.magnetic_disturbance && !out.accelerating);
 //! // Bad input is refused and changes nothing.
 //! assert!(compass.update(acc, glam::Vec3::ZERO).is_err());
 //! ```
 use crate::conventions::{angle_diff, wrap_2pi, Frame};
-use crate::fastmath::atan2;
+use crate::fastmath::{atan2, sin_cos};
 
 /// Largest accepted |acc|, m/s² (10⁴ g; as the fusion filters).
 const MAX_ACCELERATION: f32 = 1e5;
@@ -114,6 +114,8 @@ use crate::gating::{
 };
 use crate::tilt::{earth_axes_and_lengths, SampleError, Sensor};
 use core::f32::consts::FRAC_PI_2;
+#[cfg(target_feature = "sse2")]
+use glam::Vec3A;
 use glam::{Quat, Vec3};
 use nalgebra::{Matrix2, Vector2};
 
@@ -179,6 +181,9 @@ impl Default for ECompassSettings {
 }
 
 /// The estimate after one sample.
+///
+/// Roll and pitch are methods: they are computed from the estimated "down" direction only when
+/// asked for (two arctangents that most callers, e.g. a batch of quaternions, never read).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ECompassOutput {
     /// Orientation, rotating body vectors into the earth frame of the settings (north = magnetic
@@ -187,10 +192,6 @@ pub struct ECompassOutput {
     /// Heading of the body x axis, rad in `[0, 2π)`, clockwise from (magnetic + declination)
     /// north.
     pub heading: f32,
-    /// Roll, rad, positive right side down.
-    pub roll: f32,
-    /// Pitch, rad, positive nose up.
-    pub pitch: f32,
     /// 1σ uncertainty of `heading`, rad.
     pub heading_sigma: f32,
     /// Estimated turn rate (rate of change of heading), rad/s, positive clockwise from above.
@@ -199,11 +200,15 @@ pub struct ECompassOutput {
     pub magnetic_disturbance: bool,
     /// |a| departs from g; the accelerometer is trusted less.
     pub accelerating: bool,
+    /// The tilt filter's down vector in the NED (FRD) body frame (unit to its rounding), from
+    /// which `orientation`, [`ECompassOutput::roll`] and [`ECompassOutput::pitch`] are composed.
+    down: Vec3,
 }
 
 impl ECompassOutput {
     /// The orientation as scalar-first `[w, x, y, z]` (the order of VQF, BROAD and the Python
     /// bindings), with `w ≥ 0`.
+    #[inline]
     pub fn quaternion_wxyz(&self) -> [f32; 4] {
         let q = if self.orientation.w < 0.0 {
             -self.orientation
@@ -211,6 +216,107 @@ impl ECompassOutput {
             self.orientation
         };
         [q.w, q.x, q.y, q.z]
+    }
+
+    /// Roll, rad in `(−π, π]`, positive right side down (0 within ~0.00006° of pitch ±90°,
+    /// where roll is undefined). The roll of `orientation`.
+    pub fn roll(&self) -> f32 {
+        let d = self.unit_down();
+        if horizontal_length(d) > MIN_HORIZONTAL_DOWN {
+            atan2(d.y, d.z)
+        } else {
+            0.0
+        }
+    }
+
+    /// Pitch, rad in `[−π/2, π/2]`, positive nose up. The pitch of `orientation`.
+    pub fn pitch(&self) -> f32 {
+        let d = self.unit_down();
+        atan2(-d.x, horizontal_length(d))
+    }
+
+    /// The down vector normalised (the filter's is unit only to its own rounding).
+    fn unit_down(&self) -> Vec3 {
+        normalized(self.down).unwrap_or(Vec3::Z)
+    }
+}
+
+/// `√(d_y² + d_z²)` of a unit down vector in FRD: the cosine of the pitch.
+#[inline]
+fn horizontal_length(d: Vec3) -> f32 {
+    libm::sqrtf(d.y * d.y + d.z * d.z)
+}
+
+/// Within ~0.00006° of pitch ±90° (`cos pitch` below this) roll is undefined, and `y/ρ`, `z/ρ`
+/// (squares near the subnormal range) are no longer a unit pair: roll is taken as 0 there.
+const MIN_HORIZONTAL_DOWN: f32 = 1e-6;
+
+/// The quaternion (body → earth of `frame`) of the attitude with down vector `d` (NED/FRD
+/// body frame, any length) and `heading` (rad): `EulerAngles::to_quat` (yaw · pitch · roll)
+/// with roll and pitch those of `d`, their half-angle sines and cosines taken from `d` itself
+/// instead of `atan2` and `sincosf`, those of the half heading from the f32 [`sin_cos`]
+/// (within 1 ulp of `libm::sincosf`, whose f64 kernels a Cortex-M4F emulates).
+///
+/// With `L = |d|` and `ρ = √(d_y² + d_z²)` (cos pitch = ρ/L, cos roll = d_z/ρ), the half-angle
+/// formulas `cos(a/2) = √((1 + cos a)/2)`, `sin(a/2) = sin a / (2 cos(a/2))` become
+/// `cos(p/2) = (L + ρ)/w₂`, `sin(p/2) = −d_x/w₂` with `w₂ = √(2L(L + ρ))`, and for the roll
+/// `cos(r/2) = (ρ + d_z)/w`, `sin(r/2) = d_y/w` with `w = √(2ρ(ρ + d_z))` (for `d_z ≥ 0`; for
+/// `d_z < 0` the well-conditioned pair is `sin(r/2) = ±(ρ − d_z)/w`, `cos(r/2) = |d_y|/w`,
+/// `w = √(2ρ(ρ − d_z))`): four square roots and one division (`1/(w·w₂)`), and since all of
+/// them are invariant to the length of `d`, the quaternion is unit even where `d` is not
+/// exactly (the fuzzer once found |q| = 0.997 from formulas that assumed it).
+///
+/// The three elementary quaternions have two zero components each, so the two products are
+/// written out without the terms that are exactly zero (each component the same sum of the
+/// same two rounded products as in `glam`'s general product, and so is the NED → ENU
+/// conversion, `NED_TO_ENU · q · FRD_TO_FLU` of `Frame::convert_orientation`).
+#[inline(always)]
+fn compose_orientation(d: Vec3, heading: f32, frame: Frame) -> Quat {
+    let rho = horizontal_length(d);
+    let length = libm::sqrtf(d.x * d.x + rho * rho);
+    let lp = length + rho;
+    let w2 = libm::sqrtf(2.0 * length * lp);
+    // Within ~0.00006° of pitch ±90° roll is undefined: roll = 0 there (as `roll()`).
+    let (sr, cr, inv_w2) = if rho > MIN_HORIZONTAL_DOWN * length {
+        let t = rho + d.z.abs();
+        let w = libm::sqrtf(2.0 * rho * t);
+        let inv = 1.0 / (w * w2);
+        let inv_w = inv * w2;
+        let (sr, cr) = if d.z >= 0.0 {
+            (d.y * inv_w, t * inv_w)
+        } else {
+            ((t * inv_w).copysign(d.y), d.y.abs() * inv_w)
+        };
+        (sr, cr, inv * w)
+    } else {
+        (0.0, 1.0, 1.0 / w2)
+    };
+    // cos pitch = ρ/L ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
+    let cp = lp * inv_w2;
+    let sp = -d.x * inv_w2;
+    let (sy, cy) = sin_cos(heading * 0.5);
+    // yaw · pitch = (0, 0, sy, cy) · (0, sp, 0, cp), as (x, y, z, w).
+    let (ax, ay, az, aw) = (-(sy * sp), cy * sp, sy * cp, cy * cp);
+    // · roll = (sr, 0, 0, cr).
+    let (qx, qy, qz, qw) = (
+        aw * sr + ax * cr,
+        ay * cr + az * sr,
+        az * cr - ay * sr,
+        aw * cr - ax * sr,
+    );
+    match frame {
+        Frame::Ned => Quat::from_xyzw(qx, qy, qz, qw),
+        Frame::Enu => {
+            // NED_TO_ENU = (s, s, 0, 0) (s = 1/√2) times q, then times FRD_TO_FLU = (1, 0, 0, 0).
+            let s = core::f32::consts::FRAC_1_SQRT_2;
+            let (tx, ty, tz, tw) = (
+                s * qw + s * qz,
+                s * qw - s * qz,
+                s * qy - s * qx,
+                -(s * qx) - s * qy,
+            );
+            Quat::from_xyzw(tw, tz, -ty, -tx)
+        }
     }
 }
 
@@ -289,19 +395,13 @@ fn wrap(angle: f32) -> f32 {
     }
 }
 
-/// `(sin a/2, cos a/2)` of the angle `a ∈ (−π, π]` with `cos a = c`, `sin a = s` (`c² + s² = 1`),
-/// without trigonometry: the well-conditioned one of `√((1 ± c)/2)` first, the other from
-/// `sin a = 2 sin(a/2) cos(a/2)`. `cos a/2 ≥ 0`; the sign of `sin a/2` is that of `s` (that of
-/// the angle, as `atan2(s, c)` gives it, also for `s = ±0`).
-#[inline]
-fn half_angle(c: f32, s: f32) -> (f32, f32) {
-    if c >= 0.0 {
-        let cos_half = libm::sqrtf(0.5 * (1.0 + c));
-        (s / (2.0 * cos_half), cos_half)
-    } else {
-        let sin_half = libm::sqrtf(0.5 * (1.0 - c)).copysign(s);
-        (sin_half, s / (2.0 * sin_half))
-    }
+/// `v.try_normalize()` (the same value: `v · (1/|v|)`, `None` unless that factor is positive
+/// and finite) with the check written as two comparisons, which `is_finite() && > 0` does not
+/// compile to.
+#[inline(always)]
+fn normalized(v: Vec3) -> Option<Vec3> {
+    let recip = 1.0 / v.length();
+    (recip > 0.0 && recip < f32::INFINITY).then(|| v * recip)
 }
 
 /// [`angle_diff`] through [`wrap`]: the same value bit for bit.
@@ -593,35 +693,115 @@ impl HeadingFilter {
             .then(|| (Vector2::new(z0 + x[0], x[1]), p))
     }
 
+    /// Whether the next [`HeadingFilter::step`] may undo a manoeuvre (roll back, rewriting the
+    /// whole history): a superset of the condition at its start. Every other path of `step`
+    /// changes only the scalar state and the next slot of the ring buffers
+    /// ([`HeadingFilter::checkpoint`]); the unit test `a_checkpoint_restores_every_step` checks
+    /// both on turns and magnets.
+    #[inline]
+    fn may_roll_back(&self) -> bool {
+        !self.suspect && self.manoeuvre_from_rest && usize::from(self.manoeuvre_age) < HISTORY
+    }
+
+    /// What a step without a roll-back changes: the scalar state and the ring-buffer slot the
+    /// step will overwrite.
+    #[inline]
+    fn checkpoint(&self) -> HeadingCheckpoint {
+        let slot = (self.newest + 1) % HISTORY;
+        HeadingCheckpoint {
+            x: self.x,
+            p: self.p,
+            detector: self.detector,
+            manoeuvring: self.manoeuvring,
+            newest: self.newest,
+            postponed: self.postponed,
+            manoeuvre_age: self.manoeuvre_age,
+            manoeuvre_from_rest: self.manoeuvre_from_rest,
+            since_start_from_rest: self.since_start_from_rest,
+            suspect: self.suspect,
+            history: self.history[slot],
+            past: self.past[slot],
+        }
+    }
+
+    /// The state at `c` (taken just before the step that is undone).
+    fn restore(&mut self, c: &HeadingCheckpoint) {
+        let slot = (c.newest + 1) % HISTORY;
+        self.x = c.x;
+        self.p = c.p;
+        self.detector = c.detector;
+        self.manoeuvring = c.manoeuvring;
+        self.newest = c.newest;
+        self.postponed = c.postponed;
+        self.manoeuvre_age = c.manoeuvre_age;
+        self.manoeuvre_from_rest = c.manoeuvre_from_rest;
+        self.since_start_from_rest = c.since_start_from_rest;
+        self.suspect = c.suspect;
+        self.history[slot] = c.history;
+        self.past[slot] = c.past;
+    }
+
     /// Heading (rad), its variance (rad²) and the turn rate (rad/s).
     fn estimate(&self) -> (f32, f32, f32) {
         (self.x[0], self.p[(0, 0)], self.x[1])
     }
 }
 
+/// The part of a [`HeadingFilter`] that a step without a roll-back changes (the settings-derived
+/// constants never change).
+#[derive(Clone, Copy, Debug)]
+struct HeadingCheckpoint {
+    x: Vector2<f32>,
+    p: Matrix2<f32>,
+    detector: f32,
+    manoeuvring: bool,
+    newest: usize,
+    postponed: u8,
+    manoeuvre_age: u16,
+    manoeuvre_from_rest: bool,
+    since_start_from_rest: u16,
+    suspect: bool,
+    /// `history` and `past` at `(newest + 1) % HISTORY`, the slot the step overwrites.
+    history: (f32, f32),
+    past: (Vector2<f32>, Matrix2<f32>),
+}
+
+/// The tilt filter's vectors: `Vec3A` where it has SIMD lanes (SSE2), whose operations are lane
+/// for lane the same IEEE operations in the same order as `Vec3`'s (also the dot product,
+/// `(x² + y²) + z²`), hence the same values for fewer instructions; `Vec3` elsewhere (on a
+/// Cortex-M4F the padded `Vec3A` only costs copies).
+#[cfg(target_feature = "sse2")]
+type TiltVector = Vec3A;
+#[cfg(not(target_feature = "sse2"))]
+type TiltVector = Vec3;
+
 /// The tilt filter: the unit down vector as an isotropic random walk, process noise raised
 /// while the device tilts.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct TiltFilter {
-    down: Vec3,
+    /// The unit down vector.
+    down: TiltVector,
     /// Per-axis variance of the direction, rad².
     variance: f32,
     /// Fading-memory mean of the normalised (tangent) innovation vectors.
-    detector: Vec3,
+    detector: TiltVector,
     /// Time left in the moving mode, s.
     moving_for: f32,
     /// Random-walk densities while holding and while moving, rad²/s.
     q: [f32; 2],
+    /// Smoothing factor of the manoeuvre detector per sample.
+    alpha: f32,
 }
 
 impl TiltFilter {
-    fn new(down: Vec3, variance: f32, q: [f32; 2]) -> Self {
+    fn new(dt: f32, down: Vec3, variance: f32, q: [f32; 2]) -> Self {
         Self {
-            down,
+            down: down.into(),
             variance,
-            detector: Vec3::ZERO,
+            detector: TiltVector::ZERO,
             moving_for: 0.0,
             q,
+            alpha: dt / (dt + MANOEUVRE_TIME_CONSTANT),
         }
     }
 
@@ -639,18 +819,22 @@ impl TiltFilter {
         };
         let p = self.variance + q * dt;
         let s = p + r;
-        let nu = measured_down - self.down;
+        let nu = TiltVector::from(measured_down) - self.down;
         // Only the part tangent to the sphere is information about the direction.
         let nu = nu - self.down * nu.dot(self.down);
         let k = p / s;
-        self.down = (self.down + nu * k).try_normalize().unwrap_or(self.down);
+        // `normalized` (`try_normalize`) on `TiltVector`: the same value.
+        let down = self.down + nu * k;
+        let recip = 1.0 / down.length();
+        if recip > 0.0 && recip < f32::INFINITY {
+            self.down = down * recip;
+        }
         self.variance = (1.0 - k) * p;
-        let alpha = dt / (dt + MANOEUVRE_TIME_CONSTANT);
-        self.detector += (nu / libm::sqrtf(s) - self.detector) * alpha;
+        self.detector += (nu / libm::sqrtf(s) - self.detector) * self.alpha;
     }
 
     fn down(&self) -> Vec3 {
-        self.down
+        self.down.into()
     }
 }
 
@@ -781,6 +965,47 @@ struct Filters {
     field_change: FieldChange,
 }
 
+/// What one sample usually changes in the [`Filters`], kept so that a rejected sample can be
+/// undone.
+///
+/// A heading step changes the scalar part of the [`HeadingFilter`] and one slot of its ring
+/// buffers ([`HeadingCheckpoint`]): copying the whole filter (its 8-sample history, ~0.5 KB) for
+/// every sample cost as much as a tenth of the update. A roll-back rewrites the whole history:
+/// before a sample in which one may happen ([`Filters::needs_whole_copy`]) the whole filters are
+/// copied instead.
+#[derive(Clone, Copy, Debug)]
+struct Checkpoint {
+    heading: HeadingCheckpoint,
+    tilt: TiltFilter,
+    field_change: FieldChange,
+}
+
+impl Filters {
+    /// Whether the next sample may change more than a [`Checkpoint`] keeps; `onset`: the gate
+    /// flags a new disturbance, so that the heading filter rolls back.
+    #[inline]
+    fn needs_whole_copy(&self, onset: bool) -> bool {
+        onset || self.heading.may_roll_back()
+    }
+
+    /// What a sample without a roll-back changes.
+    #[inline]
+    fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            heading: self.heading.checkpoint(),
+            tilt: self.tilt,
+            field_change: self.field_change,
+        }
+    }
+
+    /// The state at `checkpoint`.
+    fn restore(&mut self, checkpoint: &Checkpoint) {
+        self.heading.restore(&checkpoint.heading);
+        self.tilt = checkpoint.tilt;
+        self.field_change = checkpoint.field_change;
+    }
+}
+
 /// The eCompass estimator. See the [module documentation](self) for the model.
 ///
 /// The whole state is plain data (`Clone`, `PartialEq`): a rejected sample provably leaves it
@@ -796,6 +1021,8 @@ pub struct ECompass {
     /// Variance of the measured down direction at rest (|a| within the acceleration gate's
     /// tolerance), rad²: `(σ_acc / g)²`.
     rest_tilt_var: f32,
+    /// The acceleration gate's smoothing factor per sample (`AccelerationGate::smoothing`).
+    acc_alpha: f32,
 }
 
 impl ECompass {
@@ -833,6 +1060,7 @@ impl ECompass {
             dt: 1.0 / s.sample_rate,
             magnetic_gate,
             acceleration_gate: AccelerationGate::new(s.acceleration_gate),
+            acc_alpha: AccelerationGate::new(s.acceleration_gate).smoothing(1.0 / s.sample_rate),
             filters: None,
             last: None,
             rest_tilt_var: {
@@ -890,46 +1118,130 @@ impl ECompass {
     /// ([`SampleError`]).
     /// The estimator's state is then exactly as before the call.
     pub fn update(&mut self, acc: Vec3, mag: Vec3) -> Result<ECompassOutput, SampleError> {
-        // Everything that can fail happens before any state changes.
-        let ([north, east, measured_down], acc_length, mag_length) =
-            earth_axes_and_lengths(acc, mag)?;
-        // Squares of absurd (finite) readings would overflow inside the filters and gates.
-        if acc_length > MAX_ACCELERATION {
-            return Err(SampleError::OutOfRange(Sensor::Accelerometer));
+        let measurement = Measurement::new(&self.settings, acc, mag)?;
+        let mut out = self.apply::<true>(&measurement)?;
+        out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
+        self.last = Some(out);
+        Ok(out)
+    }
+
+    /// [`ECompass::update`] on each pair `(acc[i], mag[i])` in turn, with each result written
+    /// to `results[i]`: the same results and the same final state, bit for bit. Rows beyond
+    /// the shortest of the three slices are left alone; returns the number of rows processed.
+    ///
+    /// Faster than the loop: it works through blocks of 32 rows in three passes — what each
+    /// sample says on its own (validation, the square roots, divisions and arctangents of the
+    /// tilt compensation), then the filters, sample after sample, then the output quaternions —
+    /// so that the independent samples' long-latency arithmetic of the first and last pass
+    /// overlaps instead of waiting on the filters.
+    ///
+    /// ```
+    /// use ecompass_core::conventions::{EarthField, Frame};
+    /// use ecompass_core::ecompass::{ECompass, ECompassSettings};
+    /// use ecompass_core::tilt::SampleError;
+    ///
+    /// let acc = vec![Frame::Ned.gravity_specific_force(); 100];
+    /// let mut mag = vec![EarthField::default().vector(Frame::Ned); 100];
+    /// mag[7] = glam::Vec3::ZERO; // rejected, as `update` would
+    /// let mut one_by_one = ECompass::new(ECompassSettings::default());
+    /// let mut batched = one_by_one.clone();
+    /// let mut results = vec![Err(SampleError::FieldAlongGravity); 100];
+    /// assert_eq!(batched.update_batch(&acc, &mag, &mut results), 100);
+    /// for (i, (a, m)) in acc.iter().zip(&mag).enumerate() {
+    ///     assert_eq!(one_by_one.update(*a, *m), results[i]);
+    /// }
+    /// assert!(results[7].is_err());
+    /// assert_eq!(one_by_one, batched);
+    /// ```
+    pub fn update_batch(
+        &mut self,
+        acc: &[Vec3],
+        mag: &[Vec3],
+        results: &mut [Result<ECompassOutput, SampleError>],
+    ) -> usize {
+        const BLOCK: usize = 32;
+        let n = acc.len().min(mag.len()).min(results.len());
+        let frame = self.settings.frame;
+        let mut measurements = [Err(SampleError::FieldAlongGravity); BLOCK];
+        for ((acc, mag), results) in acc[..n]
+            .chunks(BLOCK)
+            .zip(mag[..n].chunks(BLOCK))
+            .zip(results[..n].chunks_mut(BLOCK))
+        {
+            // Four samples at a time in SIMD lanes where the platform has them (the same values).
+            let four = acc.len() / 4 * 4;
+            for ((m, a), b) in measurements[..four]
+                .chunks_exact_mut(4)
+                .zip(acc.chunks_exact(4))
+                .zip(mag.chunks_exact(4))
+            {
+                measure4(&self.settings, a, b, m);
+            }
+            for ((m, a), b) in measurements[four..]
+                .iter_mut()
+                .zip(&acc[four..])
+                .zip(&mag[four..])
+            {
+                *m = Measurement::new(&self.settings, *a, *b);
+            }
+            // The filters without undo information per sample: one copy of the state per block
+            // instead. Should the defensive check reject a sample (never for sane settings),
+            // the block is done again from that copy, sample by sample with undo.
+            let before = self.clone();
+            let mut undo_needed = false;
+            for (result, m) in results.iter_mut().zip(&measurements) {
+                *result = m.and_then(|m| self.apply::<false>(&m));
+                if m.is_ok() && result.is_err() {
+                    undo_needed = true;
+                    break;
+                }
+            }
+            if undo_needed {
+                *self = before;
+                for (result, m) in results.iter_mut().zip(&measurements) {
+                    *result = m.and_then(|m| self.apply::<true>(&m));
+                }
+            }
+            // Four at a time where four consecutive rows were accepted (nearly always).
+            for results in results.chunks_mut(4) {
+                if let [Ok(a), Ok(b), Ok(c), Ok(d)] = results {
+                    compose4([a, b, c, d], frame);
+                } else {
+                    for out in results.iter_mut().flatten() {
+                        out.orientation = compose_orientation(out.down, out.heading, frame);
+                    }
+                }
+            }
+            if let Some(last) = results.iter().rev().find_map(|r| r.ok()) {
+                self.last = Some(last);
+            }
         }
-        if mag_length > MAX_FIELD {
-            return Err(SampleError::OutOfRange(Sensor::Magnetometer));
-        }
-        // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`), on the
-        // lengths already computed: everything else they check is known to hold here.
-        if acc_length <= f32::MIN_POSITIVE {
-            return Err(SampleError::ZeroLength(Sensor::Accelerometer));
-        }
-        if mag.length_squared() <= f32::MIN_POSITIVE {
-            return Err(SampleError::ZeroLength(Sensor::Magnetometer));
-        }
+        n
+    }
+
+    /// The stateful part of [`ECompass::update`]: the gates and the filters take the sample;
+    /// the output without its `orientation` (composed by the caller from `down` and `heading`).
+    /// With `UNDO` a rejected sample leaves the state as it was; without, the caller must
+    /// restore the state it kept.
+    #[inline(always)]
+    fn apply<const UNDO: bool>(&mut self, m: &Measurement) -> Result<ECompassOutput, SampleError> {
+        let measured_down = m.down;
+        let measured_heading = m.heading;
         let dt = self.dt;
-        let s = self.settings;
-        let mut acceleration_gate = self.acceleration_gate.clone();
-        let mut magnetic_gate = self.magnetic_gate.clone();
-        let acc_status = acceleration_gate.update_magnitude(dt, acc_length);
+        let s = &self.settings;
+        // The gates change in place; the copies restore them should the defensive check below
+        // reject the sample.
+        let gates = UNDO.then(|| (self.acceleration_gate.clone(), self.magnetic_gate.clone()));
+        let was_disturbed = self.magnetic_gate.is_disturbed();
+        let acc_status = self
+            .acceleration_gate
+            .update_magnitude_smoothed(self.acc_alpha, m.acc_length);
         let gravity = s.acceleration_gate.gravity;
         let down_sigma = acc_status.down_sigma(s.accelerometer_noise, gravity);
-        // |B| and the dip as `MagneticGate::update` measures them; the dip as atan2 of the
-        // vertical and horizontal components (the same angle as its asin of the vertical
-        // fraction, better conditioned near ±90°, and needed for `R` below anyway).
-        let vertical = mag.dot(measured_down);
-        let horizontal = (mag - measured_down * vertical).length().max(1e-6);
-        let strength = mag_length;
-        let dip = atan2(vertical, horizontal);
-        let mag_status = magnetic_gate.update_measured(dt, strength, dip, down_sigma);
+        let mag_status = self
+            .magnetic_gate
+            .update_measured(dt, m.strength, m.dip, down_sigma);
 
-        let measured_heading = atan2(east.x, north.x);
-        // Measurement variance of the heading (see the module docs).
-        let tan_dip = vertical / horizontal;
-        let dx = measured_down.x;
-        let cos2_pitch = (1.0 - dx * dx).max(MIN_COS_PITCH * MIN_COS_PITCH);
-        let tan2_pitch = dx * dx / cos2_pitch;
         let down_var = down_sigma * down_sigma;
         // The tilt filter trusts the direction of each sample unless |a| departs from g by more
         // than the gate's tolerance: a vertical acceleration changes |a| but not the direction,
@@ -949,13 +1261,17 @@ impl ECompass {
             self.rest_tilt_var
         };
         let sigma_mag = s.magnetometer_noise;
-        let r_heading = sigma_mag * sigma_mag / (horizontal * horizontal)
-            + down_var * (tan_dip * tan_dip + tan2_pitch);
+        // Measurement variance of the heading (see the module docs).
+        let r_heading = m.field_term + down_var * m.geometry;
         let heading_measurement =
             (mag_status.weight > 0.0).then(|| (measured_heading, r_heading / mag_status.weight));
 
-        // The filters change in place; a copy is kept only for the defensive check below.
-        let backup = self.filters;
+        // The filters change in place; what a step changes is kept only for the defensive check
+        // below: usually a `Checkpoint`, the whole filters only before a roll-back (two
+        // variables, so that the large copy is made only then), neither while there are no
+        // filters yet.
+        let mut whole_backup = None;
+        let mut backup = None;
         match self.filters.as_mut() {
             None => {
                 let omega = s.expected_angular_rate;
@@ -980,19 +1296,24 @@ impl ECompass {
                         omega * omega,
                         omega / 3.0,
                     ),
-                    tilt: TiltFilter::new(measured_down, tilt_var, q_tilt),
+                    tilt: TiltFilter::new(dt, measured_down, tilt_var, q_tilt),
                     field_change: FieldChange::new(dt),
                 });
             }
             Some(f) => {
-                if mag_status.disturbed && !self.magnetic_gate.is_disturbed() {
+                let onset = mag_status.disturbed && !was_disturbed;
+                if UNDO {
+                    if f.needs_whole_copy(onset) {
+                        whole_backup = Some(*f);
+                    } else {
+                        backup = Some(f.checkpoint());
+                    }
+                }
+                if onset {
                     f.heading.roll_back();
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
-                let dip_sigma = libm::sqrtf(
-                    sigma_mag * sigma_mag / (mag_status.field_strength * mag_status.field_strength)
-                        + down_var,
-                );
+                let dip_sigma = libm::sqrtf(m.strength_term + down_var);
                 let change = f.field_change.update(
                     [mag_status.field_strength, mag_status.dip],
                     [sigma_mag, dip_sigma],
@@ -1004,23 +1325,44 @@ impl ECompass {
                 f.tilt.step(dt, measured_down, tilt_var);
             }
         }
+        // The quaternion is finite exactly when the heading is (it is composed from a finite
+        // unit vector and the half heading's sine and cosine), so checking the heading is
+        // checking the output.
         let out = self
             .filters
             .as_ref()
-            .map(|f| self.compose(f, mag_status.disturbed, acc_status.accelerating))
-            .filter(|out| out.orientation.is_finite() && out.heading_sigma.is_finite());
+            .map(|f| self.estimate(f, mag_status.disturbed, acc_status.accelerating))
+            .filter(|out| out.heading.is_finite() && out.heading_sigma.is_finite());
         let Some(out) = out else {
             // Defensive: never let NaN into the state. Unreachable for validated input.
-            self.filters = backup;
+            if let Some(gates) = gates {
+                match (whole_backup, backup, self.filters.as_mut()) {
+                    (Some(whole), _, _) => self.filters = Some(whole),
+                    (None, Some(checkpoint), Some(f)) => f.restore(&checkpoint),
+                    _ => self.filters = None,
+                }
+                (self.acceleration_gate, self.magnetic_gate) = gates;
+            }
             return Err(SampleError::NotFinite(Sensor::Magnetometer));
         };
-        self.acceleration_gate = acceleration_gate;
-        self.magnetic_gate = magnetic_gate;
-        self.last = Some(out);
         Ok(out)
     }
 
+    /// The output from the filters.
     fn compose(
+        &self,
+        f: &Filters,
+        magnetic_disturbance: bool,
+        accelerating: bool,
+    ) -> ECompassOutput {
+        let mut out = self.estimate(f, magnetic_disturbance, accelerating);
+        out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
+        out
+    }
+
+    /// The output from the filters, without its `orientation` (identity).
+    #[inline(always)]
+    fn estimate(
         &self,
         f: &Filters,
         magnetic_disturbance: bool,
@@ -1029,41 +1371,263 @@ impl ECompass {
         let frame = self.settings.frame;
         let (psi, var, rate) = f.heading.estimate();
         let heading = wrap(psi + self.settings.declination);
-        // The half-angle formulas below need an exactly unit vector; the filter's down vector is
-        // unit only to its own rounding (the fuzzer found |q| = 0.997 without this).
-        let d = frame
-            .convert_body_vector(f.tilt.down(), Frame::Ned)
-            .normalize_or(Vec3::Z);
-        // Roll and pitch as `roll_pitch_from_down`; the quaternion as `EulerAngles::to_quat`
-        // (yaw · pitch · roll), with the half-angle sines and cosines of roll and pitch taken
-        // from the down vector itself (half-angle formulas) instead of two `sincosf` calls.
-        let rho = libm::sqrtf(d.y * d.y + d.z * d.z);
-        let pitch = atan2(-d.x, rho);
-        // Within ~0.00006° of pitch ±90° roll is undefined, and y/ρ, z/ρ (squares near the
-        // subnormal range) are no longer a unit pair: take roll = 0 there.
-        let (roll, (sin_half_roll, cos_half_roll)) = if rho > 1e-6 {
-            (atan2(d.y, d.z), half_angle(d.z / rho, d.y / rho))
-        } else {
-            (0.0, (0.0, 1.0))
-        };
-        // cos pitch = ρ ≥ 0, so pitch/2 is within ±45° and its cosine ≥ 0.7.
-        let cos_half_pitch = libm::sqrtf(0.5 * (1.0 + rho));
-        let sin_half_pitch = -d.x / (2.0 * cos_half_pitch);
-        let (sin_half_yaw, cos_half_yaw) = libm::sincosf(heading * 0.5);
-        let ned = Quat::from_xyzw(0.0, 0.0, sin_half_yaw, cos_half_yaw)
-            * Quat::from_xyzw(0.0, sin_half_pitch, 0.0, cos_half_pitch)
-            * Quat::from_xyzw(sin_half_roll, 0.0, 0.0, cos_half_roll);
-        let orientation = Frame::Ned.convert_orientation(ned, frame);
+        // Unit to the filter's rounding: `compose_orientation` does not need more, `roll()` and
+        // `pitch()` normalise it.
+        let down = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
         ECompassOutput {
-            orientation,
+            orientation: Quat::IDENTITY,
             heading,
-            roll,
-            pitch,
             heading_sigma: libm::sqrtf(var.max(0.0)),
             turn_rate: rate,
             magnetic_disturbance,
             accelerating,
+            down,
         }
+    }
+}
+
+/// [`compose_orientation`] for four outputs at once, in `glam::Vec4` lanes: the same
+/// operations lane for lane, hence the same quaternions bit for bit (a lane whose half heading
+/// needs `libm::sincosf` is composed by `compose_orientation` itself).
+#[inline(always)]
+fn compose4(out: [&mut ECompassOutput; 4], frame: Frame) {
+    use crate::fastmath::sin_cos4;
+    use glam::Vec4;
+    let lanes =
+        |f: fn(&ECompassOutput) -> f32| Vec4::new(f(out[0]), f(out[1]), f(out[2]), f(out[3]));
+    let (dx, dy, dz) = (
+        lanes(|o| o.down.x),
+        lanes(|o| o.down.y),
+        lanes(|o| o.down.z),
+    );
+    let heading = lanes(|o| o.heading);
+    let two = Vec4::splat(2.0);
+    let rho = (dy * dy + dz * dz).sqrt();
+    let length = (dx * dx + rho * rho).sqrt();
+    let lp = length + rho;
+    let w2 = (two * length * lp).sqrt();
+    let roll_defined = rho.cmpgt(length * MIN_HORIZONTAL_DOWN);
+    let t = rho + dz.abs();
+    let w = (two * rho * t).sqrt();
+    let inv = Vec4::ONE / (w * w2);
+    let inv_w = inv * w2;
+    let dz_positive = dz.cmpge(Vec4::ZERO);
+    let sr = Vec4::select(dz_positive, dy * inv_w, (t * inv_w).copysign(dy));
+    let cr = Vec4::select(dz_positive, t * inv_w, dy.abs() * inv_w);
+    let sr = Vec4::select(roll_defined, sr, Vec4::ZERO);
+    let cr = Vec4::select(roll_defined, cr, Vec4::ONE);
+    let inv_w2 = Vec4::select(roll_defined, inv * w, Vec4::ONE / w2);
+    let cp = lp * inv_w2;
+    let sp = -dx * inv_w2;
+    let (sy, cy, ok) = sin_cos4(heading * 0.5);
+    let (ax, ay, az, aw) = (-(sy * sp), cy * sp, sy * cp, cy * cp);
+    let (qx, qy, qz, qw) = (
+        aw * sr + ax * cr,
+        ay * cr + az * sr,
+        az * cr - ay * sr,
+        aw * cr - ax * sr,
+    );
+    let (qx, qy, qz, qw) = match frame {
+        Frame::Ned => (qx, qy, qz, qw),
+        Frame::Enu => {
+            let s = Vec4::splat(core::f32::consts::FRAC_1_SQRT_2);
+            let (tx, ty, tz, tw) = (
+                s * qw + s * qz,
+                s * qw - s * qz,
+                s * qy - s * qx,
+                -(s * qx) - s * qy,
+            );
+            (tw, tz, -ty, -tx)
+        }
+    };
+    for (i, o) in out.into_iter().enumerate() {
+        o.orientation = if ok & (1 << i) != 0 {
+            Quat::from_xyzw(qx[i], qy[i], qz[i], qw[i])
+        } else {
+            compose_orientation(o.down, o.heading, frame)
+        };
+    }
+}
+
+/// [`Measurement::new`] for four samples at once, in `glam::Vec4` lanes (SSE2 on x86-64, plain
+/// f32 elsewhere): the same operations in the same order on each lane, hence the same values
+/// bit for bit (each lane of an SSE2 operation rounds as its scalar form). A lane that fails
+/// any check, or whose arctangent needs `libm::atan2f` (zero or infinite arguments), is done
+/// again by `Measurement::new`, so that errors and special cases are exactly its own.
+#[inline(always)]
+fn measure4(
+    settings: &ECompassSettings,
+    acc: &[Vec3],
+    mag: &[Vec3],
+    out: &mut [Result<Measurement, SampleError>],
+) {
+    use glam::Vec4;
+    let lanes = |v: &[Vec3], f: fn(&Vec3) -> f32| Vec4::new(f(&v[0]), f(&v[1]), f(&v[2]), f(&v[3]));
+    let (ax, ay, az) = (
+        lanes(acc, |v| v.x),
+        lanes(acc, |v| v.y),
+        lanes(acc, |v| v.z),
+    );
+    let (mx, my, mz) = (
+        lanes(mag, |v| v.x),
+        lanes(mag, |v| v.y),
+        lanes(mag, |v| v.z),
+    );
+    // Lane masks as bits (bit i: lane i): glam's mask types differ between its SIMD and scalar
+    // builds, their bitmasks do not.
+    let finite = [ax, ay, az, mx, my, mz]
+        .iter()
+        .fold(0b1111, |m, v| m & v.is_finite_mask().bitmask());
+    let zero = Vec4::ZERO;
+    let infinity = Vec4::splat(f32::INFINITY);
+    // `unit_and_length` of both.
+    let acc_length = (ax * ax + ay * ay + az * az).sqrt();
+    let acc_recip = Vec4::ONE / acc_length;
+    let mag_squared = mx * mx + my * my + mz * mz;
+    let mag_length = mag_squared.sqrt();
+    let mag_recip = Vec4::ONE / mag_length;
+    let valid_recip = (acc_recip.cmpgt(zero)
+        & acc_recip.cmplt(infinity)
+        & mag_recip.cmpgt(zero)
+        & mag_recip.cmplt(infinity))
+    .bitmask();
+    let (dx, dy, dz) = (-(ax * acc_recip), -(ay * acc_recip), -(az * acc_recip));
+    let (ux, uy, uz) = (mx * mag_recip, my * mag_recip, mz * mag_recip);
+    // east = down × unit mag, north = east × down.
+    let (ex, ey, ez) = (dy * uz - uy * dz, dz * ux - uz * dx, dx * uy - ux * dy);
+    let east_squared = ex * ex + ey * ey + ez * ez;
+    let has_east = east_squared.cmpgt(Vec4::splat(1e-6)).bitmask();
+    let east_recip = Vec4::ONE / east_squared.sqrt();
+    let (ex, ey, ez) = (ex * east_recip, ey * east_recip, ez * east_recip);
+    let nx = ey * dz - dy * ez;
+    let in_range = (acc_length.cmple(Vec4::splat(MAX_ACCELERATION))
+        & mag_length.cmple(Vec4::splat(MAX_FIELD))
+        & acc_length.cmpgt(Vec4::splat(f32::MIN_POSITIVE))
+        & mag_squared.cmpgt(Vec4::splat(f32::MIN_POSITIVE)))
+    .bitmask();
+    let vertical = mx * dx + my * dy + mz * dz;
+    let (hx, hy, hz) = (mx - dx * vertical, my - dy * vertical, mz - dz * vertical);
+    let horizontal = (hx * hx + hy * hy + hz * hz).sqrt().max(Vec4::splat(1e-6));
+    let (dip, dip_ok) = atan2x4(vertical, horizontal);
+    let (heading, heading_ok) = atan2x4(ex, nx);
+    let tan_dip = vertical / horizontal;
+    let cos2_pitch = (Vec4::ONE - dx * dx).max(Vec4::splat(MIN_COS_PITCH * MIN_COS_PITCH));
+    let tan2_pitch = dx * dx / cos2_pitch;
+    let sigma2 = Vec4::splat(settings.magnetometer_noise * settings.magnetometer_noise);
+    let field_term = sigma2 / (horizontal * horizontal);
+    let geometry = tan_dip * tan_dip + tan2_pitch;
+    let strength_term = sigma2 / (mag_length * mag_length);
+    let ok = finite & valid_recip & has_east & in_range & dip_ok & heading_ok;
+    for (i, out) in out.iter_mut().enumerate() {
+        *out = if ok & (1 << i) != 0 {
+            Ok(Measurement {
+                down: Vec3::new(dx[i], dy[i], dz[i]),
+                acc_length: acc_length[i],
+                strength: mag_length[i],
+                dip: dip[i],
+                heading: heading[i],
+                field_term: field_term[i],
+                geometry: geometry[i],
+                strength_term: strength_term[i],
+            })
+        } else {
+            Measurement::new(settings, acc[i], mag[i])
+        };
+    }
+}
+
+/// [`atan2`] on four lanes, with the lanes it computed as bits (bit i: lane i; the others need
+/// `libm::atan2f`: zero, infinite or NaN arguments).
+#[inline(always)]
+fn atan2x4(y: glam::Vec4, x: glam::Vec4) -> (glam::Vec4, u32) {
+    use crate::fastmath::{ATAN_POLY as C, TAN_PI_8};
+    use core::f32::consts::{FRAC_PI_4, PI};
+    use glam::Vec4;
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay.cmpgt(ax);
+    let num = Vec4::select(swap, ax, ay);
+    let den = Vec4::select(swap, ay, ax);
+    let ok = (den.cmpgt(Vec4::ZERO) & den.cmplt(Vec4::splat(f32::INFINITY))).bitmask();
+    let t = num / den;
+    let big = t.cmpgt(Vec4::splat(TAN_PI_8));
+    let u = Vec4::select(big, (t - Vec4::ONE) / (t + Vec4::ONE), t);
+    let base = Vec4::select(big, Vec4::splat(FRAC_PI_4), Vec4::ZERO);
+    let z = u * u;
+    let c = |k: usize| Vec4::splat(C[k]);
+    let poly = c(0) + z * (c(1) + z * (c(2) + z * (c(3) + z * (c(4) + z * c(5)))));
+    let a = base + u * poly;
+    let a = Vec4::select(swap, Vec4::splat(FRAC_PI_2) - a, a);
+    let a = Vec4::select(x.cmplt(Vec4::ZERO), Vec4::splat(PI) - a, a);
+    (a.copysign(y), ok)
+}
+
+/// What one sample says on its own, before any state is involved: validated, with the square
+/// roots, divisions and arctangents of the tilt compensation done.
+#[derive(Clone, Copy, Debug)]
+struct Measurement {
+    /// The measured unit down vector (body frame).
+    down: Vec3,
+    /// |acc|, m/s².
+    acc_length: f32,
+    /// |B|, µT.
+    strength: f32,
+    /// The dip, rad.
+    dip: f32,
+    /// The tilt-compensated heading, rad in (−π, π].
+    heading: f32,
+    /// `σ_mag²/H²`: the magnetometer's part of the heading's measurement variance, rad².
+    field_term: f32,
+    /// `tan² I + tan² θ`: what multiplies `σ_down²` in the heading's measurement variance.
+    geometry: f32,
+    /// `σ_mag²/|B|²`: the magnetometer's part of the dip's variance, rad².
+    strength_term: f32,
+}
+
+impl Measurement {
+    /// Validates one sample and does the arithmetic that depends on it alone.
+    #[inline(always)]
+    fn new(settings: &ECompassSettings, acc: Vec3, mag: Vec3) -> Result<Self, SampleError> {
+        // Everything that can fail happens before any state changes.
+        let ([north, east, measured_down], acc_length, mag_length) =
+            earth_axes_and_lengths(acc, mag)?;
+        // Squares of absurd (finite) readings would overflow inside the filters and gates.
+        if acc_length > MAX_ACCELERATION {
+            return Err(SampleError::OutOfRange(Sensor::Accelerometer));
+        }
+        if mag_length > MAX_FIELD {
+            return Err(SampleError::OutOfRange(Sensor::Magnetometer));
+        }
+        // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`), on the
+        // lengths already computed: everything else they check is known to hold here.
+        if acc_length <= f32::MIN_POSITIVE {
+            return Err(SampleError::ZeroLength(Sensor::Accelerometer));
+        }
+        if mag.length_squared() <= f32::MIN_POSITIVE {
+            return Err(SampleError::ZeroLength(Sensor::Magnetometer));
+        }
+        // |B| and the dip as `MagneticGate::update` measures them; the dip as atan2 of the
+        // vertical and horizontal components (the same angle as its asin of the vertical
+        // fraction, better conditioned near ±90°, and needed for `R` anyway).
+        let vertical = mag.dot(measured_down);
+        let horizontal = (mag - measured_down * vertical).length().max(1e-6);
+        let strength = mag_length;
+        let dip = atan2(vertical, horizontal);
+        let heading = atan2(east.x, north.x);
+        let tan_dip = vertical / horizontal;
+        let dx = measured_down.x;
+        let cos2_pitch = (1.0 - dx * dx).max(MIN_COS_PITCH * MIN_COS_PITCH);
+        let tan2_pitch = dx * dx / cos2_pitch;
+        let sigma_mag = settings.magnetometer_noise;
+        Ok(Self {
+            down: measured_down,
+            acc_length,
+            strength,
+            dip,
+            heading,
+            field_term: sigma_mag * sigma_mag / (horizontal * horizontal),
+            geometry: tan_dip * tan_dip + tan2_pitch,
+            strength_term: sigma_mag * sigma_mag / (strength * strength),
+        })
     }
 }
 
@@ -1271,8 +1835,8 @@ mod tests {
                 compass.reset();
                 let out = compass.update(acc, mag).unwrap();
                 let expected = EulerAngles {
-                    roll: out.roll,
-                    pitch: out.pitch,
+                    roll: out.roll(),
+                    pitch: out.pitch(),
                     yaw: out.heading,
                 }
                 .to_quat(frame);
@@ -1282,6 +1846,256 @@ mod tests {
                 );
                 assert!((out.orientation.length() - 1.0).abs() < 1e-6);
                 assert!(out.orientation.dot(q).abs() > 1.0 - 1e-5, "{euler:?}");
+            }
+        }
+    }
+
+    /// A rejected sample is undone from a `Checkpoint` unless `Filters::needs_whole_copy` said
+    /// a whole copy was needed: on turns from rest, magnets that fade in just after a turn
+    /// started (the field-change test's undo) and magnets the gate catches (its roll-back), the
+    /// checkpoint restores every other step exactly, and the roll-backs it does not cover happen.
+    #[test]
+    fn a_checkpoint_restores_every_step() {
+        use crate::conventions::{EarthField, EulerAngles};
+        let frame = Frame::Ned;
+        let field = EarthField::default().vector(frame);
+        let (mut plain, mut whole, mut undone_by_field, mut undone_by_gate) = (0, 0, 0, 0);
+        for (offset, magnet) in (0..12).flat_map(|k| [(k, 4.0), (k, 12.0), (k, 40.0)]) {
+            let mut compass = ECompass::new(ECompassSettings::new(50.0, frame));
+            let mut state = 3 + offset as u32;
+            for k in 0..400 {
+                let t = k as f32 * 0.02;
+                // At rest for 3 s, then a 90°/s turn for 1 s.
+                let yaw = 0.5 + FRAC_PI_2 * (t - 3.0).clamp(0.0, 1.0);
+                let q = EulerAngles {
+                    roll: 0.1,
+                    pitch: -0.2,
+                    yaw,
+                }
+                .to_quat(frame);
+                // A magnet fading in over 0.1 s, `offset` samples after the turn began.
+                let onset = 3.0 + offset as f32 * 0.02;
+                let ramp = ((t - onset) / 0.1).clamp(0.0, 1.0);
+                let bump = Vec3::new(0.3, 0.5, 0.8) * (magnet * ramp);
+                let mut noise = || 0.3 * gaussian(&mut state);
+                let mag = q.inverse() * (field + bump) + Vec3::new(noise(), noise(), noise());
+                let acc = q.inverse() * frame.gravity_specific_force()
+                    + Vec3::new(noise(), noise(), noise()) * 0.1;
+                let before = compass.clone();
+                compass.update(acc, mag).unwrap();
+                let (Some(old), Some(new)) = (before.filters, compass.filters) else {
+                    continue;
+                };
+                let onset =
+                    compass.magnetic_gate.is_disturbed() && !before.magnetic_gate.is_disturbed();
+                if old.needs_whole_copy(onset) {
+                    whole += 1;
+                    let rewritten = (0..HISTORY)
+                        .filter(|&i| old.heading.past[i] != new.heading.past[i])
+                        .count();
+                    if rewritten > 1 {
+                        if onset {
+                            undone_by_gate += 1;
+                        } else {
+                            undone_by_field += 1;
+                        }
+                    }
+                } else {
+                    plain += 1;
+                    let mut restored = new;
+                    restored.restore(&old.checkpoint());
+                    assert_eq!(
+                        restored, old,
+                        "offset {offset}, magnet {magnet}, sample {k}"
+                    );
+                }
+            }
+        }
+        assert!(plain > 10 * whole, "{plain} plain, {whole} whole");
+        assert!(
+            undone_by_field > 0 && undone_by_gate > 0,
+            "{undone_by_field} {undone_by_gate}"
+        );
+    }
+
+    /// `update_batch` gives what the `update` loop gives, row for row, and the same final state:
+    /// with valid and invalid rows mixed in, and with an absurd magnetometer noise (10³⁰ µT)
+    /// that makes the filter's variance overflow, so that the defensive check rejects samples
+    /// inside blocks and the batch must undo and redo them.
+    #[test]
+    fn update_batch_is_the_update_loop() {
+        use crate::conventions::{EarthField, EulerAngles};
+        use std::{vec, vec::Vec};
+        let frame = Frame::Enu;
+        let n = 200;
+        let mut state = 9u32;
+        let (mut acc, mut mag) = (Vec::new(), Vec::new());
+        for k in 0..n {
+            let q = EulerAngles {
+                roll: 0.2,
+                pitch: 0.1,
+                yaw: 0.03 * k as f32,
+            }
+            .to_quat(frame);
+            let mut noise = || 0.2 * gaussian(&mut state);
+            acc.push(q.inverse() * frame.gravity_specific_force() + Vec3::splat(0.1 * noise()));
+            mag.push(q.inverse() * EarthField::default().vector(frame) + Vec3::splat(noise()));
+        }
+        mag[3] = Vec3::ZERO;
+        acc[40] = Vec3::NAN;
+        mag[41] = Vec3::new(f32::INFINITY, 0.0, 0.0);
+        acc[77] = Vec3::splat(1e30);
+        for noise in [0.5, 1e30] {
+            let settings = ECompassSettings {
+                magnetometer_noise: noise,
+                ..ECompassSettings::new(50.0, frame)
+            };
+            let mut one_by_one = ECompass::new(settings);
+            let mut batched = ECompass::new(settings);
+            let mut results = vec![Err(SampleError::FieldAlongGravity); n];
+            assert_eq!(batched.update_batch(&acc, &mag, &mut results), n);
+            let mut rejected_by_check = 0;
+            for (i, (a, m)) in acc.iter().zip(&mag).enumerate() {
+                let expected = one_by_one.update(*a, *m);
+                assert_eq!(expected, results[i], "noise {noise}, row {i}");
+                if expected == Err(SampleError::NotFinite(Sensor::Magnetometer))
+                    && a.is_finite()
+                    && m.is_finite()
+                {
+                    rejected_by_check += 1;
+                }
+            }
+            assert_eq!(one_by_one, batched, "noise {noise}");
+            // The absurd noise does reach the defensive check; the sane one never.
+            assert_eq!(rejected_by_check > 0, noise > 1.0, "noise {noise}");
+        }
+    }
+
+    /// The composed quaternion does not depend on the length of the down vector: unit and the
+    /// same for `d` and `d · 0.7`, `d · 1.3` — level, tilted, upside down and within 0.001° of
+    /// pitch ±90°.
+    #[test]
+    fn composed_orientation_is_unit_for_any_length_of_down() {
+        let mut state = 21u32;
+        for k in 0..20_000 {
+            let mut draw = || {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+            };
+            let d = match k % 4 {
+                0 => Vec3::new(draw(), draw(), draw()),
+                1 => Vec3::new(draw() * 1e-3, draw(), -1.0),
+                2 => Vec3::new(1.0, draw() * 2e-5, draw() * 2e-5),
+                _ => Vec3::new(-1.0, draw() * 1e-8, draw() * 1e-8),
+            };
+            let Some(d) = normalized(d) else { continue };
+            let heading = (draw() + 1.0) * PI;
+            let q = compose_orientation(d, heading, Frame::Ned);
+            assert!((q.length() - 1.0).abs() < 1e-6, "{d:?}");
+            for scale in [0.7, 1.3] {
+                let scaled = compose_orientation(d * scale, heading, Frame::Ned);
+                assert!((scaled.length() - 1.0).abs() < 1e-6, "{d:?} {scale}");
+                assert!(scaled.dot(q).abs() > 1.0 - 1e-6, "{d:?} {scale}");
+            }
+        }
+    }
+
+    /// Four samples in SIMD lanes give `Measurement::new`'s results bit for bit, errors
+    /// included: random attitudes and fields, and lanes with zero, tiny, huge, infinite and NaN
+    /// components, fields along gravity and a vertical x axis (where the arctangent needs libm).
+    #[test]
+    fn four_lanes_measure_like_one() {
+        use std::format;
+        let settings = ECompassSettings::default();
+        let mut state = 17u32;
+        let mut draw = |scale: f32| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * scale
+        };
+        let special = [
+            Vec3::ZERO,
+            Vec3::new(0.0, 0.0, 9.8),
+            Vec3::new(1e-30, 0.0, 0.0),
+            Vec3::new(2e5, 0.0, 0.0),
+            Vec3::new(f32::INFINITY, 1.0, 0.0),
+            Vec3::new(0.0, f32::NAN, 1.0),
+            Vec3::new(9.8, 0.0, 0.0),
+            Vec3::new(-0.0, 1.17e-38, -2.6e-23),
+        ];
+        let mut lanes_checked = 0;
+        for k in 0..20_000 {
+            let mut pick = |k: usize, scale: f32| {
+                if k.is_multiple_of(7) {
+                    special[(k / 7) % special.len()]
+                } else {
+                    Vec3::new(draw(scale), draw(scale), draw(scale))
+                }
+            };
+            let acc: [Vec3; 4] = core::array::from_fn(|i| pick(k * 4 + i, 12.0));
+            let mag: [Vec3; 4] = core::array::from_fn(|i| {
+                if (k + i).is_multiple_of(11) {
+                    acc[i] * 3.0 // along gravity
+                } else {
+                    pick(k * 4 + i + 3, 60.0)
+                }
+            });
+            let mut out = [Err(SampleError::FieldAlongGravity); 4];
+            measure4(&settings, &acc, &mag, &mut out);
+            for i in 0..4 {
+                let one = Measurement::new(&settings, acc[i], mag[i]);
+                assert_eq!(
+                    format!("{:?}", out[i]),
+                    format!("{one:?}"),
+                    "{:?} {:?}",
+                    acc[i],
+                    mag[i]
+                );
+                lanes_checked += 1;
+            }
+        }
+        assert_eq!(lanes_checked, 80_000);
+    }
+
+    /// Four quaternions in SIMD lanes are `compose_orientation`'s bit for bit, in both frames:
+    /// random down vectors (not quite unit), pitch ±90°, upside down, and headings outside
+    /// [0, 2π) whose half needs libm.
+    #[test]
+    fn four_lanes_compose_like_one() {
+        use std::format;
+        let mut state = 29u32;
+        let mut draw = |scale: f32| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * scale
+        };
+        for frame in [Frame::Ned, Frame::Enu] {
+            for k in 0..20_000 {
+                let mut four: [ECompassOutput; 4] = core::array::from_fn(|i| {
+                    let down = match (k + i) % 5 {
+                        0 => Vec3::new(1.0, draw(1e-7), draw(1e-7)),
+                        1 => Vec3::new(draw(0.1), draw(0.1), -1.0),
+                        _ => Vec3::new(draw(1.0), draw(1.0), draw(1.0)),
+                    };
+                    let heading = if (k + i).is_multiple_of(13) {
+                        draw(20.0)
+                    } else {
+                        (draw(1.0) + 1.0) * PI
+                    };
+                    ECompassOutput {
+                        orientation: Quat::IDENTITY,
+                        heading,
+                        heading_sigma: 0.0,
+                        turn_rate: 0.0,
+                        magnetic_disturbance: false,
+                        accelerating: false,
+                        down: down * (1.0 + draw(1e-6)),
+                    }
+                });
+                let expected = four.map(|o| compose_orientation(o.down, o.heading, frame));
+                let [a, b, c, d] = &mut four;
+                compose4([a, b, c, d], frame);
+                for (o, e) in four.iter().zip(expected) {
+                    assert_eq!(format!("{:?}", o.orientation), format!("{e:?}"), "{o:?}");
+                }
             }
         }
     }

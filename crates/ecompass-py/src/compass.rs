@@ -10,9 +10,10 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// Runs `update` over rows, handing each row's estimate to `emit` (with `true` for a rejected
-/// row). With `skip_invalid` a rejected row repeats the last estimate; otherwise the first
-/// rejected row stops the batch and the state is restored to what it was before the batch.
+/// Runs the core's `update_batch` over rows (in chunks), handing each row's estimate to `emit`
+/// (with `true` for a rejected row). With `skip_invalid` a rejected row repeats the last
+/// estimate; otherwise the first rejected row stops the batch and the state is restored to what
+/// it was before the batch.
 fn run(
     compass: &mut Core,
     acc: &[glam::Vec3],
@@ -20,25 +21,34 @@ fn run(
     skip_invalid: bool,
     mut emit: impl FnMut(&ECompassOutput, bool),
 ) -> Result<(), (usize, String)> {
+    /// Rows per call of the core's batch (its results buffer: ~50 KB).
+    const CHUNK: usize = 1024;
     let before = compass.clone();
-    for (i, (a, m)) in acc.iter().zip(mag).enumerate() {
-        match compass.update(*a, *m) {
-            Ok(out) => emit(&out, false),
-            Err(err) => match (skip_invalid, compass.output()) {
-                (true, Some(last)) => emit(&last, true),
-                (true, None) => {
+    let mut last = compass.output();
+    let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK.min(acc.len())];
+    for (c, (acc, mag)) in acc.chunks(CHUNK).zip(mag.chunks(CHUNK)).enumerate() {
+        let results = &mut results[..acc.len()];
+        compass.update_batch(acc, mag, results);
+        for (j, result) in results.iter().enumerate() {
+            match (result, skip_invalid, last) {
+                (Ok(out), _, _) => {
+                    last = Some(*out);
+                    emit(out, false);
+                }
+                (Err(_), true, Some(held)) => emit(&held, true),
+                (Err(err), true, None) => {
                     *compass = before;
                     return Err((
-                        i,
+                        c * CHUNK + j,
                         format!("{err}, and there is no earlier estimate to hold"),
                     ));
                 }
-                (false, _) => {
+                (Err(err), false, _) => {
                     // Loses nothing: the whole batch is undone.
                     *compass = before;
-                    return Err((i, describe(err)));
+                    return Err((c * CHUNK + j, describe(*err)));
                 }
-            },
+            }
         }
     }
     Ok(())
@@ -172,11 +182,11 @@ impl PyECompass {
         )?;
         out.set_item(
             "roll",
-            col(&|o| (o.roll as f64).to_degrees()).into_pyarray(py),
+            col(&|o| (o.roll() as f64).to_degrees()).into_pyarray(py),
         )?;
         out.set_item(
             "pitch",
-            col(&|o| (o.pitch as f64).to_degrees()).into_pyarray(py),
+            col(&|o| (o.pitch() as f64).to_degrees()).into_pyarray(py),
         )?;
         let flags = |f: &dyn Fn(&ECompassOutput) -> bool| {
             Array1::from(outputs.iter().map(f).collect::<Vec<_>>())
