@@ -925,7 +925,7 @@ proptest! {
 // ~15° off for more than 5 s: the acceleration gate's RMS level of | |a| − g | remembered
 // 260 m/s² deviations for ~6 s, keeping the tilt (hence the heading measurement) distrusted;
 // each sample's share of the level is now capped (`AccelerationGateSettings::level_cap`).
-// The EKF and UKF still do not recover (below). The drivers refuse saturated samples
+// The EKF and UKF recover too (below). The drivers refuse saturated samples
 // (`Error::Overflow`), so behind them this cannot happen; a pipeline fed from logs can.
 #[test]
 fn ecompass_recovers_within_5_s_after_saturation() {
@@ -965,19 +965,18 @@ fn fusion_saturation_recovery<F: Fusion + 'static>(make: fn(FusionSettings) -> F
         .unwrap();
 }
 
-// Known limitation, measured (12 cases, as above): 5 s after the burst the EKF is still 9–91°
-// off in heading and 15–47° in inclination — 1–3 s of ±2000°/s integrate to an arbitrary
-// attitude, and the innovation gates then distrust the (correct) measurements.
+// The EKF and UKF used to end 9–180° off: 1–3 s of ±2000°/s integrate to an arbitrary attitude
+// that the innovation gates then defended against the (correct) measurements. Now a shock
+// widens the attitude covariance by the gyro's whole rotation, a low-pass of the specific force
+// that disagrees with |a| ≈ g for a second starts afresh, and an attitude the accelerometer
+// contradicts by > 30° for a second is re-initialised (`FusionSettings::divergence_angle`).
 #[test]
-#[ignore = "known limitation of the EKF: no recovery within 5 s after a saturated burst"]
 fn ekf_recovers_within_5_s_after_saturation() {
     fusion_saturation_recovery(Ekf::new, "Ekf saturated");
 }
 
-// Known limitation, as for the EKF: the UKF ends up to 166° off in heading and 177° in
-// inclination (upside down).
+// See `ekf_recovers_within_5_s_after_saturation` (the UKF ended up to 177° off, upside down).
 #[test]
-#[ignore = "known limitation of the UKF: no recovery within 5 s after a saturated burst"]
 fn ukf_recovers_within_5_s_after_saturation() {
     fusion_saturation_recovery(Ukf::new, "Ukf saturated");
 }

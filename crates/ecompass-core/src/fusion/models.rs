@@ -386,6 +386,32 @@ pub(crate) fn symmetrize(cov: &mut Covariance) {
     }
 }
 
+/// Adds `variance` (rad²) to each attitude error component, each up to `cap` (rad²) or what
+/// it already is.
+pub(crate) fn inflate_attitude(cov: &mut Covariance, variance: f32, cap: f32) {
+    if variance > 0.0 {
+        for i in 0..3 {
+            cov[(i, i)] = (cov[(i, i)] + variance).min(cov[(i, i)].max(cap));
+        }
+    }
+}
+
+/// The covariance after a re-initialisation: the attitude's as at start-up, the gyro bias's as
+/// it was (the bias estimate is kept), no correlation between them.
+pub(crate) fn reinitialised_covariance(
+    settings: &FusionSettings,
+    cov: &Covariance,
+    with_mag: bool,
+) -> Covariance {
+    let mut fresh = initial_covariance(settings, with_mag);
+    for i in 3..6 {
+        for j in 3..6 {
+            fresh[(i, j)] = cov[(i, j)];
+        }
+    }
+    fresh
+}
+
 /// Keeps the covariance's diagonal positive (f32 round-off).
 pub(crate) fn condition(cov: &mut Covariance) {
     for i in 0..6 {
@@ -503,6 +529,10 @@ pub(crate) struct SampleConstants {
     pub mag_noise2: f32,
     /// Decay of the magnetic error level per sample.
     pub mag_decay: f32,
+    /// Cosines of [`FusionSettings::divergence_angle`] and of half of it.
+    pub divergence_cos: f32,
+    /// See `divergence_cos`.
+    pub divergence_half_cos: f32,
     rest: super::rest::RestConstants,
     gravity: GravityConstants,
 }
@@ -515,6 +545,8 @@ impl SampleConstants {
             correlation: correlation(s),
             gyro_noise2: s.gyro_noise_density * s.gyro_noise_density,
             bias_process: s.gyro_bias_random_walk * s.gyro_bias_random_walk * s.dt(),
+            divergence_cos: libm::cosf(s.divergence_angle),
+            divergence_half_cos: libm::cosf(0.5 * s.divergence_angle),
             rest_var: s.gyro_noise_density * s.gyro_noise_density * s.sample_rate
                 + s.rest_rate_allowance * s.rest_rate_allowance,
             acc_inflation: (2.0 * s.acc_filter_time * s.sample_rate).max(1.0),
@@ -538,6 +570,14 @@ pub(crate) fn process_noise_with(
     (angle, k.bias_process)
 }
 
+/// |a| within this of g (m/s²): a disagreement in direction is not linear acceleration (no
+/// horizontal acceleration tilts gravity by more than acos(g / (g + 0.5)) ≈ 18° then).
+const STILL: f32 = 0.5;
+
+/// Rotation during one burst of shocks (rad, as `√Σ(|ω|·dt)²`) beyond which the attitude is
+/// started afresh (20°: far more than a tap's or a bump's, a fraction of a saturated burst's).
+const SHOCK_ROTATION: f32 = 0.35;
+
 /// Which measurements one sample provides, and their variances.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Plan {
@@ -553,6 +593,10 @@ pub(crate) struct Plan {
     pub heading: f32,
     /// Its sensitivity to the horizontal attitude error ([`heading_tilt_sensitivity`]).
     pub heading_tilt: [f32; 2],
+    /// Variance to add to each attitude error component before the updates, rad²: during a
+    /// shock or a saturated reading the gyro may be as wrong as its whole reading, so the
+    /// sample's rotation `|ω|·dt` counts as unknown (0 otherwise).
+    pub attitude_inflation: f32,
 }
 
 /// The per-sample decisions both filters share: rest, accelerometer trust, magnetometer gating
@@ -573,6 +617,21 @@ pub(crate) struct Policy {
     mag_error_level: f32,
     /// Magnetic north, [`heading_reference`] of the settings' frame and declination.
     pub heading_reference: [f32; 2],
+    /// Time the accelerometer, at |a| ≈ g, has disagreed with the attitude by more than the
+    /// divergence angle, s.
+    divergence: f32,
+    /// Time the accelerometer has read |a| ≈ g while the low-pass said otherwise, s.
+    stale_gravity: f32,
+    /// Attitude variance the current burst of shocks has added, rad².
+    shock_rotation: f32,
+    /// Shocks came with a rotation beyond [`SHOCK_ROTATION`] (a saturated burst): the attitude
+    /// and the low-pass are to be started afresh at the next still sample.
+    lost: bool,
+    /// Re-initialised without a usable field: the heading is to be taken from the first field
+    /// the gate accepts.
+    heading_unknown: bool,
+    /// Whether the magnetic gate accepted the last magnetometer sample's strength and dip.
+    field_accepted: bool,
     /// Flags of the last sample.
     pub flags: Flags,
 }
@@ -599,8 +658,62 @@ impl Policy {
             heading_spread: 0.0,
             mag_error_level: 0.0,
             heading_reference: heading_reference(settings.frame, settings.declination),
+            divergence: 0.0,
+            stale_gravity: 0.0,
+            shock_rotation: 0.0,
+            lost: false,
+            heading_unknown: false,
+            field_accepted: false,
             flags: Flags::default(),
         }
+    }
+
+    /// Whether the filter at attitude `q` is to start afresh from this sample: after a burst of
+    /// shocks with fast rotation (saturated readings), at the first still sample; when the
+    /// accelerometer has contradicted the attitude (see [`FusionSettings::divergence_angle`]);
+    /// or, after a re-initialisation without a usable field, once the gate accepts one. Asked
+    /// once per sample, before the prediction.
+    pub fn needs_reinitialisation(
+        &mut self,
+        settings: &FusionSettings,
+        k: &SampleConstants,
+        q: Quat,
+        acc: Vec3,
+    ) -> bool {
+        let length = acc.length();
+        if libm::fabsf(length - STANDARD_GRAVITY) > STILL {
+            // The disagreement must last while the device is still, without a break.
+            self.divergence = 0.0;
+            return false;
+        }
+        if self.lost || (self.heading_unknown && self.field_accepted) {
+            return true;
+        }
+        // The specific force at rest points up.
+        let predicted_up = q.inverse() * settings.frame.up();
+        // Hysteresis: a filter that is converging by itself leaves the disagreement through
+        // half the angle; one that hovers around the angle keeps counting.
+        let cos = acc.dot(predicted_up);
+        if cos < k.divergence_cos * length {
+            self.divergence += k.dt;
+        } else if cos > k.divergence_half_cos * length {
+            self.divergence = 0.0;
+        }
+        self.divergence >= settings.divergence_time
+    }
+
+    /// At a re-initialisation: forgets everything but the magnetic gate (its reference is
+    /// good); `heading_known` says whether the heading came from an accepted field.
+    pub fn reinitialise(&mut self, settings: &FusionSettings, heading_known: bool) {
+        let gate = self.gate.clone();
+        *self = Self::new(settings);
+        self.gate = gate;
+        self.heading_unknown = !heading_known;
+    }
+
+    /// Whether the magnetic gate accepted the last magnetometer sample's strength and dip.
+    pub fn field_accepted(&self) -> bool {
+        self.field_accepted
     }
 
     /// Decides which measurements this sample gives (state `q`, `bias` after the prediction,
@@ -622,6 +735,40 @@ impl Policy {
         let rest = self.rest.update_with(gyr, acc, bias, &k.rest);
         let filtered = self.gravity.update_with(&k.gravity, increment, acc);
         let rest_var = rest.then_some(k.rest_var);
+        self.field_accepted = false;
+        let acc_deviation = libm::fabsf(acc.length() - STANDARD_GRAVITY);
+        // A shock or a saturated reading: the gyro may be as wrong as the accelerometer.
+        let shock = acc_deviation > settings.shock_threshold;
+        let inflation = if shock {
+            let angle = (gyr - bias).length() * k.dt;
+            angle * angle
+        } else {
+            0.0
+        };
+        self.shock_rotation += inflation;
+        if !shock {
+            if self.shock_rotation > SHOCK_ROTATION * SHOCK_ROTATION {
+                // The burst of shocks came with fast (or saturated) rotation: the attitude, and
+                // the low-pass integrated in the gyro-only frame, may be off by tens of degrees.
+                self.lost = true;
+            }
+            self.shock_rotation = 0.0;
+        }
+        // The low-pass of the specific force remembers a burst of saturated readings (taken in
+        // a gyro-only frame that was itself wrong) for several filter times. When the
+        // accelerometer reads |a| ≈ g and the filtered vector still does not, for the
+        // divergence time, the filter starts afresh from the next sample.
+        if acc_deviation <= STILL
+            && libm::fabsf(filtered.length() - STANDARD_GRAVITY) > settings.acc_rejection
+        {
+            self.stale_gravity += k.dt;
+            if self.stale_gravity >= settings.divergence_time {
+                self.gravity = GravityFilter::default();
+                self.stale_gravity = 0.0;
+            }
+        } else {
+            self.stale_gravity = 0.0;
+        }
 
         // Evidence of linear acceleration left after the filter: its |a| differs from g.
         let deviation = libm::fabsf(filtered.length() - STANDARD_GRAVITY);
@@ -663,7 +810,8 @@ impl Policy {
             }
             let (strength, dip) = strength_and_dip(m, down_unit);
             let status = self.gate.update_measured(k.dt, strength, dip, down_sigma);
-            if status.disturbed || status.weight <= 0.0 {
+            self.field_accepted = !status.disturbed && status.weight > 0.0;
+            if !self.field_accepted {
                 return None;
             }
             let (residual, horizontal) =
@@ -706,6 +854,7 @@ impl Policy {
             mag: mag_var,
             heading,
             heading_tilt,
+            attitude_inflation: inflation,
         }
     }
 

@@ -124,6 +124,13 @@ impl Ukf {
             return Ok(self.estimate());
         }
         let backup = self.clone();
+        if self
+            .policy
+            .needs_reinitialisation(&self.settings, &self.constants, self.q, acc)
+        {
+            self.reinitialise(acc, mag);
+            return Ok(self.estimate());
+        }
         let increment = self.predict(gyr);
         self.correct(increment, gyr, acc, mag);
         if !models::state_finite(self.q, self.bias, &self.cov) {
@@ -241,6 +248,8 @@ impl Ukf {
             acc,
             mag,
         );
+        // At most 1 rad² per axis: beyond it the sigma points wrap around.
+        models::inflate_attitude(&mut self.cov, plan.attitude_inflation, 1.0);
         if let Some(var) = plan.rest {
             self.unscented_update::<3>(
                 var,
@@ -275,6 +284,21 @@ impl Ukf {
                 |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[(0, 0)] - var),
             );
         }
+    }
+
+    /// Starts again from this sample after a divergence (see
+    /// [`FusionSettings::divergence_angle`]): tilt from the accelerometer, heading from the
+    /// magnetometer if the gate accepted the last field, else the heading held so far; the gyro
+    /// bias (and its covariance) and the magnetic reference are kept.
+    fn reinitialise(&mut self, acc: Vec3, mag: Option<Vec3>) {
+        let frame = self.settings.frame;
+        let field = mag.filter(|_| self.policy.field_accepted());
+        let horizontal_reference = field.unwrap_or(self.q.inverse() * frame.north());
+        if let Some(q) = initial_orientation(acc, Some(horizontal_reference), frame) {
+            self.q = q;
+        }
+        self.cov = models::reinitialised_covariance(&self.settings, &self.cov, field.is_some());
+        self.policy.reinitialise(&self.settings, field.is_some());
     }
 
     /// The current estimate.
