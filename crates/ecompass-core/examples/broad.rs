@@ -38,8 +38,6 @@ fn set(s: &mut FusionSettings, name: &str, v: f32) {
         "rest_rate_allowance" => &mut s.rest_rate_allowance,
         "initial_tilt_sigma" => &mut s.initial_tilt_sigma,
         "initial_heading_sigma" => &mut s.initial_heading_sigma,
-        "divergence_angle" => &mut s.divergence_angle,
-        "divergence_time" => &mut s.divergence_time,
         "shock_threshold" => &mut s.shock_threshold,
         _ => panic!("unknown setting {name}"),
     };

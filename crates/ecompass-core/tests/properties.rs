@@ -967,9 +967,9 @@ fn fusion_saturation_recovery<F: Fusion + 'static>(make: fn(FusionSettings) -> F
 
 // The EKF and UKF used to end 9–180° off: 1–3 s of ±2000°/s integrate to an arbitrary attitude
 // that the innovation gates then defended against the (correct) measurements. Now a shock
-// widens the attitude covariance by the gyro's whole rotation, a low-pass of the specific force
-// that disagrees with |a| ≈ g for a second starts afresh, and an attitude the accelerometer
-// contradicts by > 30° for a second is re-initialised (`FusionSettings::divergence_angle`).
+// widens the attitude covariance by the gyro's whole rotation, and after a burst of shocks with
+// more than 20° of rotation the filter starts afresh at the next still sample
+// (`FusionSettings::shock_threshold`).
 #[test]
 fn ekf_recovers_within_5_s_after_saturation() {
     fusion_saturation_recovery(Ekf::new, "Ekf saturated");

@@ -102,10 +102,7 @@ impl Ekf {
         }
         // What a sample changes (not the settings): restored if the sample breaks the state.
         let backup = (self.q, self.bias, self.cov, self.policy.clone());
-        if self
-            .policy
-            .needs_reinitialisation(&self.settings, &self.constants, self.q, acc)
-        {
+        if self.policy.needs_reinitialisation(acc) {
             self.reinitialise(acc, mag);
             return Ok(self.estimate());
         }
@@ -213,8 +210,8 @@ impl Ekf {
         self.bias = bias;
     }
 
-    /// Starts again from this sample after a divergence (see
-    /// [`FusionSettings::divergence_angle`]): tilt from the accelerometer, heading from the
+    /// Starts again from this sample after the attitude was lost (see
+    /// [`FusionSettings::shock_threshold`]): tilt from the accelerometer, heading from the
     /// magnetometer if the gate accepted the last field, else the heading held so far; the gyro
     /// bias (and its covariance) and the magnetic reference are kept.
     fn reinitialise(&mut self, acc: Vec3, mag: Option<Vec3>) {

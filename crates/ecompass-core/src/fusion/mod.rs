@@ -19,10 +19,9 @@
 //!   magnetometer sample is given (the heading σ then says the heading is unknown); NED and ENU;
 //! * recovery from a lost attitude: a shock (| |a| − g | beyond
 //!   [`FusionSettings::shock_threshold`]) widens the attitude covariance by the gyro's whole
-//!   rotation; after a burst of shocks with fast rotation (saturated readings), or when the
-//!   accelerometer at |a| ≈ g contradicts the attitude for
-//!   [`FusionSettings::divergence_time`], the filter re-initialises from the next still sample
-//!   (keeping the gyro bias and the magnetic reference).
+//!   rotation; after a burst of shocks with fast rotation (saturated readings) the filter
+//!   re-initialises from the next still sample (keeping the gyro bias and the magnetic
+//!   reference; the heading from the first field the gate accepts).
 //!
 //! Disturbances (linear acceleration, magnetic anomalies, the scale error) are not white: the
 //! settings give their RMS and a correlation time, and the filters weigh `N` correlated samples
@@ -142,17 +141,6 @@ pub struct FusionSettings {
     pub initial_tilt_sigma: f32,
     /// Standard deviation of the heading right after initialisation from one sample, rad.
     pub initial_heading_sigma: f32,
-    /// Angle between the accelerometer's gravity direction and the filter's, rad, which, held
-    /// for [`divergence_time`](Self::divergence_time) while |a| stays within 0.5 m/s² of g,
-    /// means the filter has lost its attitude (e.g. after a burst of saturated readings): no
-    /// linear acceleration bends gravity that far without changing |a|. The filter then
-    /// re-initialises from that sample (keeping the gyro bias and the magnetic reference).
-    /// Default 30°.
-    pub divergence_angle: f32,
-    /// How long the disagreement of [`divergence_angle`](Self::divergence_angle) must last, s;
-    /// also how long the low-pass of the specific force may disagree with |a| ≈ g before it
-    /// starts afresh. Default 1 s.
-    pub divergence_time: f32,
     /// Deviation of |a| from g, m/s², beyond which a sample counts as a shock or a saturated
     /// reading: the gyro may then be as wrong as its whole reading, so the attitude variance
     /// grows by the sample's rotation `(|ω|·dt)²`. Default 30 m/s² (≈ 3 g).
@@ -199,8 +187,6 @@ impl FusionSettings {
             rest_rate_allowance: 0.02 * DEG,
             initial_tilt_sigma: 5.0 * DEG,
             initial_heading_sigma: 15.0 * DEG,
-            divergence_angle: 30.0 * DEG,
-            divergence_time: 1.0,
             shock_threshold: 30.0,
         }
     }
@@ -235,8 +221,6 @@ impl FusionSettings {
             self.rest_rate_allowance,
             self.initial_tilt_sigma,
             self.initial_heading_sigma,
-            self.divergence_angle,
-            self.divergence_time,
             self.shock_threshold,
         ];
         self.sample_rate.is_finite()

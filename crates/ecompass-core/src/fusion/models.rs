@@ -529,10 +529,6 @@ pub(crate) struct SampleConstants {
     pub mag_noise2: f32,
     /// Decay of the magnetic error level per sample.
     pub mag_decay: f32,
-    /// Cosines of [`FusionSettings::divergence_angle`] and of half of it.
-    pub divergence_cos: f32,
-    /// See `divergence_cos`.
-    pub divergence_half_cos: f32,
     rest: super::rest::RestConstants,
     gravity: GravityConstants,
 }
@@ -545,8 +541,6 @@ impl SampleConstants {
             correlation: correlation(s),
             gyro_noise2: s.gyro_noise_density * s.gyro_noise_density,
             bias_process: s.gyro_bias_random_walk * s.gyro_bias_random_walk * s.dt(),
-            divergence_cos: libm::cosf(s.divergence_angle),
-            divergence_half_cos: libm::cosf(0.5 * s.divergence_angle),
             rest_var: s.gyro_noise_density * s.gyro_noise_density * s.sample_rate
                 + s.rest_rate_allowance * s.rest_rate_allowance,
             acc_inflation: (2.0 * s.acc_filter_time * s.sample_rate).max(1.0),
@@ -570,8 +564,8 @@ pub(crate) fn process_noise_with(
     (angle, k.bias_process)
 }
 
-/// |a| within this of g (m/s²): a disagreement in direction is not linear acceleration (no
-/// horizontal acceleration tilts gravity by more than acos(g / (g + 0.5)) ≈ 18° then).
+/// |a| within this of g (m/s²): still enough to take the accelerometer for gravity when
+/// starting afresh (a horizontal acceleration tilts it by at most acos(g / (g + 0.5)) ≈ 18° then).
 const STILL: f32 = 0.5;
 
 /// Rotation during one burst of shocks (rad, as `√Σ(|ω|·dt)²`) beyond which the attitude is
@@ -617,11 +611,6 @@ pub(crate) struct Policy {
     mag_error_level: f32,
     /// Magnetic north, [`heading_reference`] of the settings' frame and declination.
     pub heading_reference: [f32; 2],
-    /// Time the accelerometer, at |a| ≈ g, has disagreed with the attitude by more than the
-    /// divergence angle, s.
-    divergence: f32,
-    /// Time the accelerometer has read |a| ≈ g while the low-pass said otherwise, s.
-    stale_gravity: f32,
     /// Attitude variance the current burst of shocks has added, rad².
     shock_rotation: f32,
     /// Shocks came with a rotation beyond [`SHOCK_ROTATION`] (a saturated burst): the attitude
@@ -658,8 +647,6 @@ impl Policy {
             heading_spread: 0.0,
             mag_error_level: 0.0,
             heading_reference: heading_reference(settings.frame, settings.declination),
-            divergence: 0.0,
-            stale_gravity: 0.0,
             shock_rotation: 0.0,
             lost: false,
             heading_unknown: false,
@@ -668,38 +655,13 @@ impl Policy {
         }
     }
 
-    /// Whether the filter at attitude `q` is to start afresh from this sample: after a burst of
-    /// shocks with fast rotation (saturated readings), at the first still sample; when the
-    /// accelerometer has contradicted the attitude (see [`FusionSettings::divergence_angle`]);
-    /// or, after a re-initialisation without a usable field, once the gate accepts one. Asked
-    /// once per sample, before the prediction.
-    pub fn needs_reinitialisation(
-        &mut self,
-        settings: &FusionSettings,
-        k: &SampleConstants,
-        q: Quat,
-        acc: Vec3,
-    ) -> bool {
-        let length = acc.length();
-        if libm::fabsf(length - STANDARD_GRAVITY) > STILL {
-            // The disagreement must last while the device is still, without a break.
-            self.divergence = 0.0;
-            return false;
-        }
-        if self.lost || (self.heading_unknown && self.field_accepted) {
-            return true;
-        }
-        // The specific force at rest points up.
-        let predicted_up = q.inverse() * settings.frame.up();
-        // Hysteresis: a filter that is converging by itself leaves the disagreement through
-        // half the angle; one that hovers around the angle keeps counting.
-        let cos = acc.dot(predicted_up);
-        if cos < k.divergence_cos * length {
-            self.divergence += k.dt;
-        } else if cos > k.divergence_half_cos * length {
-            self.divergence = 0.0;
-        }
-        self.divergence >= settings.divergence_time
+    /// Whether the filter is to start afresh from this sample (`acc`, m/s²): at the first still
+    /// sample after a burst of shocks with fast rotation (saturated readings), or, after a
+    /// re-initialisation without a usable field, once the gate accepts one. Asked once per
+    /// sample, before the prediction.
+    pub fn needs_reinitialisation(&self, acc: Vec3) -> bool {
+        (self.lost || (self.heading_unknown && self.field_accepted))
+            && libm::fabsf(acc.length() - STANDARD_GRAVITY) <= STILL
     }
 
     /// At a re-initialisation: forgets everything but the magnetic gate (its reference is
@@ -753,21 +715,6 @@ impl Policy {
                 self.lost = true;
             }
             self.shock_rotation = 0.0;
-        }
-        // The low-pass of the specific force remembers a burst of saturated readings (taken in
-        // a gyro-only frame that was itself wrong) for several filter times. When the
-        // accelerometer reads |a| ≈ g and the filtered vector still does not, for the
-        // divergence time, the filter starts afresh from the next sample.
-        if acc_deviation <= STILL
-            && libm::fabsf(filtered.length() - STANDARD_GRAVITY) > settings.acc_rejection
-        {
-            self.stale_gravity += k.dt;
-            if self.stale_gravity >= settings.divergence_time {
-                self.gravity = GravityFilter::default();
-                self.stale_gravity = 0.0;
-            }
-        } else {
-            self.stale_gravity = 0.0;
         }
 
         // Evidence of linear acceleration left after the filter: its |a| differs from g.

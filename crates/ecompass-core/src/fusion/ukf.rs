@@ -124,10 +124,7 @@ impl Ukf {
             return Ok(self.estimate());
         }
         let backup = self.clone();
-        if self
-            .policy
-            .needs_reinitialisation(&self.settings, &self.constants, self.q, acc)
-        {
+        if self.policy.needs_reinitialisation(acc) {
             self.reinitialise(acc, mag);
             return Ok(self.estimate());
         }
@@ -286,8 +283,8 @@ impl Ukf {
         }
     }
 
-    /// Starts again from this sample after a divergence (see
-    /// [`FusionSettings::divergence_angle`]): tilt from the accelerometer, heading from the
+    /// Starts again from this sample after the attitude was lost (see
+    /// [`FusionSettings::shock_threshold`]): tilt from the accelerometer, heading from the
     /// magnetometer if the gate accepted the last field, else the heading held so far; the gyro
     /// bias (and its covariance) and the magnetic reference are kept.
     fn reinitialise(&mut self, acc: Vec3, mag: Option<Vec3>) {
