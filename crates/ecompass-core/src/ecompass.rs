@@ -361,6 +361,25 @@ const FIELD_CHANGE_LONG_TIME: f32 = 1.0;
 const FIELD_CHANGE_THRESHOLD: f32 = 3.0;
 /// Lower level of the field-change test at which the start of a manoeuvre is postponed.
 const FIELD_CHANGE_DOUBT: f32 = 1.2;
+/// The levels as bounds on the squared statistic, so that the filter needs no square root:
+/// `sqrtf(x) > FIELD_CHANGE_THRESHOLD` ⇔ `x > FIELD_CHANGE_THRESHOLD_SQUARED` and the same for
+/// the doubt, for every `x ≥ 0`, `∞` and NaN. Each bound is the largest f32 whose correctly
+/// rounded square root is not above the level (9 exactly, and one ulp above `1.2f32²`, which
+/// is rounded); since a correctly rounded square root is monotone, that single boundary decides
+/// every input (unit test `squared_levels_decide_as_the_square_roots`).
+const FIELD_CHANGE_THRESHOLD_SQUARED: f32 = 9.0;
+/// See [`FIELD_CHANGE_THRESHOLD_SQUARED`]: `f32::from_bits(0x3fb8_51ed)` ≈ 1.4400002.
+const FIELD_CHANGE_DOUBT_SQUARED: f32 = f32::from_bits(0x3fb8_51ed);
+/// The tilt filter's detector test `|m| · (1/√2) > MANOEUVRE_THRESHOLD` as a bound on `|m|²`
+/// (largest f32 for which the rounded `sqrtf(x) · FRAC_1_SQRT_2` is not above the threshold;
+/// both roundings are monotone, so it decides every input as the original test does).
+const TILT_DETECTOR_SQUARED: f32 = f32::from_bits(0x4058_51ec);
+// Each bound is at or one ulp above the rounded square of its level (the unit test pins it).
+const _: () = assert!(
+    FIELD_CHANGE_THRESHOLD * FIELD_CHANGE_THRESHOLD == FIELD_CHANGE_THRESHOLD_SQUARED
+        && FIELD_CHANGE_DOUBT * FIELD_CHANGE_DOUBT < FIELD_CHANGE_DOUBT_SQUARED
+        && 2.0 * MANOEUVRE_THRESHOLD * MANOEUVRE_THRESHOLD < TILT_DETECTOR_SQUARED
+);
 /// Longest postponement of a manoeuvre's start while the field moves, samples.
 const MAX_POSTPONE: u8 = 2;
 /// Longest postponement of a slow manoeuvre's start (re-fitted rate below a third of the
@@ -487,7 +506,8 @@ impl HeadingFilter {
 
     /// One step: predict by `dt`, update with `measurement = Some((heading, variance))`.
     ///
-    /// `field_change`: the normalised change of |B| and dip, fast and slow ([`FieldChange`]).
+    /// `field_change`: the squared normalised change of |B| and dip, fast and slow
+    /// ([`FieldChange::update_squared`]; the levels below are compared as squares).
     /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used
     /// (during an established turn, [`ESTABLISHED_TURN`], the state is predicted at its turn
     /// rate, which does not decay as in a gate hold), no manoeuvre is started, and one that
@@ -501,8 +521,10 @@ impl HeadingFilter {
     /// `I − KH = [[1 − k₀, 0], [−k₁, 1]]`); they give the same values as the full products.
     fn step(&mut self, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
         let dt = self.dt;
-        let suspect = field_change[0].max(field_change[1]) > FIELD_CHANGE_THRESHOLD;
-        let doubt = field_change[1] > FIELD_CHANGE_DOUBT;
+        // `max(a, b) > t` as `a > t || b > t` (the same for NaN: `max` ignores it, `>` is false).
+        let suspect = field_change[0] > FIELD_CHANGE_THRESHOLD_SQUARED
+            || field_change[1] > FIELD_CHANGE_THRESHOLD_SQUARED;
+        let doubt = field_change[1] > FIELD_CHANGE_DOUBT_SQUARED;
         if suspect
             && !self.suspect
             && self.manoeuvre_from_rest
@@ -807,7 +829,8 @@ impl TiltFilter {
 
     fn step(&mut self, dt: f32, measured_down: Vec3, r: f32) {
         // A 2-D innovation: |m| of white noise is larger than in 1-D by √2 on average.
-        if self.detector.length() * core::f32::consts::FRAC_1_SQRT_2 > MANOEUVRE_THRESHOLD {
+        // That is `|m| · (1/√2) > MANOEUVRE_THRESHOLD`, compared without the square root.
+        if self.detector.length_squared() > TILT_DETECTOR_SQUARED {
             self.moving_for = TILT_MOVING_HANG_TIME;
         } else {
             self.moving_for = (self.moving_for - dt).max(0.0);
@@ -889,7 +912,15 @@ impl FieldChange {
     }
 
     /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
+    #[cfg(test)]
     fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
+        self.update_squared(value, sigma).map(libm::sqrtf)
+    }
+
+    /// [`FieldChange::update`] without its two square roots: the squares of the normalised
+    /// changes, which the heading filter compares with squared levels (the same decisions).
+    #[inline]
+    fn update_squared(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
         let Some(means) = self.means.as_mut() else {
             // Every mean is this one sample (weight 1).
             self.means = Some([value; 3]);
@@ -938,7 +969,7 @@ impl FieldChange {
                 *square += z * z;
             }
         }
-        [libm::sqrtf(squares[0]), libm::sqrtf(squares[1])]
+        squares
     }
 
     /// Takes the present field as the baseline (while the gate holds the heading anyway, so
@@ -1314,7 +1345,7 @@ impl ECompass {
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
                 let dip_sigma = libm::sqrtf(m.strength_term + down_var);
-                let change = f.field_change.update(
+                let change = f.field_change.update_squared(
                     [mag_status.field_strength, mag_status.dip],
                     [sigma_mag, dip_sigma],
                 );
@@ -1691,6 +1722,44 @@ mod tests {
             sum += (*state >> 8) as f32 / (1u32 << 24) as f32;
         }
         sum - 6.0
+    }
+
+    /// The squared levels decide as the square roots did: each bound is the largest f32 whose
+    /// test is false (its next float's is true), which, the rounded functions being monotone,
+    /// decides every input; spot checks over the whole range and the special values.
+    #[test]
+    fn squared_levels_decide_as_the_square_roots() {
+        let next_up = |x: f32| f32::from_bits(x.to_bits() + 1);
+        let tests: [(fn(f32) -> bool, f32); 3] = [
+            (
+                |x| libm::sqrtf(x) > FIELD_CHANGE_THRESHOLD,
+                FIELD_CHANGE_THRESHOLD_SQUARED,
+            ),
+            (
+                |x| libm::sqrtf(x) > FIELD_CHANGE_DOUBT,
+                FIELD_CHANGE_DOUBT_SQUARED,
+            ),
+            (
+                |x| libm::sqrtf(x) * core::f32::consts::FRAC_1_SQRT_2 > MANOEUVRE_THRESHOLD,
+                TILT_DETECTOR_SQUARED,
+            ),
+        ];
+        for (original, bound) in tests {
+            assert!(!original(bound) && original(next_up(bound)));
+            let mut x = bound;
+            for _ in 0..1000 {
+                x = f32::from_bits(x.to_bits() - 1);
+            }
+            // Around the bound, then every 4099th float of [0, ∞].
+            let near = (0..2001).map(|k| f32::from_bits(x.to_bits() + k));
+            let wide = (0..f32::INFINITY.to_bits())
+                .step_by(4099)
+                .map(f32::from_bits);
+            let special = [0.0, -0.0, f32::MIN_POSITIVE, f32::INFINITY, f32::NAN];
+            for x in near.chain(wide).chain(special) {
+                assert_eq!(original(x), x > bound, "{x:e}");
+            }
+        }
     }
 
     /// The field-change statistic is normalised (≈ χ with 2 degrees of freedom under white
