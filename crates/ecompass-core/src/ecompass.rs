@@ -423,6 +423,18 @@ fn normalized(v: Vec3) -> Option<Vec3> {
     (recip > 0.0 && recip < f32::INFINITY).then(|| v * recip)
 }
 
+/// `x.max(floor)` for a `floor` that is neither NaN nor ±0: the same value (a NaN `x` gives
+/// `floor`, as `max` does; equal non-zero floats have equal bits), as one `maxss` on x86
+/// instead of `max`'s NaN handling (four more instructions).
+#[inline(always)]
+fn at_least(x: f32, floor: f32) -> f32 {
+    if x > floor {
+        x
+    } else {
+        floor
+    }
+}
+
 /// [`angle_diff`] through [`wrap`]: the same value bit for bit.
 #[inline]
 fn diff(a: f32, b: f32) -> f32 {
@@ -919,7 +931,7 @@ impl FieldChange {
 
     /// [`FieldChange::update`] without its two square roots: the squares of the normalised
     /// changes, which the heading filter compares with squared levels (the same decisions).
-    #[inline]
+    #[inline(always)]
     fn update_squared(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
         let Some(means) = self.means.as_mut() else {
             // Every mean is this one sample (weight 1).
@@ -934,7 +946,7 @@ impl FieldChange {
             self.samples = self.samples.saturating_add(1);
             // While young, a mean is the plain average of what it has seen.
             let young = 1.0 / f32::from(self.samples);
-            let alpha = self.alpha.map(|a| a.max(young));
+            let alpha = self.alpha.map(|a| at_least(a, young));
             // Each update scales the old weights by (1 − a) and gives the new sample the
             // weight a.
             let keep = alpha.map(|a| 1.0 - a);
@@ -951,8 +963,8 @@ impl FieldChange {
             let [ff, ss, ll, fl, sl] = weights;
             // var(short − long) = Σ (w_short − w_long)² for unit white noise.
             self.unit_sigma = [
-                libm::sqrtf((ff + ll - 2.0 * fl).max(f32::MIN_POSITIVE)),
-                libm::sqrtf((ss + ll - 2.0 * sl).max(f32::MIN_POSITIVE)),
+                libm::sqrtf(at_least(ff + ll - 2.0 * fl, f32::MIN_POSITIVE)),
+                libm::sqrtf(at_least(ss + ll - 2.0 * sl, f32::MIN_POSITIVE)),
             ];
             alpha
         };
@@ -965,7 +977,7 @@ impl FieldChange {
         let mut squares = [0.0f32; 2];
         for ((short, unit), square) in means[..2].iter().zip(unit_sigma).zip(&mut squares) {
             for i in 0..2 {
-                let z = (short[i] - means[2][i]) / (sigma[i] * unit).max(f32::MIN_POSITIVE);
+                let z = (short[i] - means[2][i]) / at_least(sigma[i] * unit, f32::MIN_POSITIVE);
                 *square += z * z;
             }
         }
@@ -1294,8 +1306,17 @@ impl ECompass {
         let sigma_mag = s.magnetometer_noise;
         // Measurement variance of the heading (see the module docs).
         let r_heading = m.field_term + down_var * m.geometry;
-        let heading_measurement =
-            (mag_status.weight > 0.0).then(|| (measured_heading, r_heading / mag_status.weight));
+        // Dividing by a weight of exactly 1 (an undisturbed field: nearly always) is the
+        // identity, so the division is skipped then.
+        let weight = mag_status.weight;
+        let heading_measurement = (weight > 0.0).then(|| {
+            let r = if weight == 1.0 {
+                r_heading
+            } else {
+                r_heading / weight
+            };
+            (measured_heading, r)
+        });
 
         // The filters change in place; what a step changes is kept only for the defensive check
         // below: usually a `Checkpoint`, the whole filters only before a roll-back (two
