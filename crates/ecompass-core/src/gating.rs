@@ -284,7 +284,7 @@ impl MagneticGate {
 
     /// [`MagneticGate::update`] after validation, from the measured |B| (µT) and dip (rad):
     /// for callers that have already checked their input and computed both (the eCompass).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn update_measured(
         &mut self,
         dt: f32,
