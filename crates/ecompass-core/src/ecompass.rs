@@ -1492,6 +1492,8 @@ fn compose4(out: [&mut ECompassOutput; 4], frame: Frame) {
             (tw, tz, -ty, -tx)
         }
     };
+    // Lanes read from arrays: indexing a `Vec4` by a variable is a jump table on x86.
+    let (qx, qy, qz, qw) = (qx.to_array(), qy.to_array(), qz.to_array(), qw.to_array());
     for (i, o) in out.into_iter().enumerate() {
         o.orientation = if ok & (1 << i) != 0 {
             Quat::from_xyzw(qx[i], qy[i], qz[i], qw[i])
@@ -1570,6 +1572,20 @@ fn measure4(
     let geometry = tan_dip * tan_dip + tan2_pitch;
     let strength_term = sigma2 / (mag_length * mag_length);
     let ok = finite & valid_recip & has_east & in_range & dip_ok & heading_ok;
+    // Lanes read from arrays: indexing a `Vec4` by a variable is a jump table on x86.
+    let [dx, dy, dz, acc_length, mag_length, dip, heading, field_term, geometry, strength_term] = [
+        dx,
+        dy,
+        dz,
+        acc_length,
+        mag_length,
+        dip,
+        heading,
+        field_term,
+        geometry,
+        strength_term,
+    ]
+    .map(|v| v.to_array());
     for (i, out) in out.iter_mut().enumerate() {
         *out = if ok & (1 << i) != 0 {
             Ok(Measurement {
