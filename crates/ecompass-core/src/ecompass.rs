@@ -907,6 +907,34 @@ struct FieldChange {
     steady: bool,
 }
 
+/// A cache of the last [`YoungStep`]. Not state: whatever it holds is a true input → result
+/// pair of a pure function, so it changes no result; a rejected sample need not restore it
+/// (copying it into every sample's undo information cost ~15 ns per `update`), and two caches
+/// compare equal, so that an estimator's `==` still means "the same state".
+#[derive(Clone, Copy, Debug)]
+struct YoungStepCache(Option<YoungStep>);
+
+impl PartialEq for YoungStepCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+/// One update of a young [`FieldChange`]'s weights: a pure function of the weights and the
+/// sample count before it (the steady-state factors are constants), so that when both are the
+/// same bits as last time, so are its results.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct YoungStep {
+    /// Input: the weights' bits and the sample count.
+    weight_bits: [u32; 5],
+    samples: u16,
+    /// Results: the smoothing factors used, the new weights, `unit_sigma`, `steady`.
+    alpha: [f32; 3],
+    weights: [f32; 5],
+    unit_sigma: [f32; 2],
+    steady: bool,
+}
+
 impl FieldChange {
     fn new(dt: f32) -> Self {
         Self {
@@ -923,50 +951,90 @@ impl FieldChange {
         }
     }
 
+    /// The weight update of a young baseline, from the state before it.
+    #[inline(always)]
+    fn young_step(&self) -> YoungStep {
+        let samples = self.samples.saturating_add(1);
+        // While young, a mean is the plain average of what it has seen.
+        let young = 1.0 / f32::from(samples);
+        let alpha = self.alpha.map(|a| at_least(a, young));
+        // Each update scales the old weights by (1 − a) and gives the new sample the
+        // weight a.
+        let keep = alpha.map(|a| 1.0 - a);
+        let [ff, ss, ll, fl, sl] = self.weights;
+        let weights = [
+            keep[0] * keep[0] * ff + alpha[0] * alpha[0],
+            keep[1] * keep[1] * ss + alpha[1] * alpha[1],
+            keep[2] * keep[2] * ll + alpha[2] * alpha[2],
+            keep[0] * keep[2] * fl + alpha[0] * alpha[2],
+            keep[1] * keep[2] * sl + alpha[1] * alpha[2],
+        ];
+        let [ff, ss, ll, fl, sl] = weights;
+        YoungStep {
+            weight_bits: self.weights.map(f32::to_bits),
+            samples: self.samples,
+            alpha,
+            weights,
+            // var(short − long) = Σ (w_short − w_long)² for unit white noise.
+            unit_sigma: [
+                libm::sqrtf(at_least(ff + ll - 2.0 * fl, f32::MIN_POSITIVE)),
+                libm::sqrtf(at_least(ss + ll - 2.0 * sl, f32::MIN_POSITIVE)),
+            ],
+            steady: weights == self.weights && alpha == self.alpha,
+        }
+    }
+
     /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
     #[cfg(test)]
     fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
-        self.update_squared(value, sigma).map(libm::sqrtf)
+        self.update_squared(value, sigma, &mut None)
+            .map(libm::sqrtf)
     }
 
     /// [`FieldChange::update`] without its two square roots: the squares of the normalised
     /// changes, which the heading filter compares with squared levels (the same decisions).
     #[inline(always)]
-    fn update_squared(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
-        let Some(means) = self.means.as_mut() else {
+    ///
+    /// `last_young_step`: a cache of the last [`YoungStep`] (see there), kept outside the
+    /// filter's state so that undo information need not copy it: whatever it holds, it is a
+    /// true input → result pair of the pure function, so it changes no result.
+    fn update_squared(
+        &mut self,
+        value: [f32; 2],
+        sigma: [f32; 2],
+        last_young_step: &mut Option<YoungStep>,
+    ) -> [f32; 2] {
+        if self.means.is_none() {
             // Every mean is this one sample (weight 1).
             self.means = Some([value; 3]);
             self.weights = [1.0; 5];
             self.samples = 1;
             return [0.0; 2];
-        };
+        }
         let alpha = if self.steady {
             self.alpha
         } else {
+            let step = match *last_young_step {
+                Some(last)
+                    if last.samples == self.samples
+                        && last.weight_bits == self.weights.map(f32::to_bits) =>
+                {
+                    last
+                }
+                _ => {
+                    let step = self.young_step();
+                    *last_young_step = Some(step);
+                    step
+                }
+            };
             self.samples = self.samples.saturating_add(1);
-            // While young, a mean is the plain average of what it has seen.
-            let young = 1.0 / f32::from(self.samples);
-            let alpha = self.alpha.map(|a| at_least(a, young));
-            // Each update scales the old weights by (1 − a) and gives the new sample the
-            // weight a.
-            let keep = alpha.map(|a| 1.0 - a);
-            let [ff, ss, ll, fl, sl] = self.weights;
-            let weights = [
-                keep[0] * keep[0] * ff + alpha[0] * alpha[0],
-                keep[1] * keep[1] * ss + alpha[1] * alpha[1],
-                keep[2] * keep[2] * ll + alpha[2] * alpha[2],
-                keep[0] * keep[2] * fl + alpha[0] * alpha[2],
-                keep[1] * keep[2] * sl + alpha[1] * alpha[2],
-            ];
-            self.steady = weights == self.weights && alpha == self.alpha;
-            self.weights = weights;
-            let [ff, ss, ll, fl, sl] = weights;
-            // var(short − long) = Σ (w_short − w_long)² for unit white noise.
-            self.unit_sigma = [
-                libm::sqrtf(at_least(ff + ll - 2.0 * fl, f32::MIN_POSITIVE)),
-                libm::sqrtf(at_least(ss + ll - 2.0 * sl, f32::MIN_POSITIVE)),
-            ];
-            alpha
+            self.weights = step.weights;
+            self.unit_sigma = step.unit_sigma;
+            self.steady = step.steady;
+            step.alpha
+        };
+        let Some(means) = self.means.as_mut() else {
+            return [0.0; 2]; // (set above)
         };
         for (mean, a) in means.iter_mut().zip(alpha) {
             for i in 0..2 {
@@ -1066,6 +1134,8 @@ pub struct ECompass {
     rest_tilt_var: f32,
     /// The acceleration gate's smoothing factor per sample (`AccelerationGate::smoothing`).
     acc_alpha: f32,
+    /// The field-change test's cache of its last young step (`FieldChange::update_squared`).
+    young_step_cache: YoungStepCache,
 }
 
 impl ECompass {
@@ -1104,6 +1174,7 @@ impl ECompass {
             magnetic_gate,
             acceleration_gate: AccelerationGate::new(s.acceleration_gate),
             acc_alpha: AccelerationGate::new(s.acceleration_gate).smoothing(1.0 / s.sample_rate),
+            young_step_cache: YoungStepCache(None),
             filters: None,
             last: None,
             rest_tilt_var: {
@@ -1369,6 +1440,7 @@ impl ECompass {
                 let change = f.field_change.update_squared(
                     [mag_status.field_strength, mag_status.dip],
                     [sigma_mag, dip_sigma],
+                    &mut self.young_step_cache.0,
                 );
                 if mag_status.disturbed {
                     f.field_change.settle();
@@ -1797,6 +1869,39 @@ mod tests {
                 assert_eq!(original(x), x > bound, "{x:e}");
             }
         }
+    }
+
+    /// The cached young step gives the same statistics and state, bit for bit, as computing
+    /// every step (through start-up, holds with a settle per sample, and recovery), and it is
+    /// used: while the hold goes on its input repeats.
+    #[test]
+    fn the_young_step_cache_changes_nothing() {
+        let sigma = [0.5, 0.011];
+        let mut state = 5u32;
+        let mut cached = FieldChange::new(0.0035);
+        let mut fresh = cached;
+        let mut cache = None;
+        let mut hits = 0;
+        for k in 0..6000 {
+            let v = [
+                50.0 + sigma[0] * gaussian(&mut state),
+                1.15 + sigma[1] * gaussian(&mut state),
+            ];
+            let before = cache;
+            let a = cached.update_squared(v, sigma, &mut cache);
+            let b = fresh.update_squared(v, sigma, &mut None);
+            if before.is_some() && before == cache && !cached.steady {
+                hits += 1;
+            }
+            assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "sample {k}");
+            // Held (settled every sample) for 300 samples out of every 1000.
+            if k % 1000 >= 700 {
+                cached.settle();
+                fresh.settle();
+            }
+            assert_eq!(cached, fresh, "sample {k}");
+        }
+        assert!(hits > 1000, "{hits} cache hits");
     }
 
     /// The field-change statistic is normalised (≈ χ with 2 degrees of freedom under white
