@@ -1839,7 +1839,8 @@ mod tests {
     #[test]
     fn squared_levels_decide_as_the_square_roots() {
         let next_up = |x: f32| f32::from_bits(x.to_bits() + 1);
-        let tests: [(fn(f32) -> bool, f32); 3] = [
+        type Test = fn(f32) -> bool;
+        let tests: [(Test, f32); 3] = [
             (
                 |x| libm::sqrtf(x) > FIELD_CHANGE_THRESHOLD,
                 FIELD_CHANGE_THRESHOLD_SQUARED,
