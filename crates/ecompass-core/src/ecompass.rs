@@ -361,6 +361,25 @@ const FIELD_CHANGE_LONG_TIME: f32 = 1.0;
 const FIELD_CHANGE_THRESHOLD: f32 = 3.0;
 /// Lower level of the field-change test at which the start of a manoeuvre is postponed.
 const FIELD_CHANGE_DOUBT: f32 = 1.2;
+/// The levels as bounds on the squared statistic, so that the filter needs no square root:
+/// `sqrtf(x) > FIELD_CHANGE_THRESHOLD` ⇔ `x > FIELD_CHANGE_THRESHOLD_SQUARED` and the same for
+/// the doubt, for every `x ≥ 0`, `∞` and NaN. Each bound is the largest f32 whose correctly
+/// rounded square root is not above the level (9 exactly, and one ulp above `1.2f32²`, which
+/// is rounded); since a correctly rounded square root is monotone, that single boundary decides
+/// every input (unit test `squared_levels_decide_as_the_square_roots`).
+const FIELD_CHANGE_THRESHOLD_SQUARED: f32 = 9.0;
+/// See [`FIELD_CHANGE_THRESHOLD_SQUARED`]: `f32::from_bits(0x3fb8_51ed)` ≈ 1.4400002.
+const FIELD_CHANGE_DOUBT_SQUARED: f32 = f32::from_bits(0x3fb8_51ed);
+/// The tilt filter's detector test `|m| · (1/√2) > MANOEUVRE_THRESHOLD` as a bound on `|m|²`
+/// (largest f32 for which the rounded `sqrtf(x) · FRAC_1_SQRT_2` is not above the threshold;
+/// both roundings are monotone, so it decides every input as the original test does).
+const TILT_DETECTOR_SQUARED: f32 = f32::from_bits(0x4058_51ec);
+// Each bound is at or one ulp above the rounded square of its level (the unit test pins it).
+const _: () = assert!(
+    FIELD_CHANGE_THRESHOLD * FIELD_CHANGE_THRESHOLD == FIELD_CHANGE_THRESHOLD_SQUARED
+        && FIELD_CHANGE_DOUBT * FIELD_CHANGE_DOUBT < FIELD_CHANGE_DOUBT_SQUARED
+        && 2.0 * MANOEUVRE_THRESHOLD * MANOEUVRE_THRESHOLD < TILT_DETECTOR_SQUARED
+);
 /// Longest postponement of a manoeuvre's start while the field moves, samples.
 const MAX_POSTPONE: u8 = 2;
 /// Longest postponement of a slow manoeuvre's start (re-fitted rate below a third of the
@@ -402,6 +421,18 @@ fn wrap(angle: f32) -> f32 {
 fn normalized(v: Vec3) -> Option<Vec3> {
     let recip = 1.0 / v.length();
     (recip > 0.0 && recip < f32::INFINITY).then(|| v * recip)
+}
+
+/// `x.max(floor)` for a `floor` that is neither NaN nor ±0: the same value (a NaN `x` gives
+/// `floor`, as `max` does; equal non-zero floats have equal bits), as one `maxss` on x86
+/// instead of `max`'s NaN handling (four more instructions).
+#[inline(always)]
+fn at_least(x: f32, floor: f32) -> f32 {
+    if x > floor {
+        x
+    } else {
+        floor
+    }
 }
 
 /// [`angle_diff`] through [`wrap`]: the same value bit for bit.
@@ -487,7 +518,8 @@ impl HeadingFilter {
 
     /// One step: predict by `dt`, update with `measurement = Some((heading, variance))`.
     ///
-    /// `field_change`: the normalised change of |B| and dip, fast and slow ([`FieldChange`]).
+    /// `field_change`: the squared normalised change of |B| and dip, fast and slow
+    /// ([`FieldChange::update_squared`]; the levels below are compared as squares).
     /// Above [`FIELD_CHANGE_THRESHOLD`] the measurement is kept for a later re-fit but not used
     /// (during an established turn, [`ESTABLISHED_TURN`], the state is predicted at its turn
     /// rate, which does not decay as in a gate hold), no manoeuvre is started, and one that
@@ -501,8 +533,10 @@ impl HeadingFilter {
     /// `I − KH = [[1 − k₀, 0], [−k₁, 1]]`); they give the same values as the full products.
     fn step(&mut self, measurement: Option<(f32, f32)>, field_change: [f32; 2]) {
         let dt = self.dt;
-        let suspect = field_change[0].max(field_change[1]) > FIELD_CHANGE_THRESHOLD;
-        let doubt = field_change[1] > FIELD_CHANGE_DOUBT;
+        // `max(a, b) > t` as `a > t || b > t` (the same for NaN: `max` ignores it, `>` is false).
+        let suspect = field_change[0] > FIELD_CHANGE_THRESHOLD_SQUARED
+            || field_change[1] > FIELD_CHANGE_THRESHOLD_SQUARED;
+        let doubt = field_change[1] > FIELD_CHANGE_DOUBT_SQUARED;
         if suspect
             && !self.suspect
             && self.manoeuvre_from_rest
@@ -807,7 +841,8 @@ impl TiltFilter {
 
     fn step(&mut self, dt: f32, measured_down: Vec3, r: f32) {
         // A 2-D innovation: |m| of white noise is larger than in 1-D by √2 on average.
-        if self.detector.length() * core::f32::consts::FRAC_1_SQRT_2 > MANOEUVRE_THRESHOLD {
+        // That is `|m| · (1/√2) > MANOEUVRE_THRESHOLD`, compared without the square root.
+        if self.detector.length_squared() > TILT_DETECTOR_SQUARED {
             self.moving_for = TILT_MOVING_HANG_TIME;
         } else {
             self.moving_for = (self.moving_for - dt).max(0.0);
@@ -872,6 +907,34 @@ struct FieldChange {
     steady: bool,
 }
 
+/// A cache of the last [`YoungStep`]. Not state: whatever it holds is a true input → result
+/// pair of a pure function, so it changes no result; a rejected sample need not restore it
+/// (copying it into every sample's undo information cost ~15 ns per `update`), and two caches
+/// compare equal, so that an estimator's `==` still means "the same state".
+#[derive(Clone, Copy, Debug)]
+struct YoungStepCache(Option<YoungStep>);
+
+impl PartialEq for YoungStepCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+/// One update of a young [`FieldChange`]'s weights: a pure function of the weights and the
+/// sample count before it (the steady-state factors are constants), so that when both are the
+/// same bits as last time, so are its results.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct YoungStep {
+    /// Input: the weights' bits and the sample count.
+    weight_bits: [u32; 5],
+    samples: u16,
+    /// Results: the smoothing factors used, the new weights, `unit_sigma`, `steady`.
+    alpha: [f32; 3],
+    weights: [f32; 5],
+    unit_sigma: [f32; 2],
+    steady: bool,
+}
+
 impl FieldChange {
     fn new(dt: f32) -> Self {
         Self {
@@ -888,42 +951,90 @@ impl FieldChange {
         }
     }
 
+    /// The weight update of a young baseline, from the state before it.
+    #[inline(always)]
+    fn young_step(&self) -> YoungStep {
+        let samples = self.samples.saturating_add(1);
+        // While young, a mean is the plain average of what it has seen.
+        let young = 1.0 / f32::from(samples);
+        let alpha = self.alpha.map(|a| at_least(a, young));
+        // Each update scales the old weights by (1 − a) and gives the new sample the
+        // weight a.
+        let keep = alpha.map(|a| 1.0 - a);
+        let [ff, ss, ll, fl, sl] = self.weights;
+        let weights = [
+            keep[0] * keep[0] * ff + alpha[0] * alpha[0],
+            keep[1] * keep[1] * ss + alpha[1] * alpha[1],
+            keep[2] * keep[2] * ll + alpha[2] * alpha[2],
+            keep[0] * keep[2] * fl + alpha[0] * alpha[2],
+            keep[1] * keep[2] * sl + alpha[1] * alpha[2],
+        ];
+        let [ff, ss, ll, fl, sl] = weights;
+        YoungStep {
+            weight_bits: self.weights.map(f32::to_bits),
+            samples: self.samples,
+            alpha,
+            weights,
+            // var(short − long) = Σ (w_short − w_long)² for unit white noise.
+            unit_sigma: [
+                libm::sqrtf(at_least(ff + ll - 2.0 * fl, f32::MIN_POSITIVE)),
+                libm::sqrtf(at_least(ss + ll - 2.0 * sl, f32::MIN_POSITIVE)),
+            ],
+            steady: weights == self.weights && alpha == self.alpha,
+        }
+    }
+
     /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
+    #[cfg(test)]
     fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
-        let Some(means) = self.means.as_mut() else {
+        self.update_squared(value, sigma, &mut None)
+            .map(libm::sqrtf)
+    }
+
+    /// [`FieldChange::update`] without its two square roots: the squares of the normalised
+    /// changes, which the heading filter compares with squared levels (the same decisions).
+    #[inline(always)]
+    ///
+    /// `last_young_step`: a cache of the last [`YoungStep`] (see there), kept outside the
+    /// filter's state so that undo information need not copy it: whatever it holds, it is a
+    /// true input → result pair of the pure function, so it changes no result.
+    fn update_squared(
+        &mut self,
+        value: [f32; 2],
+        sigma: [f32; 2],
+        last_young_step: &mut Option<YoungStep>,
+    ) -> [f32; 2] {
+        if self.means.is_none() {
             // Every mean is this one sample (weight 1).
             self.means = Some([value; 3]);
             self.weights = [1.0; 5];
             self.samples = 1;
             return [0.0; 2];
-        };
+        }
         let alpha = if self.steady {
             self.alpha
         } else {
+            let step = match *last_young_step {
+                Some(last)
+                    if last.samples == self.samples
+                        && last.weight_bits == self.weights.map(f32::to_bits) =>
+                {
+                    last
+                }
+                _ => {
+                    let step = self.young_step();
+                    *last_young_step = Some(step);
+                    step
+                }
+            };
             self.samples = self.samples.saturating_add(1);
-            // While young, a mean is the plain average of what it has seen.
-            let young = 1.0 / f32::from(self.samples);
-            let alpha = self.alpha.map(|a| a.max(young));
-            // Each update scales the old weights by (1 − a) and gives the new sample the
-            // weight a.
-            let keep = alpha.map(|a| 1.0 - a);
-            let [ff, ss, ll, fl, sl] = self.weights;
-            let weights = [
-                keep[0] * keep[0] * ff + alpha[0] * alpha[0],
-                keep[1] * keep[1] * ss + alpha[1] * alpha[1],
-                keep[2] * keep[2] * ll + alpha[2] * alpha[2],
-                keep[0] * keep[2] * fl + alpha[0] * alpha[2],
-                keep[1] * keep[2] * sl + alpha[1] * alpha[2],
-            ];
-            self.steady = weights == self.weights && alpha == self.alpha;
-            self.weights = weights;
-            let [ff, ss, ll, fl, sl] = weights;
-            // var(short − long) = Σ (w_short − w_long)² for unit white noise.
-            self.unit_sigma = [
-                libm::sqrtf((ff + ll - 2.0 * fl).max(f32::MIN_POSITIVE)),
-                libm::sqrtf((ss + ll - 2.0 * sl).max(f32::MIN_POSITIVE)),
-            ];
-            alpha
+            self.weights = step.weights;
+            self.unit_sigma = step.unit_sigma;
+            self.steady = step.steady;
+            step.alpha
+        };
+        let Some(means) = self.means.as_mut() else {
+            return [0.0; 2]; // (set above)
         };
         for (mean, a) in means.iter_mut().zip(alpha) {
             for i in 0..2 {
@@ -934,11 +1045,11 @@ impl FieldChange {
         let mut squares = [0.0f32; 2];
         for ((short, unit), square) in means[..2].iter().zip(unit_sigma).zip(&mut squares) {
             for i in 0..2 {
-                let z = (short[i] - means[2][i]) / (sigma[i] * unit).max(f32::MIN_POSITIVE);
+                let z = (short[i] - means[2][i]) / at_least(sigma[i] * unit, f32::MIN_POSITIVE);
                 *square += z * z;
             }
         }
-        [libm::sqrtf(squares[0]), libm::sqrtf(squares[1])]
+        squares
     }
 
     /// Takes the present field as the baseline (while the gate holds the heading anyway, so
@@ -1023,6 +1134,8 @@ pub struct ECompass {
     rest_tilt_var: f32,
     /// The acceleration gate's smoothing factor per sample (`AccelerationGate::smoothing`).
     acc_alpha: f32,
+    /// The field-change test's cache of its last young step (`FieldChange::update_squared`).
+    young_step_cache: YoungStepCache,
 }
 
 impl ECompass {
@@ -1061,6 +1174,7 @@ impl ECompass {
             magnetic_gate,
             acceleration_gate: AccelerationGate::new(s.acceleration_gate),
             acc_alpha: AccelerationGate::new(s.acceleration_gate).smoothing(1.0 / s.sample_rate),
+            young_step_cache: YoungStepCache(None),
             filters: None,
             last: None,
             rest_tilt_var: {
@@ -1263,8 +1377,17 @@ impl ECompass {
         let sigma_mag = s.magnetometer_noise;
         // Measurement variance of the heading (see the module docs).
         let r_heading = m.field_term + down_var * m.geometry;
-        let heading_measurement =
-            (mag_status.weight > 0.0).then(|| (measured_heading, r_heading / mag_status.weight));
+        // Dividing by a weight of exactly 1 (an undisturbed field: nearly always) is the
+        // identity, so the division is skipped then.
+        let weight = mag_status.weight;
+        let heading_measurement = (weight > 0.0).then(|| {
+            let r = if weight == 1.0 {
+                r_heading
+            } else {
+                r_heading / weight
+            };
+            (measured_heading, r)
+        });
 
         // The filters change in place; what a step changes is kept only for the defensive check
         // below: usually a `Checkpoint`, the whole filters only before a roll-back (two
@@ -1314,9 +1437,10 @@ impl ECompass {
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
                 let dip_sigma = libm::sqrtf(m.strength_term + down_var);
-                let change = f.field_change.update(
+                let change = f.field_change.update_squared(
                     [mag_status.field_strength, mag_status.dip],
                     [sigma_mag, dip_sigma],
+                    &mut self.young_step_cache.0,
                 );
                 if mag_status.disturbed {
                     f.field_change.settle();
@@ -1440,6 +1564,8 @@ fn compose4(out: [&mut ECompassOutput; 4], frame: Frame) {
             (tw, tz, -ty, -tx)
         }
     };
+    // Lanes read from arrays: indexing a `Vec4` by a variable is a jump table on x86.
+    let (qx, qy, qz, qw) = (qx.to_array(), qy.to_array(), qz.to_array(), qw.to_array());
     for (i, o) in out.into_iter().enumerate() {
         o.orientation = if ok & (1 << i) != 0 {
             Quat::from_xyzw(qx[i], qy[i], qz[i], qw[i])
@@ -1518,6 +1644,20 @@ fn measure4(
     let geometry = tan_dip * tan_dip + tan2_pitch;
     let strength_term = sigma2 / (mag_length * mag_length);
     let ok = finite & valid_recip & has_east & in_range & dip_ok & heading_ok;
+    // Lanes read from arrays: indexing a `Vec4` by a variable is a jump table on x86.
+    let [dx, dy, dz, acc_length, mag_length, dip, heading, field_term, geometry, strength_term] = [
+        dx,
+        dy,
+        dz,
+        acc_length,
+        mag_length,
+        dip,
+        heading,
+        field_term,
+        geometry,
+        strength_term,
+    ]
+    .map(|v| v.to_array());
     for (i, out) in out.iter_mut().enumerate() {
         *out = if ok & (1 << i) != 0 {
             Ok(Measurement {
@@ -1691,6 +1831,78 @@ mod tests {
             sum += (*state >> 8) as f32 / (1u32 << 24) as f32;
         }
         sum - 6.0
+    }
+
+    /// The squared levels decide as the square roots did: each bound is the largest f32 whose
+    /// test is false (its next float's is true), which, the rounded functions being monotone,
+    /// decides every input; spot checks over the whole range and the special values.
+    #[test]
+    fn squared_levels_decide_as_the_square_roots() {
+        let next_up = |x: f32| f32::from_bits(x.to_bits() + 1);
+        type Test = fn(f32) -> bool;
+        let tests: [(Test, f32); 3] = [
+            (
+                |x| libm::sqrtf(x) > FIELD_CHANGE_THRESHOLD,
+                FIELD_CHANGE_THRESHOLD_SQUARED,
+            ),
+            (
+                |x| libm::sqrtf(x) > FIELD_CHANGE_DOUBT,
+                FIELD_CHANGE_DOUBT_SQUARED,
+            ),
+            (
+                |x| libm::sqrtf(x) * core::f32::consts::FRAC_1_SQRT_2 > MANOEUVRE_THRESHOLD,
+                TILT_DETECTOR_SQUARED,
+            ),
+        ];
+        for (original, bound) in tests {
+            assert!(!original(bound) && original(next_up(bound)));
+            let mut x = bound;
+            for _ in 0..1000 {
+                x = f32::from_bits(x.to_bits() - 1);
+            }
+            // Around the bound, then every 4099th float of [0, ∞].
+            let near = (0..2001).map(|k| f32::from_bits(x.to_bits() + k));
+            let wide = (0..f32::INFINITY.to_bits())
+                .step_by(4099)
+                .map(f32::from_bits);
+            let special = [0.0, -0.0, f32::MIN_POSITIVE, f32::INFINITY, f32::NAN];
+            for x in near.chain(wide).chain(special) {
+                assert_eq!(original(x), x > bound, "{x:e}");
+            }
+        }
+    }
+
+    /// The cached young step gives the same statistics and state, bit for bit, as computing
+    /// every step (through start-up, holds with a settle per sample, and recovery), and it is
+    /// used: while the hold goes on its input repeats.
+    #[test]
+    fn the_young_step_cache_changes_nothing() {
+        let sigma = [0.5, 0.011];
+        let mut state = 5u32;
+        let mut cached = FieldChange::new(0.0035);
+        let mut fresh = cached;
+        let mut cache = None;
+        let mut hits = 0;
+        for k in 0..6000 {
+            let v = [
+                50.0 + sigma[0] * gaussian(&mut state),
+                1.15 + sigma[1] * gaussian(&mut state),
+            ];
+            let before = cache;
+            let a = cached.update_squared(v, sigma, &mut cache);
+            let b = fresh.update_squared(v, sigma, &mut None);
+            if before.is_some() && before == cache && !cached.steady {
+                hits += 1;
+            }
+            assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "sample {k}");
+            // Held (settled every sample) for 300 samples out of every 1000.
+            if k % 1000 >= 700 {
+                cached.settle();
+                fresh.settle();
+            }
+            assert_eq!(cached, fresh, "sample {k}");
+        }
+        assert!(hits > 1000, "{hits} cache hits");
     }
 
     /// The field-change statistic is normalised (≈ χ with 2 degrees of freedom under white
