@@ -1607,7 +1607,8 @@ fn measure4(
     let zero = Vec4::ZERO;
     let infinity = Vec4::splat(f32::INFINITY);
     // `unit_and_length` of both.
-    let acc_length = (ax * ax + ay * ay + az * az).sqrt();
+    let acc_squared = ax * ax + ay * ay + az * az;
+    let acc_length = acc_squared.sqrt();
     let acc_recip = Vec4::ONE / acc_length;
     let mag_squared = mx * mx + my * my + mz * mz;
     let mag_length = mag_squared.sqrt();
@@ -1628,7 +1629,7 @@ fn measure4(
     let nx = ey * dz - dy * ez;
     let in_range = (acc_length.cmple(Vec4::splat(MAX_ACCELERATION))
         & mag_length.cmple(Vec4::splat(MAX_FIELD))
-        & acc_length.cmpgt(Vec4::splat(f32::MIN_POSITIVE))
+        & acc_squared.cmpgt(Vec4::splat(f32::MIN_POSITIVE))
         & mag_squared.cmpgt(Vec4::splat(f32::MIN_POSITIVE)))
     .bitmask();
     let vertical = mx * dx + my * dy + mz * dz;

@@ -83,7 +83,13 @@ fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> 
     if !v.is_finite() {
         return Err(SampleError::NotFinite(sensor));
     }
-    let length = v.length();
+    // Below |v| ≈ 1.1·10⁻¹⁹ the squares are subnormal and the direction would come out
+    // non-unit (a vector of 10⁻²³ normalised to length 0.7): physically such a reading is zero.
+    let squared = v.length_squared();
+    if squared <= f32::MIN_POSITIVE {
+        return Err(SampleError::ZeroLength(sensor));
+    }
+    let length = squared.sqrt();
     let recip = 1.0 / length;
     // `is_finite() && > 0` as two comparisons (the same decision, fewer instructions).
     if recip > 0.0 && recip < f32::INFINITY {
@@ -97,7 +103,10 @@ pub(crate) fn unit(v: Vec3, sensor: Sensor) -> Result<Vec3, SampleError> {
     if !v.is_finite() {
         return Err(SampleError::NotFinite(sensor));
     }
-    // `try_normalize` also fails on vectors so small that 1/|v| overflows.
+    // As in `unit_and_length`: a vector whose squared length is not a normal number is zero.
+    if v.length_squared() <= f32::MIN_POSITIVE {
+        return Err(SampleError::ZeroLength(sensor));
+    }
     v.try_normalize().ok_or(SampleError::ZeroLength(sensor))
 }
 
@@ -242,5 +251,20 @@ mod tests {
         );
         // Subnormal vectors are as directionless as zero ones.
         assert!(h(Vec3::splat(1e-42), Vec3::X).is_err());
+        // So are vectors with normal components whose squares are subnormal (found by a
+        // property test: the axes came out with length 0.707).
+        let tiny = Vec3::new(-0.0, 1.175_494_4e-38, -2.646_978_3e-23);
+        assert_eq!(
+            earth_axes_in_body(tiny, Vec3::X),
+            Err(ZeroLength(Accelerometer))
+        );
+        assert_eq!(roll_pitch(tiny, Frame::Ned), Err(ZeroLength(Accelerometer)));
+        assert_eq!(h(acc, tiny), Err(ZeroLength(Magnetometer)));
+        // The smallest accepted vectors still give unit axes.
+        let small = Vec3::new(0.3, -0.2, -1.0) * 2e-19;
+        let axes = earth_axes_in_body(small, Vec3::new(1.0, 0.0, 1.0) * 2e-19).unwrap();
+        for axis in axes {
+            assert!((axis.length() - 1.0).abs() < 1e-5, "{axis}");
+        }
     }
 }
