@@ -89,7 +89,7 @@ fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> 
     if squared <= f32::MIN_POSITIVE {
         return Err(SampleError::ZeroLength(sensor));
     }
-    let length = squared.sqrt();
+    let length = libm::sqrtf(squared);
     let recip = 1.0 / length;
     // `is_finite() && > 0` as two comparisons (the same decision, fewer instructions).
     if recip > 0.0 && recip < f32::INFINITY {
