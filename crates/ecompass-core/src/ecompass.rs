@@ -1629,6 +1629,7 @@ fn measure4(
     let nx = ey * dz - dy * ez;
     let in_range = (acc_length.cmple(Vec4::splat(MAX_ACCELERATION))
         & mag_length.cmple(Vec4::splat(MAX_FIELD))
+        // `unit_and_length`'s zero-length test, on the squares.
         & acc_squared.cmpgt(Vec4::splat(f32::MIN_POSITIVE))
         & mag_squared.cmpgt(Vec4::splat(f32::MIN_POSITIVE)))
     .bitmask();
@@ -1738,14 +1739,8 @@ impl Measurement {
         if mag_length > MAX_FIELD {
             return Err(SampleError::OutOfRange(Sensor::Magnetometer));
         }
-        // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`), on the
-        // lengths already computed: everything else they check is known to hold here.
-        if acc_length <= f32::MIN_POSITIVE {
-            return Err(SampleError::ZeroLength(Sensor::Accelerometer));
-        }
-        if mag.length_squared() <= f32::MIN_POSITIVE {
-            return Err(SampleError::ZeroLength(Sensor::Magnetometer));
-        }
+        // The gates' own checks (`AccelerationGate::update`, `MagneticGate::update`) hold here:
+        // `earth_axes_and_lengths` has rejected non-finite and (near-)zero vectors.
         // |B| and the dip as `MagneticGate::update` measures them; the dip as atan2 of the
         // vertical and horizontal components (the same angle as its asin of the vertical
         // fraction, better conditioned near ±90°, and needed for `R` anyway).

@@ -100,14 +100,7 @@ fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> 
 }
 
 pub(crate) fn unit(v: Vec3, sensor: Sensor) -> Result<Vec3, SampleError> {
-    if !v.is_finite() {
-        return Err(SampleError::NotFinite(sensor));
-    }
-    // As in `unit_and_length`: a vector whose squared length is not a normal number is zero.
-    if v.length_squared() <= f32::MIN_POSITIVE {
-        return Err(SampleError::ZeroLength(sensor));
-    }
-    v.try_normalize().ok_or(SampleError::ZeroLength(sensor))
+    unit_and_length(v, sensor).map(|(unit, _)| unit)
 }
 
 /// The earth axes north, east and down as unit vectors in body coordinates, from a specific

@@ -887,98 +887,74 @@ fn recovery_report(name: &str, garbage: usize, h: f32, i: f32) {
     println!("{name}: after {garbage} garbage samples + {RECOVERY} s: heading {h:.2}°, inclination {i:.2}°");
 }
 
+/// Runs `step` over a recovery run (`seed`, `frame`) with `garbage` from the burst start on and
+/// checks that every output is finite and that it is accurate again after [`RECOVERY`].
+fn assert_recovers(
+    name: &str,
+    seed: u64,
+    frame: Frame,
+    garbage: &[(Vec3, Vec3, Vec3)],
+    step: &mut Step,
+) -> Result<(), TestCaseError> {
+    let (samples, start) = recovery_data(seed, garbage.len(), frame);
+    let (h, i, nf) = worst_after(&samples, start, garbage, step);
+    recovery_report(name, garbage.len(), h, i);
+    prop_assert_eq!(nf, 0);
+    prop_assert!(h < HEADING_TOL_DEG && i < INCLINATION_TOL_DEG);
+    Ok(())
+}
+
+fn ekf_step(frame: Frame) -> impl FnMut(Vec3, Vec3, Vec3) -> Option<Quat> {
+    fusion_step(Ekf::new(FusionSettings::new(SIM_RATE as f32, frame)))
+}
+
+fn ukf_step(frame: Frame) -> impl FnMut(Vec3, Vec3, Vec3) -> Option<Quat> {
+    fusion_step(Ukf::new(FusionSettings::new(SIM_RATE as f32, frame)))
+}
+
 proptest! {
     #![proptest_config(Config::with_cases(SIM_CASES))]
 
     #[test]
     fn ecompass_recovers_within_5_s_after_invalid_input(seed in 0u64..1000, frame in any_frame(), garbage in invalid_burst(&ABSURD)) {
-        let (samples, start) = recovery_data(seed, garbage.len(), frame);
-        let (h, i, nf) = worst_after(&samples, start, &garbage, &mut ecompass_step(frame));
-        recovery_report("ECompass invalid", garbage.len(), h, i);
-        prop_assert_eq!(nf, 0);
-        prop_assert!(h < HEADING_TOL_DEG && i < INCLINATION_TOL_DEG);
+        assert_recovers("ECompass invalid", seed, frame, &garbage, &mut ecompass_step(frame))?;
     }
 
     #[test]
     fn ekf_recovers_within_5_s_after_invalid_input(seed in 0u64..1000, frame in any_frame(), garbage in invalid_burst(&ABSURD)) {
-        let (samples, start) = recovery_data(seed, garbage.len(), frame);
-        let f = Ekf::new(FusionSettings::new(SIM_RATE as f32, frame));
-        let (h, i, nf) = worst_after(&samples, start, &garbage, &mut fusion_step(f));
-        recovery_report("Ekf invalid", garbage.len(), h, i);
-        prop_assert_eq!(nf, 0);
-        prop_assert!(h < HEADING_TOL_DEG && i < INCLINATION_TOL_DEG);
+        assert_recovers("Ekf invalid", seed, frame, &garbage, &mut ekf_step(frame))?;
     }
 
     #[test]
     fn ukf_recovers_within_5_s_after_invalid_input(seed in 0u64..1000, frame in any_frame(), garbage in invalid_burst(&ABSURD)) {
-        let (samples, start) = recovery_data(seed, garbage.len(), frame);
-        let f = Ukf::new(FusionSettings::new(SIM_RATE as f32, frame));
-        let (h, i, nf) = worst_after(&samples, start, &garbage, &mut fusion_step(f));
-        recovery_report("Ukf invalid", garbage.len(), h, i);
-        prop_assert_eq!(nf, 0);
-        prop_assert!(h < HEADING_TOL_DEG && i < INCLINATION_TOL_DEG);
+        assert_recovers("Ukf invalid", seed, frame, &garbage, &mut ukf_step(frame))?;
     }
 
-}
+    // Bursts of 1–3 s at full scale on every axis while turning at 10°/s. The eCompass used to
+    // stay ~15° off for more than 5 s: the acceleration gate's RMS level of | |a| − g |
+    // remembered 260 m/s² deviations for ~6 s, keeping the tilt (hence the heading measurement)
+    // distrusted; each sample's share of the level is now capped
+    // (`AccelerationGateSettings::level_cap`). The drivers refuse saturated samples
+    // (`Error::Overflow`), so behind them this cannot happen; a pipeline fed from logs can.
+    #[test]
+    fn ecompass_recovers_within_5_s_after_saturation(seed in 0u64..1000, frame in any_frame(), garbage in saturated_burst()) {
+        assert_recovers("ECompass saturated", seed, frame, &garbage, &mut ecompass_step(frame))?;
+    }
 
-// Bursts of 1–3 s at full scale on every axis while turning at 10°/s. The eCompass used to stay
-// ~15° off for more than 5 s: the acceleration gate's RMS level of | |a| − g | remembered
-// 260 m/s² deviations for ~6 s, keeping the tilt (hence the heading measurement) distrusted;
-// each sample's share of the level is now capped (`AccelerationGateSettings::level_cap`).
-// The EKF and UKF recover too (below). The drivers refuse saturated samples
-// (`Error::Overflow`), so behind them this cannot happen; a pipeline fed from logs can.
-#[test]
-fn ecompass_recovers_within_5_s_after_saturation() {
-    let mut runner = proptest::test_runner::TestRunner::new(Config::with_cases(SIM_CASES));
-    runner
-        .run(
-            &(0u64..1000, any_frame(), saturated_burst()),
-            |(seed, frame, garbage)| {
-                let (samples, start) = recovery_data(seed, garbage.len(), frame);
-                let (h, i, nf) = worst_after(&samples, start, &garbage, &mut ecompass_step(frame));
-                recovery_report("ECompass saturated", garbage.len(), h, i);
-                prop_assert_eq!(nf, 0);
-                prop_assert!(h < HEADING_TOL_DEG && i < INCLINATION_TOL_DEG);
-                Ok(())
-            },
-        )
-        .unwrap();
-}
+    // The EKF and UKF used to end 9–180° off (the UKF upside down): 1–3 s of ±2000°/s integrate
+    // to an arbitrary attitude that the innovation gates then defended against the (correct)
+    // measurements. Now a shock widens the attitude covariance by the gyro's whole rotation,
+    // and after a burst of shocks with more than 20° of rotation the filter starts afresh at
+    // the next still sample (`FusionSettings::shock_threshold`).
+    #[test]
+    fn ekf_recovers_within_5_s_after_saturation(seed in 0u64..1000, frame in any_frame(), garbage in saturated_burst()) {
+        assert_recovers("Ekf saturated", seed, frame, &garbage, &mut ekf_step(frame))?;
+    }
 
-/// Saturated (finite, in-range, wrong) gyro + acc + mag bursts for the gyro-driven filters:
-/// measured, see the robustness note.
-fn fusion_saturation_recovery<F: Fusion + 'static>(make: fn(FusionSettings) -> F, name: &str) {
-    let mut runner = proptest::test_runner::TestRunner::new(Config::with_cases(SIM_CASES));
-    runner
-        .run(
-            &(0u64..1000, any_frame(), saturated_burst()),
-            |(seed, frame, garbage)| {
-                let (samples, start) = recovery_data(seed, garbage.len(), frame);
-                let f = make(FusionSettings::new(SIM_RATE as f32, frame));
-                let (h, i, nf) = worst_after(&samples, start, &garbage, &mut fusion_step(f));
-                recovery_report(name, garbage.len(), h, i);
-                prop_assert_eq!(nf, 0);
-                prop_assert!(h < HEADING_TOL_DEG && i < INCLINATION_TOL_DEG);
-                Ok(())
-            },
-        )
-        .unwrap();
-}
-
-// The EKF and UKF used to end 9–180° off: 1–3 s of ±2000°/s integrate to an arbitrary attitude
-// that the innovation gates then defended against the (correct) measurements. Now a shock
-// widens the attitude covariance by the gyro's whole rotation, and after a burst of shocks with
-// more than 20° of rotation the filter starts afresh at the next still sample
-// (`FusionSettings::shock_threshold`).
-#[test]
-fn ekf_recovers_within_5_s_after_saturation() {
-    fusion_saturation_recovery(Ekf::new, "Ekf saturated");
-}
-
-// See `ekf_recovers_within_5_s_after_saturation` (the UKF ended up to 177° off, upside down).
-#[test]
-fn ukf_recovers_within_5_s_after_saturation() {
-    fusion_saturation_recovery(Ukf::new, "Ukf saturated");
+    #[test]
+    fn ukf_recovers_within_5_s_after_saturation(seed in 0u64..1000, frame in any_frame(), garbage in saturated_burst()) {
+        assert_recovers("Ukf saturated", seed, frame, &garbage, &mut ukf_step(frame))?;
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -396,20 +396,33 @@ pub(crate) fn inflate_attitude(cov: &mut Covariance, variance: f32, cap: f32) {
     }
 }
 
-/// The covariance after a re-initialisation: the attitude's as at start-up, the gyro bias's as
-/// it was (the bias estimate is kept), no correlation between them.
-pub(crate) fn reinitialised_covariance(
+/// Starts a filter again from this sample after its attitude was lost (see
+/// [`FusionSettings::shock_threshold`]): tilt from the accelerometer, heading from the
+/// magnetometer if the gate accepted the last field, else the heading held so far. The gyro
+/// bias, its covariance and the magnetic reference are kept; the attitude's covariance is as at
+/// start-up, uncorrelated with the bias.
+pub(crate) fn reinitialise(
     settings: &FusionSettings,
-    cov: &Covariance,
-    with_mag: bool,
-) -> Covariance {
-    let mut fresh = initial_covariance(settings, with_mag);
+    policy: &mut Policy,
+    q: &mut Quat,
+    cov: &mut Covariance,
+    acc: Vec3,
+    mag: Option<Vec3>,
+) {
+    let frame = settings.frame;
+    let field = mag.filter(|_| policy.field_accepted());
+    let horizontal_reference = field.unwrap_or(q.inverse() * frame.north());
+    if let Some(fresh) = initial_orientation(acc, Some(horizontal_reference), frame) {
+        *q = fresh;
+    }
+    let mut fresh = initial_covariance(settings, field.is_some());
     for i in 3..6 {
         for j in 3..6 {
             fresh[(i, j)] = cov[(i, j)];
         }
     }
-    fresh
+    *cov = fresh;
+    policy.reinitialise(settings, field.is_some());
 }
 
 /// Keeps the covariance's diagonal positive (f32 round-off).

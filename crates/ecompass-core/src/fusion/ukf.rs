@@ -125,7 +125,14 @@ impl Ukf {
         }
         let backup = self.clone();
         if self.policy.needs_reinitialisation(acc) {
-            self.reinitialise(acc, mag);
+            models::reinitialise(
+                &self.settings,
+                &mut self.policy,
+                &mut self.q,
+                &mut self.cov,
+                acc,
+                mag,
+            );
             return Ok(self.estimate());
         }
         let increment = self.predict(gyr);
@@ -281,21 +288,6 @@ impl Ukf {
                 |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[(0, 0)] - var),
             );
         }
-    }
-
-    /// Starts again from this sample after the attitude was lost (see
-    /// [`FusionSettings::shock_threshold`]): tilt from the accelerometer, heading from the
-    /// magnetometer if the gate accepted the last field, else the heading held so far; the gyro
-    /// bias (and its covariance) and the magnetic reference are kept.
-    fn reinitialise(&mut self, acc: Vec3, mag: Option<Vec3>) {
-        let frame = self.settings.frame;
-        let field = mag.filter(|_| self.policy.field_accepted());
-        let horizontal_reference = field.unwrap_or(self.q.inverse() * frame.north());
-        if let Some(q) = initial_orientation(acc, Some(horizontal_reference), frame) {
-            self.q = q;
-        }
-        self.cov = models::reinitialised_covariance(&self.settings, &self.cov, field.is_some());
-        self.policy.reinitialise(&self.settings, field.is_some());
     }
 
     /// The current estimate.
