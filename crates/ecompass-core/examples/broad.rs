@@ -8,9 +8,10 @@
 //! ENU (BROAD's reference is IMU → ENU) with the default settings unless `--param` overrides
 //! one (SI units, names as in `FusionSettings`); it writes `[w, x, y, z]` f32 rows to `--out` and
 //! prints the time spent in the update loop, in seconds.
+#[path = "support/dump.rs"]
+mod dump;
 use ecompass_core::conventions::Frame;
 use ecompass_core::fusion::{Ekf, FusionSettings, Ukf};
-use glam::Vec3;
 use std::time::Instant;
 
 fn set(s: &mut FusionSettings, name: &str, v: f32) {
@@ -76,21 +77,7 @@ fn main() {
         i += 2;
     }
     assert!(settings.is_valid(), "invalid settings");
-    let bytes = std::fs::read(input).expect("cannot read samples");
-    let values: Vec<f32> = bytes
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    let rows: Vec<[Vec3; 3]> = values
-        .chunks_exact(9)
-        .map(|r| {
-            [
-                Vec3::new(r[0], r[1], r[2]),
-                Vec3::new(r[3], r[4], r[5]),
-                Vec3::new(r[6], r[7], r[8]),
-            ]
-        })
-        .collect();
+    let rows = dump::read_rows(input);
     let mut quats = vec![[1.0f32, 0.0, 0.0, 0.0]; rows.len()];
     let mut diags = vec![[0.0f32; 8]; rows.len()];
     let mut ekf = Ekf::new(settings);

@@ -10,6 +10,8 @@
 //! `--out` writes every output as f32 rows
 //! `w x y z heading roll pitch heading_sigma turn_rate disturbed accelerating` so that two
 //! builds can be compared bit for bit.
+#[path = "support/dump.rs"]
+mod dump;
 use ecompass_core::conventions::Frame;
 use ecompass_core::ecompass::{ECompass, ECompassOutput, ECompassSettings};
 use ecompass_core::tilt::SampleError;
@@ -31,14 +33,9 @@ fn main() {
         .iter()
         .position(|a| a == "--out")
         .and_then(|i| args.get(i + 1));
-    let bytes = std::fs::read(path).expect("read samples");
-    let values: Vec<f32> = bytes
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    let rows: Vec<(Vec3, Vec3)> = values
-        .chunks_exact(9)
-        .map(|r| (Vec3::new(r[3], r[4], r[5]), Vec3::new(r[6], r[7], r[8])))
+    let rows: Vec<(Vec3, Vec3)> = dump::read_rows(path)
+        .into_iter()
+        .map(|[_, acc, mag]| (acc, mag))
         .collect();
     let settings = ECompassSettings::new(rate, Frame::Enu);
     let mut best = f64::INFINITY;

@@ -12,6 +12,8 @@
 //! Arguments after the path, in any order after the filter name: `6d` (no magnetometer),
 //! `check` (first print a hash of every reported value after every sample, to compare two
 //! builds' outputs bit for bit), `once` (a single pass, for callgrind or perf).
+#[path = "support/dump.rs"]
+mod dump;
 use ecompass_core::conventions::Frame;
 use ecompass_core::fusion::{Ekf, Fusion, FusionSettings, Ukf};
 use glam::Vec3;
@@ -30,20 +32,9 @@ fn main() {
     } else {
         5
     };
-    let bytes = std::fs::read(path).expect("read the log");
-    let values: Vec<f32> = bytes
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    let rows: Vec<(Vec3, Vec3, Vec3)> = values
-        .chunks_exact(9)
-        .map(|r| {
-            (
-                Vec3::new(r[0], r[1], r[2]),
-                Vec3::new(r[3], r[4], r[5]),
-                Vec3::new(r[6], r[7], r[8]),
-            )
-        })
+    let rows: Vec<(Vec3, Vec3, Vec3)> = dump::read_rows(path)
+        .into_iter()
+        .map(|[gyr, acc, mag]| (gyr, acc, mag))
         .collect();
     let settings = FusionSettings::new(2000.0 / 7.0, Frame::Enu);
     let make = || -> Box<dyn Fusion> {
