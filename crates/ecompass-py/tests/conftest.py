@@ -24,3 +24,12 @@ def tmp_cwd(tmp_path, monkeypatch):
 
 def repo_root() -> pathlib.Path:
     return pathlib.Path(os.environ.get("ECOMPASS_REPO", pathlib.Path(__file__).resolve().parents[3]))
+
+
+def broad_dir() -> pathlib.Path:
+    """The BROAD trials: `ECOMPASS_BROAD_DIR`, else shared/ beside the repository, else
+    /work/shared (the same places as scripts/broad_eval.py); the first that exists."""
+    candidates = [repo_root().parent / "shared" / "data" / "broad", pathlib.Path("/work/shared/data/broad")]
+    if "ECOMPASS_BROAD_DIR" in os.environ:
+        candidates.insert(0, pathlib.Path(os.environ["ECOMPASS_BROAD_DIR"]))
+    return next((d for d in candidates if d.is_dir()), candidates[0])

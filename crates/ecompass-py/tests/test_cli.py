@@ -64,10 +64,10 @@ def test_heading_filters_a_simulated_log(tmp_path):
 
 def test_heading_reads_a_broad_file_as_it_is(tmp_path):
     import gzip
-    from conftest import repo_root
+    from conftest import broad_dir
 
-    broad = repo_root().parent / "shared" / "data" / "broad" / "02_undisturbed_slow_rotation_B.csv.gz"
-    assert broad.exists(), f"{broad} missing: the BROAD trials live in shared/ beside the repository"
+    broad = broad_dir() / "02_undisturbed_slow_rotation_B.csv.gz"
+    assert broad.exists(), f"{broad} missing: the BROAD trials live in shared/ beside the repository (or set ECOMPASS_BROAD_DIR)"
     # The first 2000 rows keep the test quick; the columns are BROAD's own.
     small = tmp_path / "broad.csv.gz"
     with gzip.open(broad, "rt") as src, gzip.open(small, "wt") as dst:
