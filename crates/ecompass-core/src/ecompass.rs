@@ -1233,7 +1233,7 @@ impl ECompass {
     /// The estimator's state is then exactly as before the call.
     pub fn update(&mut self, acc: Vec3, mag: Vec3) -> Result<ECompassOutput, SampleError> {
         let measurement = Measurement::new(&self.settings, acc, mag)?;
-        let mut out = self.apply::<true>(&measurement)?;
+        let mut out = self.apply::<true>(&measurement)?.output(&self.settings);
         out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
         self.last = Some(out);
         Ok(out)
@@ -1243,11 +1243,13 @@ impl ECompass {
     /// to `results[i]`: the same results and the same final state, bit for bit. Rows beyond
     /// the shortest of the three slices are left alone; returns the number of rows processed.
     ///
-    /// Faster than the loop: it works through blocks of 32 rows in three passes — what each
-    /// sample says on its own (validation, the square roots, divisions and arctangents of the
-    /// tilt compensation), then the filters, sample after sample, then the output quaternions —
-    /// so that the independent samples' long-latency arithmetic of the first and last pass
-    /// overlaps instead of waiting on the filters.
+    /// Faster than the loop: it works through blocks of 32 rows in three stages — what each
+    /// sample says on its own ([`ECompassSettings::measure_batch`]: validation, the square
+    /// roots, divisions and arctangents of the tilt compensation), then the filters, sample
+    /// after sample ([`ECompass::filter_batch`]), then the output quaternions
+    /// ([`ECompassSettings::finish_batch`]) — so that the independent samples' long-latency
+    /// arithmetic of the first and last stage overlaps instead of waiting on the filters. (The
+    /// stages are public so that a caller with threads can run them as a pipeline.)
     ///
     /// ```
     /// use ecompass_core::conventions::{EarthField, Frame};
@@ -1273,64 +1275,98 @@ impl ECompass {
         mag: &[Vec3],
         results: &mut [Result<ECompassOutput, SampleError>],
     ) -> usize {
-        const BLOCK: usize = 32;
         let n = acc.len().min(mag.len()).min(results.len());
-        let frame = self.settings.frame;
-        let mut measurements = [Err(SampleError::FieldAlongGravity); BLOCK];
+        let mut measured = [MeasuredSample::EMPTY; BLOCK];
+        let mut filtered = [FilteredSample::EMPTY; BLOCK];
         for ((acc, mag), results) in acc[..n]
             .chunks(BLOCK)
             .zip(mag[..n].chunks(BLOCK))
             .zip(results[..n].chunks_mut(BLOCK))
         {
-            // Four samples at a time in SIMD lanes where the platform has them (the same values).
-            let four = acc.len() / 4 * 4;
-            for ((m, a), b) in measurements[..four]
-                .chunks_exact_mut(4)
-                .zip(acc.chunks_exact(4))
-                .zip(mag.chunks_exact(4))
-            {
-                measure4(&self.settings, a, b, m);
-            }
-            for ((m, a), b) in measurements[four..]
-                .iter_mut()
-                .zip(&acc[four..])
-                .zip(&mag[four..])
-            {
-                *m = Measurement::new(&self.settings, *a, *b);
-            }
-            // The filters without undo information per sample: one copy of the state per block
-            // instead. Should the defensive check reject a sample (never for sane settings),
-            // the block is done again from that copy, sample by sample with undo.
-            let before = self.clone();
-            let mut undo_needed = false;
-            for (result, m) in results.iter_mut().zip(&measurements) {
-                *result = m.and_then(|m| self.apply::<false>(&m));
-                if m.is_ok() && result.is_err() {
-                    undo_needed = true;
-                    break;
-                }
-            }
-            if undo_needed {
-                *self = before;
-                for (result, m) in results.iter_mut().zip(&measurements) {
-                    *result = m.and_then(|m| self.apply::<true>(&m));
-                }
-            }
-            // Four at a time where four consecutive rows were accepted (nearly always).
-            for results in results.chunks_mut(4) {
-                if let [Ok(a), Ok(b), Ok(c), Ok(d)] = results {
-                    compose4([a, b, c, d], frame);
-                } else {
-                    for out in results.iter_mut().flatten() {
-                        out.orientation = compose_orientation(out.down, out.heading, frame);
-                    }
-                }
-            }
-            if let Some(last) = results.iter().rev().find_map(|r| r.ok()) {
-                self.last = Some(last);
-            }
+            let measured = &mut measured[..acc.len()];
+            let filtered = &mut filtered[..acc.len()];
+            self.settings.measure_batch(acc, mag, measured);
+            self.filter_block(measured, filtered);
+            self.settings.finish_batch(filtered, results);
         }
         n
+    }
+
+    /// The second stage of [`ECompass::update_batch`]: the gates and the filters take each
+    /// sample measured by [`ECompassSettings::measure_batch`] (with this estimator's
+    /// [`ECompass::settings`]) in turn, and `filtered[i]` receives the estimate without its
+    /// quaternion (composed by [`ECompassSettings::finish_batch`]). The state changes exactly
+    /// as in `update` (a rejected sample changes nothing), and [`ECompass::output`] is the last
+    /// accepted sample's complete estimate. Returns the number of samples processed (the
+    /// shorter slice's length).
+    ///
+    /// The three stages can run as a pipeline on two threads: the first and last depend on
+    /// the settings alone, this one on the estimator.
+    ///
+    /// ```
+    /// use ecompass_core::conventions::{EarthField, Frame};
+    /// use ecompass_core::ecompass::{ECompass, ECompassSettings, FilteredSample, MeasuredSample};
+    /// use ecompass_core::tilt::SampleError;
+    ///
+    /// let acc = vec![Frame::Ned.gravity_specific_force(); 10];
+    /// let mag = vec![EarthField::default().vector(Frame::Ned); 10];
+    /// let mut compass = ECompass::new(ECompassSettings::default());
+    /// let mut reference = compass.clone();
+    /// let settings = *compass.settings();
+    /// let mut measured = vec![MeasuredSample::EMPTY; 10];
+    /// let mut filtered = vec![FilteredSample::EMPTY; 10];
+    /// let mut results = vec![Err(SampleError::FieldAlongGravity); 10];
+    /// settings.measure_batch(&acc, &mag, &mut measured);
+    /// compass.filter_batch(&measured, &mut filtered);
+    /// settings.finish_batch(&filtered, &mut results);
+    /// for (i, (a, m)) in acc.iter().zip(&mag).enumerate() {
+    ///     assert_eq!(reference.update(*a, *m), results[i]);
+    /// }
+    /// assert_eq!(compass, reference);
+    /// ```
+    pub fn filter_batch(
+        &mut self,
+        measured: &[MeasuredSample],
+        filtered: &mut [FilteredSample],
+    ) -> usize {
+        let n = measured.len().min(filtered.len());
+        for (measured, filtered) in measured[..n]
+            .chunks(BLOCK)
+            .zip(filtered[..n].chunks_mut(BLOCK))
+        {
+            self.filter_block(measured, filtered);
+        }
+        n
+    }
+
+    /// The filters on one block of at most [`BLOCK`] samples, each result (without its
+    /// quaternion) stored in `out` at the sample's index.
+    #[inline(always)]
+    fn filter_block(&mut self, measured: &[MeasuredSample], out: &mut [FilteredSample]) {
+        // The filters without undo information per sample: one copy of the state per block
+        // instead. Should the defensive check reject a sample (never for sane settings), the
+        // block is done again from that copy, sample by sample with undo.
+        let before = self.clone();
+        let mut undo_needed = false;
+        for (slot, m) in out.iter_mut().zip(measured) {
+            let result = m.0.and_then(|m| self.apply::<false>(&m));
+            if m.0.is_ok() && result.is_err() {
+                undo_needed = true;
+                break;
+            }
+            slot.0 = result;
+        }
+        if undo_needed {
+            *self = before;
+            for (slot, m) in out.iter_mut().zip(measured) {
+                slot.0 = m.0.and_then(|m| self.apply::<true>(&m));
+            }
+        }
+        if let Some(last) = out.iter().rev().find_map(|s| s.0.ok()) {
+            let mut last = last.output(&self.settings);
+            last.orientation = compose_orientation(last.down, last.heading, self.settings.frame);
+            self.last = Some(last);
+        }
     }
 
     /// The stateful part of [`ECompass::update`]: the gates and the filters take the sample;
@@ -1338,7 +1374,7 @@ impl ECompass {
     /// With `UNDO` a rejected sample leaves the state as it was; without, the caller must
     /// restore the state it kept.
     #[inline(always)]
-    fn apply<const UNDO: bool>(&mut self, m: &Measurement) -> Result<ECompassOutput, SampleError> {
+    fn apply<const UNDO: bool>(&mut self, m: &Measurement) -> Result<Filtered, SampleError> {
         let measured_down = m.down;
         let measured_heading = m.heading;
         let dt = self.dt;
@@ -1452,11 +1488,12 @@ impl ECompass {
         // The quaternion is finite exactly when the heading is (it is composed from a finite
         // unit vector and the half heading's sine and cosine), so checking the heading is
         // checking the output.
+        let declination = self.settings.declination;
         let out = self
             .filters
             .as_ref()
-            .map(|f| self.estimate(f, mag_status.disturbed, acc_status.accelerating))
-            .filter(|out| out.heading.is_finite() && out.heading_sigma.is_finite());
+            .map(|f| Filtered::new(f, mag_status.disturbed, acc_status.accelerating))
+            .filter(|out| out.is_finite(declination));
         let Some(out) = out else {
             // Defensive: never let NaN into the state. Unreachable for validated input.
             if let Some(gates) = gates {
@@ -1492,20 +1529,163 @@ impl ECompass {
         magnetic_disturbance: bool,
         accelerating: bool,
     ) -> ECompassOutput {
-        let frame = self.settings.frame;
-        let (psi, var, rate) = f.heading.estimate();
-        let heading = wrap(psi + self.settings.declination);
-        // Unit to the filter's rounding: `compose_orientation` does not need more, `roll()` and
-        // `pitch()` normalise it.
-        let down = frame.convert_body_vector(f.tilt.down(), Frame::Ned);
-        ECompassOutput {
-            orientation: Quat::IDENTITY,
+        Filtered::new(f, magnetic_disturbance, accelerating).output(&self.settings)
+    }
+}
+
+/// Rows per block of the batch stages: the filters keep one copy of their state per block
+/// (instead of undo information per sample), and the measured block stays in L1.
+const BLOCK: usize = 32;
+
+/// One sample as [`ECompassSettings::measure_batch`] measured it on its own (validated, its
+/// tilt compensation done), or why it was rejected: the input of [`ECompass::filter_batch`].
+#[derive(Clone, Copy, Debug)]
+pub struct MeasuredSample(Result<Measurement, SampleError>);
+
+impl MeasuredSample {
+    /// A placeholder to fill a buffer with (a rejected sample).
+    pub const EMPTY: Self = Self(Err(SampleError::FieldAlongGravity));
+
+    /// Why the sample was rejected, if it was.
+    pub fn error(&self) -> Option<SampleError> {
+        self.0.err()
+    }
+}
+
+/// One sample's estimate from [`ECompass::filter_batch`] before its output is finished (by
+/// [`ECompassSettings::finish_batch`]), or why it was rejected.
+#[derive(Clone, Copy, Debug)]
+pub struct FilteredSample(Result<Filtered, SampleError>);
+
+/// What the filters say after a sample: the state an [`ECompassOutput`] is finished from (the
+/// declination, the σ's square root, the frame conversion and the quaternion are left to the
+/// last stage, which depends on the settings alone).
+#[derive(Clone, Copy, Debug)]
+struct Filtered {
+    /// Magnetic heading, rad in `[0, 2π)`.
+    heading: f32,
+    /// Its variance, rad².
+    variance: f32,
+    /// Turn rate, rad/s.
+    turn_rate: f32,
+    /// The tilt filter's down vector in the body frame of the settings.
+    down: Vec3,
+    magnetic_disturbance: bool,
+    accelerating: bool,
+}
+
+impl Filtered {
+    #[inline(always)]
+    fn new(f: &Filters, magnetic_disturbance: bool, accelerating: bool) -> Self {
+        let (heading, variance, turn_rate) = f.heading.estimate();
+        Self {
             heading,
-            heading_sigma: libm::sqrtf(var.max(0.0)),
-            turn_rate: rate,
+            variance,
+            turn_rate,
+            down: f.tilt.down(),
             magnetic_disturbance,
             accelerating,
-            down,
+        }
+    }
+
+    /// Whether [`Filtered::output`] has a finite heading and σ (then the quaternion is finite
+    /// too: it is composed from a finite unit vector and the half heading's sine and cosine):
+    /// `wrap` keeps finite angles finite, and `√max(var, 0)` is finite unless `var` is +∞.
+    #[inline(always)]
+    fn is_finite(&self, declination: f32) -> bool {
+        (self.heading + declination).is_finite() && self.variance != f32::INFINITY
+    }
+
+    /// The output, without its `orientation` (identity).
+    #[inline(always)]
+    fn output(&self, settings: &ECompassSettings) -> ECompassOutput {
+        // Unit to the filter's rounding: `compose_orientation` does not need more, `roll()` and
+        // `pitch()` normalise it.
+        ECompassOutput {
+            orientation: Quat::IDENTITY,
+            heading: wrap(self.heading + settings.declination),
+            heading_sigma: libm::sqrtf(self.variance.max(0.0)),
+            turn_rate: self.turn_rate,
+            magnetic_disturbance: self.magnetic_disturbance,
+            accelerating: self.accelerating,
+            down: settings.frame.convert_body_vector(self.down, Frame::Ned),
+        }
+    }
+}
+
+impl FilteredSample {
+    /// A placeholder to fill a buffer with (a rejected sample).
+    pub const EMPTY: Self = Self(Err(SampleError::FieldAlongGravity));
+
+    /// Why the sample was rejected, if it was.
+    pub fn error(&self) -> Option<SampleError> {
+        self.0.err()
+    }
+}
+
+impl ECompassSettings {
+    /// The first stage of [`ECompass::update_batch`]: validates each pair `(acc[i], mag[i])`
+    /// (m/s², µT, body frame) and does the arithmetic that depends on it alone, into
+    /// `measured[i]`. A pure function of the settings; use the estimator's
+    /// ([`ECompass::settings`]: out-of-range values repaired). Returns the number of rows
+    /// processed (the shortest slice's length).
+    ///
+    /// Four samples at a time in SIMD lanes where the platform has them (the same values as
+    /// one by one).
+    pub fn measure_batch(
+        &self,
+        acc: &[Vec3],
+        mag: &[Vec3],
+        measured: &mut [MeasuredSample],
+    ) -> usize {
+        let n = acc.len().min(mag.len()).min(measured.len());
+        let four = n / 4 * 4;
+        for ((m, a), b) in measured[..four]
+            .chunks_exact_mut(4)
+            .zip(acc[..four].chunks_exact(4))
+            .zip(mag[..four].chunks_exact(4))
+        {
+            measure4(self, a, b, m);
+        }
+        for ((m, a), b) in measured[four..n]
+            .iter_mut()
+            .zip(&acc[four..n])
+            .zip(&mag[four..n])
+        {
+            *m = MeasuredSample(Measurement::new(self, *a, *b));
+        }
+        n
+    }
+
+    /// The last stage of [`ECompass::update_batch`]: each estimate of
+    /// [`ECompass::filter_batch`] with its quaternion composed (in this estimator's frame),
+    /// into `results[i]`: what [`ECompass::update`] returns. Returns the number of samples
+    /// processed (the shorter slice's length).
+    pub fn finish_batch(
+        &self,
+        filtered: &[FilteredSample],
+        results: &mut [Result<ECompassOutput, SampleError>],
+    ) -> usize {
+        let n = filtered.len().min(results.len());
+        for (result, filtered) in results[..n].iter_mut().zip(filtered) {
+            *result = filtered.0.map(|f| f.output(self));
+        }
+        finish_in_place(self.frame, &mut results[..n]);
+        n
+    }
+}
+
+/// Composes the quaternion of every accepted estimate in `results`, four at a time where four
+/// consecutive rows were accepted (nearly always).
+#[inline(always)]
+fn finish_in_place(frame: Frame, results: &mut [Result<ECompassOutput, SampleError>]) {
+    for results in results.chunks_mut(4) {
+        if let [Ok(a), Ok(b), Ok(c), Ok(d)] = results {
+            compose4([a, b, c, d], frame);
+        } else {
+            for out in results.iter_mut().flatten() {
+                out.orientation = compose_orientation(out.down, out.heading, frame);
+            }
         }
     }
 }
@@ -1581,12 +1761,7 @@ fn compose4(out: [&mut ECompassOutput; 4], frame: Frame) {
 /// any check, or whose arctangent needs `libm::atan2f` (zero or infinite arguments), is done
 /// again by `Measurement::new`, so that errors and special cases are exactly its own.
 #[inline(always)]
-fn measure4(
-    settings: &ECompassSettings,
-    acc: &[Vec3],
-    mag: &[Vec3],
-    out: &mut [Result<Measurement, SampleError>],
-) {
+fn measure4(settings: &ECompassSettings, acc: &[Vec3], mag: &[Vec3], out: &mut [MeasuredSample]) {
     use glam::Vec4;
     let lanes = |v: &[Vec3], f: fn(&Vec3) -> f32| Vec4::new(f(&v[0]), f(&v[1]), f(&v[2]), f(&v[3]));
     let (ax, ay, az) = (
@@ -1661,7 +1836,7 @@ fn measure4(
     ]
     .map(|v| v.to_array());
     for (i, out) in out.iter_mut().enumerate() {
-        *out = if ok & (1 << i) != 0 {
+        out.0 = if ok & (1 << i) != 0 {
             Ok(Measurement {
                 down: Vec3::new(dx[i], dy[i], dz[i]),
                 acc_length: acc_length[i],
@@ -2247,12 +2422,12 @@ mod tests {
                     pick(k * 4 + i + 3, 60.0)
                 }
             });
-            let mut out = [Err(SampleError::FieldAlongGravity); 4];
+            let mut out = [MeasuredSample::EMPTY; 4];
             measure4(&settings, &acc, &mag, &mut out);
             for i in 0..4 {
                 let one = Measurement::new(&settings, acc[i], mag[i]);
                 assert_eq!(
-                    format!("{:?}", out[i]),
+                    format!("{:?}", out[i].0),
                     format!("{one:?}"),
                     "{:?} {:?}",
                     acc[i],

@@ -1,7 +1,9 @@
 //! `ecompass.ECompass`: the accelerometer + magnetometer Kalman filter over whole logs.
 use crate::arrays::{flat_rows_out, frame, same_length, vec3_rows};
 use crate::params::{finite, positive};
-use ecompass_core::ecompass::{ECompass as Core, ECompassOutput, ECompassSettings};
+use ecompass_core::ecompass::{
+    ECompass as Core, ECompassOutput, ECompassSettings, FilteredSample, MeasuredSample,
+};
 use ecompass_core::gating::MagneticReference;
 use ecompass_core::tilt::SampleError;
 use numpy::ndarray::Array1;
@@ -10,10 +12,22 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// Runs the core's `update_batch` over rows (in chunks), handing each row's estimate to `emit`
-/// (with `true` for a rejected row). With `skip_invalid` a rejected row repeats the last
-/// estimate; otherwise the first rejected row stops the batch and the state is restored to what
-/// it was before the batch.
+/// Rows per chunk of the core's batch stages (the buffers: ~100 KB each).
+const CHUNK: usize = 2048;
+/// Batches of at least this many rows run as a pipeline on two threads (smaller ones are done
+/// before a second thread would have started).
+const PIPELINE_ROWS: usize = 4 * CHUNK;
+
+/// Runs the core's batch over rows (in chunks), handing each row's estimate to `emit` (with
+/// `true` for a rejected row). With `skip_invalid` a rejected row repeats the last estimate;
+/// otherwise the first rejected row stops the batch and the state is restored to what it was
+/// before the batch.
+///
+/// A long batch runs the core's three stages as a pipeline: this thread measures the rows
+/// (`ECompassSettings::measure_batch`) and composes the quaternions
+/// (`ECompassSettings::finish_batch`) and hands them to `emit`, while a second thread runs the
+/// filters (`ECompass::filter_batch`), which must see the samples one after another. The
+/// results are those of `update_batch`, bit for bit: the same stages on the same rows.
 fn run(
     compass: &mut Core,
     acc: &[glam::Vec3],
@@ -21,37 +35,131 @@ fn run(
     skip_invalid: bool,
     mut emit: impl FnMut(&ECompassOutput, bool),
 ) -> Result<(), (usize, String)> {
-    /// Rows per call of the core's batch (its results buffer: ~50 KB).
-    const CHUNK: usize = 1024;
     let before = compass.clone();
     let mut last = compass.output();
-    let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK.min(acc.len())];
-    for (c, (acc, mag)) in acc.chunks(CHUNK).zip(mag.chunks(CHUNK)).enumerate() {
-        let results = &mut results[..acc.len()];
-        compass.update_batch(acc, mag, results);
+    // One chunk's results in turn (row `start` first): emits them, or says why the batch stops.
+    // A rejected row repeats the last accepted one, found by index (copying every estimate
+    // into `last` as it passes cost more than the filters' slowest step).
+    let mut take = |start: usize, results: &[Result<ECompassOutput, SampleError>]| {
+        let mut last_accepted = None;
         for (j, result) in results.iter().enumerate() {
-            match (result, skip_invalid, last) {
-                (Ok(out), _, _) => {
-                    last = Some(*out);
+            match result {
+                Ok(out) => {
+                    last_accepted = Some(j);
                     emit(out, false);
                 }
-                (Err(_), true, Some(held)) => emit(&held, true),
-                (Err(err), true, None) => {
-                    *compass = before;
-                    return Err((
-                        c * CHUNK + j,
-                        format!("{err}, and there is no earlier estimate to hold"),
-                    ));
-                }
-                (Err(err), false, _) => {
-                    // Loses nothing: the whole batch is undone.
-                    *compass = before;
-                    return Err((c * CHUNK + j, describe(*err)));
+                Err(err) => {
+                    let held = last_accepted.and_then(|i| results[i].ok()).or(last);
+                    match (skip_invalid, held) {
+                        (true, Some(held)) => emit(&held, true),
+                        (true, None) => {
+                            return Err((
+                                start + j,
+                                format!("{err}, and there is no earlier estimate to hold"),
+                            ))
+                        }
+                        (false, _) => return Err((start + j, describe(*err))),
+                    }
                 }
             }
         }
+        if let Some(i) = last_accepted {
+            last = results[i].ok();
+        }
+        Ok(())
+    };
+    let outcome = if acc.len() >= PIPELINE_ROWS && two_cores() {
+        pipeline(compass, acc, mag, &mut take)
+    } else {
+        let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK.min(acc.len())];
+        acc.chunks(CHUNK)
+            .zip(mag.chunks(CHUNK))
+            .enumerate()
+            .try_for_each(|(c, (acc, mag))| {
+                let results = &mut results[..acc.len()];
+                compass.update_batch(acc, mag, results);
+                take(c * CHUNK, results)
+            })
+    };
+    if outcome.is_err() {
+        // Loses nothing: the whole batch is undone.
+        *compass = before;
     }
-    Ok(())
+    outcome
+}
+
+/// Whether a second thread can run at the same time (asked once).
+fn two_cores() -> bool {
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get())) >= 2
+}
+
+/// The pipelined form of the loop in [`run`]: chunk `k` is filtered on a second thread while
+/// this one measures chunk `k + 1` and finishes chunk `k − 1`.
+fn pipeline(
+    compass: &mut Core,
+    acc: &[glam::Vec3],
+    mag: &[glam::Vec3],
+    take: &mut impl FnMut(usize, &[Result<ECompassOutput, SampleError>]) -> Result<(), (usize, String)>,
+) -> Result<(), (usize, String)> {
+    use std::sync::mpsc::sync_channel;
+    let settings = *compass.settings();
+    let chunks = acc.len().div_ceil(CHUNK);
+    let rows = |k: usize| k * CHUNK..((k + 1) * CHUNK).min(acc.len());
+    std::thread::scope(|scope| {
+        // Two chunks in flight each way: the filter thread always has the next one waiting.
+        // The channels live in this closure, so that leaving it (also at a rejected row) drops
+        // them before the scope joins the filter thread, which then ends.
+        type Buffers = (Vec<MeasuredSample>, Vec<FilteredSample>);
+        let (to_filter, filter_input) = sync_channel::<Buffers>(2);
+        let (to_finish, finish_input) = sync_channel::<Buffers>(2);
+        scope.spawn(move || {
+            // Buffers the other thread never touches: the filters read and write only these,
+            // and one bulk copy each way moves the rows between the cores. Reading and writing
+            // the shared buffers row by row (their cache lines owned by the other core) made
+            // the filters ~50 % slower.
+            let mut measured_here = vec![MeasuredSample::EMPTY; CHUNK];
+            let mut filtered_here = vec![FilteredSample::EMPTY; CHUNK];
+            for (measured, mut filtered) in filter_input {
+                let n = measured.len();
+                measured_here[..n].copy_from_slice(&measured);
+                compass.filter_batch(&measured_here[..n], &mut filtered_here[..n]);
+                filtered.copy_from_slice(&filtered_here[..n]);
+                if to_finish.send((measured, filtered)).is_err() {
+                    break; // the batch stopped at a rejected row
+                }
+            }
+        });
+        // This thread's own buffer for the same reason.
+        let mut measured_here = vec![MeasuredSample::EMPTY; CHUNK];
+        let mut measure =
+            |k: usize, mut measured: Vec<MeasuredSample>, mut filtered: Vec<FilteredSample>| {
+                let rows = rows(k);
+                measured.resize(rows.len(), MeasuredSample::EMPTY);
+                filtered.resize(rows.len(), FilteredSample::EMPTY);
+                let here = &mut measured_here[..rows.len()];
+                settings.measure_batch(&acc[rows.clone()], &mag[rows], here);
+                measured.copy_from_slice(here);
+                // The filter thread only stops when this one does.
+                let _ = to_filter.send((measured, filtered));
+            };
+        for k in 0..chunks.min(2) {
+            measure(k, Vec::with_capacity(CHUNK), Vec::with_capacity(CHUNK));
+        }
+        let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK];
+        for k in 0..chunks {
+            let Ok((measured, filtered)) = finish_input.recv() else {
+                break; // unreachable: the filter thread sends every chunk it was given
+            };
+            let results = &mut results[..filtered.len()];
+            settings.finish_batch(&filtered, results);
+            if k + 2 < chunks {
+                measure(k + 2, measured, filtered);
+            }
+            take(k * CHUNK, results)?;
+        }
+        Ok(())
+    })
 }
 
 fn describe(err: SampleError) -> String {

@@ -73,6 +73,49 @@ def test_bad_rows_raise_and_lose_nothing(walk):
     assert np.isfinite(held["quat"]).all()
 
 
+@pytest.fixture(scope="module")
+def long_walk():
+    # 20 000 rows: enough for the two-thread pipeline (from 8 192 rows in one call).
+    return ecompass.simulate("walk", duration=400.0, sample_rate=50.0, mag_noise=0.5, acc_noise=0.05, heading=70.0, seed=5)
+
+
+def test_a_long_batch_on_two_threads_is_the_chunked_batch_bit_for_bit(long_walk):
+    acc, mag = long_walk["acc"].copy(), long_walk["mag"].copy()
+    # Bad rows inside chunks and at a chunk boundary (2 048 rows per chunk).
+    for i in (5, 2047, 2048, 9000, 19999):
+        mag[i] = 0.0
+    whole = ecompass.ECompass(50.0)
+    out = whole.update_batch(acc, mag, skip_invalid=True, details=True)
+    pieces = ecompass.ECompass(50.0)
+    parts = [pieces.update_batch(acc[i : i + 1000], mag[i : i + 1000], skip_invalid=True, details=True) for i in range(0, len(acc), 1000)]
+    for key in out:
+        np.testing.assert_array_equal(out[key], np.concatenate([p[key] for p in parts]), err_msg=key)
+    assert out["rejected"].sum() == 5 and out["rejected"][2048]
+    np.testing.assert_array_equal(out["quat"][2048], out["quat"][2046])
+    assert whole.quat == pieces.quat and whole.heading_sigma == pieces.heading_sigma
+    quat = ecompass.ECompass(50.0).update_batch(acc, mag, skip_invalid=True)
+    np.testing.assert_array_equal(quat, out["quat"])
+
+
+def test_a_bad_row_late_in_a_long_batch_raises_and_loses_nothing(long_walk):
+    acc, mag = long_walk["acc"], long_walk["mag"].copy()
+    compass = ecompass.ECompass(50.0)
+    compass.update_batch(acc[:50], mag[:50])
+    before = compass.quat
+    mag[15000] = np.nan
+    with pytest.raises(ValueError, match="row 14950"):
+        compass.update_batch(acc[50:], mag[50:])
+    assert compass.quat == before
+    # The state is as before the call: what follows equals a fresh run of the same rows.
+    again = ecompass.ECompass(50.0)
+    again.update_batch(acc[:50], mag[:50])
+    np.testing.assert_array_equal(compass.update_batch(acc[50:9000], mag[50:9000]), again.update_batch(acc[50:9000], mag[50:9000]))
+    # The first row bad, nothing to hold: raises, also with skip_invalid.
+    mag[0] = 0.0
+    with pytest.raises(ValueError, match="row 0.*no earlier estimate"):
+        ecompass.ECompass(50.0).update_batch(acc, mag, skip_invalid=True)
+
+
 @pytest.mark.parametrize("kwargs, words", [
     ({"sample_rate": 0.0}, "sample_rate"),
     ({"sample_rate": 50.0, "magnetometer_noise": -1.0}, "magnetometer_noise"),
