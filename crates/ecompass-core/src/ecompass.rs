@@ -900,10 +900,10 @@ struct FieldChange {
     weights: [f32; 5],
     /// Samples averaged into the baseline since the start or the last settle (saturating).
     samples: u16,
-    /// Standard deviation of `fast − long` and of `slow − long` for unit white noise.
-    unit_sigma: [f32; 2],
+    /// The reciprocal variance of `fast − long` and of `slow − long` for unit white noise.
+    unit_information: [f32; 2],
     /// The weights have reached their steady state (an update leaves them unchanged to the
-    /// bit): from then on `alpha` and `unit_sigma` are constants and are not recomputed.
+    /// bit): from then on `alpha` and `unit_information` are constants and are not recomputed.
     steady: bool,
 }
 
@@ -928,10 +928,10 @@ struct YoungStep {
     /// Input: the weights' bits and the sample count.
     weight_bits: [u32; 5],
     samples: u16,
-    /// Results: the smoothing factors used, the new weights, `unit_sigma`, `steady`.
+    /// Results: the smoothing factors used, the new weights, `unit_information`, `steady`.
     alpha: [f32; 3],
     weights: [f32; 5],
-    unit_sigma: [f32; 2],
+    unit_information: [f32; 2],
     steady: bool,
 }
 
@@ -946,7 +946,7 @@ impl FieldChange {
             ],
             weights: [1.0; 5],
             samples: 0,
-            unit_sigma: [1.0; 2],
+            unit_information: [1.0; 2],
             steady: false,
         }
     }
@@ -976,9 +976,9 @@ impl FieldChange {
             alpha,
             weights,
             // var(short − long) = Σ (w_short − w_long)² for unit white noise.
-            unit_sigma: [
-                libm::sqrtf(at_least(ff + ll - 2.0 * fl, f32::MIN_POSITIVE)),
-                libm::sqrtf(at_least(ss + ll - 2.0 * sl, f32::MIN_POSITIVE)),
+            unit_information: [
+                1.0 / at_least(ff + ll - 2.0 * fl, f32::MIN_POSITIVE),
+                1.0 / at_least(ss + ll - 2.0 * sl, f32::MIN_POSITIVE),
             ],
             steady: weights == self.weights && alpha == self.alpha,
         }
@@ -987,21 +987,22 @@ impl FieldChange {
     /// Takes `[|B|, dip]` with their 1σ noise and returns the normalised change.
     #[cfg(test)]
     fn update(&mut self, value: [f32; 2], sigma: [f32; 2]) -> [f32; 2] {
-        self.update_squared(value, sigma, &mut None)
+        self.update_squared(value, sigma.map(|s| information(s * s)), &mut None)
             .map(libm::sqrtf)
     }
 
-    /// [`FieldChange::update`] without its two square roots: the squares of the normalised
-    /// changes, which the heading filter compares with squared levels (the same decisions).
-    #[inline(always)]
+    /// [`FieldChange::update`] as squares, from the noise as information (reciprocal variance,
+    /// [`information`]) instead of σ: the squares of the normalised changes, which the heading
+    /// filter compares with squared levels, without a square root or a division per sample.
     ///
     /// `last_young_step`: a cache of the last [`YoungStep`] (see there), kept outside the
     /// filter's state so that undo information need not copy it: whatever it holds, it is a
     /// true input → result pair of the pure function, so it changes no result.
+    #[inline(always)]
     fn update_squared(
         &mut self,
         value: [f32; 2],
-        sigma: [f32; 2],
+        information: [f32; 2],
         last_young_step: &mut Option<YoungStep>,
     ) -> [f32; 2] {
         if self.means.is_none() {
@@ -1029,7 +1030,7 @@ impl FieldChange {
             };
             self.samples = self.samples.saturating_add(1);
             self.weights = step.weights;
-            self.unit_sigma = step.unit_sigma;
+            self.unit_information = step.unit_information;
             self.steady = step.steady;
             step.alpha
         };
@@ -1041,13 +1042,16 @@ impl FieldChange {
                 mean[i] += a * (value[i] - mean[i]);
             }
         }
-        let unit_sigma = self.unit_sigma;
+        // (Δ|B|² · I_B + Δdip² · I_dip) · I_unit: finite information and squares keep every
+        // product free of 0 · ∞, so the squares are never NaN.
         let mut squares = [0.0f32; 2];
-        for ((short, unit), square) in means[..2].iter().zip(unit_sigma).zip(&mut squares) {
-            for i in 0..2 {
-                let z = (short[i] - means[2][i]) / at_least(sigma[i] * unit, f32::MIN_POSITIVE);
-                *square += z * z;
-            }
+        for ((short, unit), square) in means[..2]
+            .iter()
+            .zip(self.unit_information)
+            .zip(&mut squares)
+        {
+            let (db, dd) = (short[0] - means[2][0], short[1] - means[2][1]);
+            *square = (db * db * information[0] + dd * dd * information[1]) * unit;
         }
         squares
     }
@@ -1066,6 +1070,14 @@ impl FieldChange {
             self.steady = false;
         }
     }
+}
+
+/// `1/variance`, at most 10³⁰: the weight of a squared deviation in the field-change test.
+/// The bound keeps the statistic's products finite or +∞ (never `0 · ∞`), so that a noise
+/// setting near zero makes every change significant instead of NaN.
+#[inline(always)]
+fn information(variance: f32) -> f32 {
+    (1.0 / variance).min(1e30)
 }
 
 /// The filters exist once the first valid sample has arrived.
@@ -1134,6 +1146,8 @@ pub struct ECompass {
     rest_tilt_var: f32,
     /// The acceleration gate's smoothing factor per sample (`AccelerationGate::smoothing`).
     acc_alpha: f32,
+    /// The information (reciprocal variance) of a |B| sample, µT⁻²: `1/σ_mag²` ([`information`]).
+    field_information: f32,
     /// The field-change test's cache of its last young step (`FieldChange::update_squared`).
     young_step_cache: YoungStepCache,
 }
@@ -1175,6 +1189,7 @@ impl ECompass {
             acceleration_gate: AccelerationGate::new(s.acceleration_gate),
             acc_alpha: AccelerationGate::new(s.acceleration_gate).smoothing(1.0 / s.sample_rate),
             young_step_cache: YoungStepCache(None),
+            field_information: information(s.magnetometer_noise * s.magnetometer_noise),
             filters: None,
             last: None,
             rest_tilt_var: {
@@ -1410,7 +1425,6 @@ impl ECompass {
         } else {
             self.rest_tilt_var
         };
-        let sigma_mag = s.magnetometer_noise;
         // Measurement variance of the heading (see the module docs).
         let r_heading = m.field_term + down_var * m.geometry;
         // Dividing by a weight of exactly 1 (an undisturbed field: nearly always) is the
@@ -1472,10 +1486,9 @@ impl ECompass {
                     f.heading.roll_back();
                 }
                 // The dip is measured against the raw "down": its noise has both parts.
-                let dip_sigma = libm::sqrtf(m.strength_term + down_var);
                 let change = f.field_change.update_squared(
                     [mag_status.field_strength, mag_status.dip],
-                    [sigma_mag, dip_sigma],
+                    [self.field_information, information(m.strength_term + down_var)],
                     &mut self.young_step_cache.0,
                 );
                 if mag_status.disturbed {
