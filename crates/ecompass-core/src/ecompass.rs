@@ -1080,11 +1080,10 @@ fn information(variance: f32) -> f32 {
     (1.0 / variance).min(1e30)
 }
 
-/// The filters exist once the first valid sample has arrived.
+/// The heading side's filters exist once the first valid sample has arrived.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Filters {
     heading: HeadingFilter,
-    tilt: TiltFilter,
     field_change: FieldChange,
 }
 
@@ -1099,7 +1098,6 @@ struct Filters {
 #[derive(Clone, Copy, Debug)]
 struct Checkpoint {
     heading: HeadingCheckpoint,
-    tilt: TiltFilter,
     field_change: FieldChange,
 }
 
@@ -1116,7 +1114,6 @@ impl Filters {
     fn checkpoint(&self) -> Checkpoint {
         Checkpoint {
             heading: self.heading.checkpoint(),
-            tilt: self.tilt,
             field_change: self.field_change,
         }
     }
@@ -1124,8 +1121,50 @@ impl Filters {
     /// The state at `checkpoint`.
     fn restore(&mut self, checkpoint: &Checkpoint) {
         self.heading.restore(&checkpoint.heading);
-        self.tilt = checkpoint.tilt;
         self.field_change = checkpoint.field_change;
+    }
+}
+
+/// The heading side of the estimator: the gates, the field-change test and the heading filter.
+/// It decides whether a sample is accepted; it never reads the tilt side.
+#[derive(Clone, Debug, PartialEq)]
+struct HeadingSide {
+    dt: f32,
+    magnetic_gate: MagneticGate,
+    acceleration_gate: AccelerationGate,
+    filters: Option<Filters>,
+    /// Variance of the measured down direction at rest (|a| within the acceleration gate's
+    /// tolerance), rad²: `(σ_acc / g)²`.
+    rest_tilt_var: f32,
+    /// The acceleration gate's smoothing factor per sample (`AccelerationGate::smoothing`).
+    acc_alpha: f32,
+    /// The information (reciprocal variance) of a |B| sample, µT⁻²: `1/σ_mag²` ([`information`]).
+    field_information: f32,
+    /// The field-change test's cache of its last young step (`FieldChange::update_squared`).
+    young_step_cache: YoungStepCache,
+}
+
+/// The tilt side: the tilt filter, which takes every sample the heading side accepted (the
+/// measured down and the variance the acceleration gate gave it), and the last complete
+/// output.
+#[derive(Clone, Debug, PartialEq)]
+struct TiltSide {
+    dt: f32,
+    /// Random-walk densities of the tilt filter while holding and while moving, rad²/s.
+    q: [f32; 2],
+    filter: Option<TiltFilter>,
+    last: Option<ECompassOutput>,
+}
+
+impl TiltSide {
+    /// Takes an accepted sample; the filter's down vector (body frame of the settings).
+    #[inline(always)]
+    fn step(&mut self, measured_down: Vec3, tilt_var: f32) -> Vec3 {
+        match self.filter.as_mut() {
+            Some(f) => f.step(self.dt, measured_down, tilt_var),
+            None => self.filter = Some(TiltFilter::new(self.dt, measured_down, tilt_var, self.q)),
+        }
+        self.filter.as_ref().map_or(measured_down, TiltFilter::down)
     }
 }
 
@@ -1136,20 +1175,8 @@ impl Filters {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ECompass {
     settings: ECompassSettings,
-    dt: f32,
-    magnetic_gate: MagneticGate,
-    acceleration_gate: AccelerationGate,
-    filters: Option<Filters>,
-    last: Option<ECompassOutput>,
-    /// Variance of the measured down direction at rest (|a| within the acceleration gate's
-    /// tolerance), rad²: `(σ_acc / g)²`.
-    rest_tilt_var: f32,
-    /// The acceleration gate's smoothing factor per sample (`AccelerationGate::smoothing`).
-    acc_alpha: f32,
-    /// The information (reciprocal variance) of a |B| sample, µT⁻²: `1/σ_mag²` ([`information`]).
-    field_information: f32,
-    /// The field-change test's cache of its last young step (`FieldChange::update_squared`).
-    young_step_cache: YoungStepCache,
+    heading: HeadingSide,
+    tilt: TiltSide,
 }
 
 impl ECompass {
@@ -1182,22 +1209,36 @@ impl ECompass {
             Some(r) => MagneticGate::with_reference(s.magnetic_gate, r),
             None => MagneticGate::new(s.magnetic_gate),
         };
+        let dt = 1.0 / s.sample_rate;
+        let omega = s.expected_angular_rate;
         Self {
             settings: s,
-            dt: 1.0 / s.sample_rate,
-            magnetic_gate,
-            acceleration_gate: AccelerationGate::new(s.acceleration_gate),
-            acc_alpha: AccelerationGate::new(s.acceleration_gate).smoothing(1.0 / s.sample_rate),
-            young_step_cache: YoungStepCache(None),
-            field_information: information(s.magnetometer_noise * s.magnetometer_noise),
-            filters: None,
-            last: None,
-            rest_tilt_var: {
-                let excess = 0.0f32;
-                let tilt_sigma =
-                    libm::sqrtf(s.accelerometer_noise * s.accelerometer_noise + excess * excess)
-                        / s.acceleration_gate.gravity;
-                tilt_sigma * tilt_sigma
+            heading: HeadingSide {
+                dt,
+                magnetic_gate,
+                acceleration_gate: AccelerationGate::new(s.acceleration_gate),
+                acc_alpha: AccelerationGate::new(s.acceleration_gate).smoothing(dt),
+                young_step_cache: YoungStepCache(None),
+                field_information: information(s.magnetometer_noise * s.magnetometer_noise),
+                filters: None,
+                rest_tilt_var: {
+                    let excess = 0.0f32;
+                    let tilt_sigma = libm::sqrtf(
+                        s.accelerometer_noise * s.accelerometer_noise + excess * excess,
+                    ) / s.acceleration_gate.gravity;
+                    tilt_sigma * tilt_sigma
+                },
+            },
+            tilt: TiltSide {
+                dt,
+                // Moving tilt: a random walk of 2·Ω·dt per sample (hand sway peaks at about
+                // twice the typical turn rate), i.e. the filter follows the accelerometer.
+                q: [
+                    s.rest_tilt_rate * s.rest_tilt_rate,
+                    4.0 * omega * omega * dt,
+                ],
+                filter: None,
+                last: None,
             },
         }
     }
@@ -1209,17 +1250,17 @@ impl ECompass {
 
     /// The last estimate, `None` before the first valid sample.
     pub fn output(&self) -> Option<ECompassOutput> {
-        self.last
+        self.tilt.last
     }
 
     /// The magnetic reference in use (`None` while still learning it).
     pub fn magnetic_reference(&self) -> Option<MagneticReference> {
-        self.magnetic_gate.reference()
+        self.heading.magnetic_gate.reference()
     }
 
     /// Sets the magnetic reference (e.g. once the WMM field at the user's position is known).
     pub fn set_magnetic_reference(&mut self, reference: MagneticReference) {
-        self.magnetic_gate.set_reference(reference);
+        self.heading.magnetic_gate.set_reference(reference);
     }
 
     /// Sets the declination (rad, positive east) added to the magnetic heading.
@@ -1227,9 +1268,14 @@ impl ECompass {
     pub fn set_declination(&mut self, declination: f32) {
         if declination.is_finite() {
             self.settings.declination = declination;
-            if let (Some(filters), Some(last)) = (self.filters, self.last) {
-                self.last =
-                    Some(self.compose(&filters, last.magnetic_disturbance, last.accelerating));
+            if let (Some(filters), Some(tilt), Some(last)) =
+                (self.heading.filters, self.tilt.filter, self.tilt.last)
+            {
+                let filtered =
+                    Filtered::new(&filters, last.magnetic_disturbance, last.accelerating, 0.0);
+                let mut out = filtered.output(&self.settings, tilt.down());
+                out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
+                self.tilt.last = Some(out);
             }
         }
     }
@@ -1248,9 +1294,11 @@ impl ECompass {
     /// The estimator's state is then exactly as before the call.
     pub fn update(&mut self, acc: Vec3, mag: Vec3) -> Result<ECompassOutput, SampleError> {
         let measurement = Measurement::new(&self.settings, acc, mag)?;
-        let mut out = self.apply::<true>(&measurement)?.output(&self.settings);
+        let filtered = self.heading.apply::<true>(&self.settings, &measurement)?;
+        let down = self.tilt.step(measurement.down, filtered.tilt_var);
+        let mut out = filtered.output(&self.settings, down);
         out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
-        self.last = Some(out);
+        self.tilt.last = Some(out);
         Ok(out)
     }
 
@@ -1260,11 +1308,12 @@ impl ECompass {
     ///
     /// Faster than the loop: it works through blocks of 32 rows in three stages — what each
     /// sample says on its own ([`ECompassSettings::measure_batch`]: validation, the square
-    /// roots, divisions and arctangents of the tilt compensation), then the filters, sample
-    /// after sample ([`ECompass::filter_batch`]), then the output quaternions
-    /// ([`ECompassSettings::finish_batch`]) — so that the independent samples' long-latency
-    /// arithmetic of the first and last stage overlaps instead of waiting on the filters. (The
-    /// stages are public so that a caller with threads can run them as a pipeline.)
+    /// roots, divisions and arctangents of the tilt compensation), then the gates and the
+    /// heading filter, sample after sample ([`FilterStage::filter_batch`]), then the tilt
+    /// filter and the output quaternions ([`FinishStage::finish_batch`]) — so that the
+    /// independent samples' long-latency arithmetic of the first and last stage overlaps
+    /// instead of waiting on the filters. (The stages are public so that a caller with threads
+    /// can run them as a pipeline: [`ECompass::stages`].)
     ///
     /// ```
     /// use ecompass_core::conventions::{EarthField, Frame};
@@ -1292,31 +1341,73 @@ impl ECompass {
     ) -> usize {
         let n = acc.len().min(mag.len()).min(results.len());
         let mut measured = [MeasuredSample::EMPTY; BLOCK];
-        let mut filtered = [FilteredSample::EMPTY; BLOCK];
         for ((acc, mag), results) in acc[..n]
             .chunks(BLOCK)
             .zip(mag[..n].chunks(BLOCK))
             .zip(results[..n].chunks_mut(BLOCK))
         {
             let measured = &mut measured[..acc.len()];
-            let filtered = &mut filtered[..acc.len()];
             self.settings.measure_batch(acc, mag, measured);
-            self.filter_block(measured, filtered);
-            self.settings.finish_batch(filtered, results);
+            self.update_block(measured, results);
         }
         n
     }
 
-    /// The second stage of [`ECompass::update_batch`]: the gates and the filters take each
-    /// sample measured by [`ECompassSettings::measure_batch`] (with this estimator's
-    /// [`ECompass::settings`]) in turn, and `filtered[i]` receives the estimate without its
-    /// quaternion (composed by [`ECompassSettings::finish_batch`]). The state changes exactly
-    /// as in `update` (a rejected sample changes nothing), and [`ECompass::output`] is the last
-    /// accepted sample's complete estimate. Returns the number of samples processed (the
-    /// shorter slice's length).
-    ///
-    /// The three stages can run as a pipeline on two threads: the first and last depend on
-    /// the settings alone, this one on the estimator.
+    /// Stages 2 and 3 of [`ECompass::update_batch`] on one block, on one thread: both sides
+    /// take each sample in the same pass (their independent arithmetic overlaps), then the
+    /// quaternions are composed.
+    #[inline(always)]
+    fn update_block(
+        &mut self,
+        measured: &[MeasuredSample],
+        results: &mut [Result<ECompassOutput, SampleError>],
+    ) {
+        let settings = &self.settings;
+        // No undo information per sample: one copy of the state per block instead. Should the
+        // defensive check reject a sample (never for sane settings), the block is done again
+        // from that copy, sample by sample with undo.
+        let before = (self.heading.clone(), self.tilt.clone());
+        let mut undo_needed = false;
+        for (result, m) in results.iter_mut().zip(measured) {
+            *result = match &m.0 {
+                Ok(m) => match self.heading.apply::<false>(settings, m) {
+                    Ok(f) => Ok(f.output(settings, self.tilt.step(m.down, f.tilt_var))),
+                    Err(err) => {
+                        undo_needed = true;
+                        Err(err)
+                    }
+                },
+                Err(err) => Err(*err),
+            };
+            if undo_needed {
+                break;
+            }
+        }
+        if undo_needed {
+            (self.heading, self.tilt) = before;
+            for (result, m) in results.iter_mut().zip(measured) {
+                *result = match &m.0 {
+                    Ok(m) => self
+                        .heading
+                        .apply::<true>(settings, m)
+                        .map(|f| f.output(settings, self.tilt.step(m.down, f.tilt_var))),
+                    Err(err) => Err(*err),
+                };
+            }
+        }
+        finish_in_place(settings.frame, results);
+        if let Some(last) = results.iter().rev().find_map(|r| r.ok()) {
+            self.tilt.last = Some(last);
+        }
+    }
+
+    /// The estimator's two sides, for running [`ECompass::update_batch`]'s stages yourself, e.g.
+    /// as a pipeline on two threads: the heading side ([`FilterStage`]: the gates, the
+    /// field-change test and the heading filter) decides which samples are accepted and never
+    /// reads the tilt side ([`FinishStage`]: the tilt filter, the outputs and their
+    /// quaternions), which takes what the heading side accepted. Fed the same rows in the same
+    /// order (stage 1 being [`ECompassSettings::measure_batch`] with these settings), they give
+    /// `update`'s results and leave its state, bit for bit.
     ///
     /// ```
     /// use ecompass_core::conventions::{EarthField, Frame};
@@ -1327,18 +1418,49 @@ impl ECompass {
     /// let mag = vec![EarthField::default().vector(Frame::Ned); 10];
     /// let mut compass = ECompass::new(ECompassSettings::default());
     /// let mut reference = compass.clone();
-    /// let settings = *compass.settings();
     /// let mut measured = vec![MeasuredSample::EMPTY; 10];
     /// let mut filtered = vec![FilteredSample::EMPTY; 10];
     /// let mut results = vec![Err(SampleError::FieldAlongGravity); 10];
-    /// settings.measure_batch(&acc, &mag, &mut measured);
-    /// compass.filter_batch(&measured, &mut filtered);
-    /// settings.finish_batch(&filtered, &mut results);
+    /// let (mut filter, mut finish) = compass.stages();
+    /// filter.settings().measure_batch(&acc, &mag, &mut measured); // stage 1
+    /// filter.filter_batch(&measured, &mut filtered); // stage 2 (one thread)
+    /// finish.finish_batch(&measured, &filtered, &mut results); // stage 3 (another)
     /// for (i, (a, m)) in acc.iter().zip(&mag).enumerate() {
     ///     assert_eq!(reference.update(*a, *m), results[i]);
     /// }
     /// assert_eq!(compass, reference);
     /// ```
+    pub fn stages(&mut self) -> (FilterStage<'_>, FinishStage<'_>) {
+        (
+            FilterStage {
+                settings: &self.settings,
+                side: &mut self.heading,
+            },
+            FinishStage {
+                settings: &self.settings,
+                side: &mut self.tilt,
+            },
+        )
+    }
+}
+
+/// Stage 2 of a batch ([`ECompass::stages`]): the gates, the field-change test and the heading
+/// filter.
+#[derive(Debug)]
+pub struct FilterStage<'a> {
+    settings: &'a ECompassSettings,
+    side: &'a mut HeadingSide,
+}
+
+impl FilterStage<'_> {
+    /// The estimator's settings (for [`ECompassSettings::measure_batch`]).
+    pub fn settings(&self) -> &ECompassSettings {
+        self.settings
+    }
+
+    /// Each sample measured by [`ECompassSettings::measure_batch`] in turn through the gates
+    /// and the heading filter, its result into `filtered[i]` (a rejected sample changes
+    /// nothing). Returns the number of samples processed (the shorter slice's length).
     pub fn filter_batch(
         &mut self,
         measured: &[MeasuredSample],
@@ -1354,17 +1476,22 @@ impl ECompass {
         n
     }
 
-    /// The filters on one block of at most [`BLOCK`] samples, each result (without its
-    /// quaternion) stored in `out` at the sample's index.
+    /// The heading side on one block of at most [`BLOCK`] samples, each result stored in
+    /// `out` at the sample's index.
     #[inline(always)]
     fn filter_block(&mut self, measured: &[MeasuredSample], out: &mut [FilteredSample]) {
+        let settings = self.settings;
+        let side = &mut *self.side;
         // The filters without undo information per sample: one copy of the state per block
         // instead. Should the defensive check reject a sample (never for sane settings), the
         // block is done again from that copy, sample by sample with undo.
-        let before = self.clone();
+        let before = side.clone();
         let mut undo_needed = false;
         for (slot, m) in out.iter_mut().zip(measured) {
-            let result = m.0.and_then(|m| self.apply::<false>(&m));
+            let result = match &m.0 {
+                Ok(m) => side.apply::<false>(settings, m),
+                Err(err) => Err(*err),
+            };
             if m.0.is_ok() && result.is_err() {
                 undo_needed = true;
                 break;
@@ -1372,28 +1499,63 @@ impl ECompass {
             slot.0 = result;
         }
         if undo_needed {
-            *self = before;
+            *side = before;
             for (slot, m) in out.iter_mut().zip(measured) {
-                slot.0 = m.0.and_then(|m| self.apply::<true>(&m));
+                slot.0 = match &m.0 {
+                    Ok(m) => side.apply::<true>(settings, m),
+                    Err(err) => Err(*err),
+                };
             }
         }
-        if let Some(last) = out.iter().rev().find_map(|s| s.0.ok()) {
-            let mut last = last.output(&self.settings);
-            last.orientation = compose_orientation(last.down, last.heading, self.settings.frame);
-            self.last = Some(last);
-        }
     }
+}
 
-    /// The stateful part of [`ECompass::update`]: the gates and the filters take the sample;
-    /// the output without its `orientation` (composed by the caller from `down` and `heading`).
-    /// With `UNDO` a rejected sample leaves the state as it was; without, the caller must
-    /// restore the state it kept.
+/// Stage 3 of a batch ([`ECompass::stages`]): the tilt filter and the outputs.
+#[derive(Debug)]
+pub struct FinishStage<'a> {
+    settings: &'a ECompassSettings,
+    side: &'a mut TiltSide,
+}
+
+impl FinishStage<'_> {
+    /// The tilt filter takes each sample that [`FilterStage::filter_batch`] accepted, in turn
+    /// (`measured[i]` and `filtered[i]`: the same rows in the same order), and `results[i]`
+    /// receives what [`ECompass::update`] returns, quaternion and all. Returns the number of
+    /// rows processed (the shortest slice's length).
+    pub fn finish_batch(
+        &mut self,
+        measured: &[MeasuredSample],
+        filtered: &[FilteredSample],
+        results: &mut [Result<ECompassOutput, SampleError>],
+    ) -> usize {
+        let n = measured.len().min(filtered.len()).min(results.len());
+        let settings = self.settings;
+        for ((result, m), f) in results[..n].iter_mut().zip(measured).zip(filtered) {
+            *result = match (&m.0, &f.0) {
+                (Ok(m), Ok(f)) => Ok(f.output(settings, self.side.step(m.down, f.tilt_var))),
+                (Err(err), _) | (_, Err(err)) => Err(*err),
+            };
+        }
+        finish_in_place(settings.frame, &mut results[..n]);
+        if let Some(last) = results[..n].iter().rev().find_map(|r| r.ok()) {
+            self.side.last = Some(last);
+        }
+        n
+    }
+}
+
+impl HeadingSide {
+    /// The stateful part of [`ECompass::update`] on the heading side: the gates and the
+    /// filters take the sample. With `UNDO` a rejected sample leaves the state as it was;
+    /// without, the caller must restore the state it kept.
     #[inline(always)]
-    fn apply<const UNDO: bool>(&mut self, m: &Measurement) -> Result<Filtered, SampleError> {
-        let measured_down = m.down;
+    fn apply<const UNDO: bool>(
+        &mut self,
+        s: &ECompassSettings,
+        m: &Measurement,
+    ) -> Result<Filtered, SampleError> {
         let measured_heading = m.heading;
         let dt = self.dt;
-        let s = &self.settings;
         // The gates change in place; the copies restore them should the defensive check below
         // reject the sample.
         let gates = UNDO.then(|| (self.acceleration_gate.clone(), self.magnetic_gate.clone()));
@@ -1452,12 +1614,6 @@ impl ECompass {
                     s.rest_rate_noise * s.rest_rate_noise,
                     omega * omega / s.turn_onset_time,
                 ];
-                // Moving tilt: a random walk of 2·Ω·dt per sample (hand sway peaks at about
-                // twice the typical turn rate), i.e. the filter follows the accelerometer.
-                let q_tilt = [
-                    s.rest_tilt_rate * s.rest_tilt_rate,
-                    4.0 * omega * omega * dt,
-                ];
                 self.filters = Some(Filters {
                     heading: HeadingFilter::new(
                         dt,
@@ -1469,7 +1625,6 @@ impl ECompass {
                         omega * omega,
                         omega / 3.0,
                     ),
-                    tilt: TiltFilter::new(dt, measured_down, tilt_var, q_tilt),
                     field_change: FieldChange::new(dt),
                 });
             }
@@ -1488,25 +1643,26 @@ impl ECompass {
                 // The dip is measured against the raw "down": its noise has both parts.
                 let change = f.field_change.update_squared(
                     [mag_status.field_strength, mag_status.dip],
-                    [self.field_information, information(m.strength_term + down_var)],
+                    [
+                        self.field_information,
+                        information(m.strength_term + down_var),
+                    ],
                     &mut self.young_step_cache.0,
                 );
                 if mag_status.disturbed {
                     f.field_change.settle();
                 }
                 f.heading.step(heading_measurement, change);
-                f.tilt.step(dt, measured_down, tilt_var);
             }
         }
         // The quaternion is finite exactly when the heading is (it is composed from a finite
         // unit vector and the half heading's sine and cosine), so checking the heading is
         // checking the output.
-        let declination = self.settings.declination;
         let out = self
             .filters
             .as_ref()
-            .map(|f| Filtered::new(f, mag_status.disturbed, acc_status.accelerating))
-            .filter(|out| out.is_finite(declination));
+            .map(|f| Filtered::new(f, mag_status.disturbed, acc_status.accelerating, tilt_var))
+            .filter(|out| out.is_finite(s.declination));
         let Some(out) = out else {
             // Defensive: never let NaN into the state. Unreachable for validated input.
             if let Some(gates) = gates {
@@ -1521,37 +1677,14 @@ impl ECompass {
         };
         Ok(out)
     }
-
-    /// The output from the filters.
-    fn compose(
-        &self,
-        f: &Filters,
-        magnetic_disturbance: bool,
-        accelerating: bool,
-    ) -> ECompassOutput {
-        let mut out = self.estimate(f, magnetic_disturbance, accelerating);
-        out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
-        out
-    }
-
-    /// The output from the filters, without its `orientation` (identity).
-    #[inline(always)]
-    fn estimate(
-        &self,
-        f: &Filters,
-        magnetic_disturbance: bool,
-        accelerating: bool,
-    ) -> ECompassOutput {
-        Filtered::new(f, magnetic_disturbance, accelerating).output(&self.settings)
-    }
 }
 
-/// Rows per block of the batch stages: the filters keep one copy of their state per block
+/// Rows per block of the batch stages: the heading side keeps one copy of its state per block
 /// (instead of undo information per sample), and the measured block stays in L1.
 const BLOCK: usize = 32;
 
 /// One sample as [`ECompassSettings::measure_batch`] measured it on its own (validated, its
-/// tilt compensation done), or why it was rejected: the input of [`ECompass::filter_batch`].
+/// tilt compensation done), or why it was rejected: the input of the batch stages.
 #[derive(Clone, Copy, Debug)]
 pub struct MeasuredSample(Result<Measurement, SampleError>);
 
@@ -1565,14 +1698,25 @@ impl MeasuredSample {
     }
 }
 
-/// One sample's estimate from [`ECompass::filter_batch`] before its output is finished (by
-/// [`ECompassSettings::finish_batch`]), or why it was rejected.
+/// One sample's result from the heading side ([`FilterStage::filter_batch`]), which
+/// [`FinishStage::finish_batch`] completes, or why it was rejected.
 #[derive(Clone, Copy, Debug)]
 pub struct FilteredSample(Result<Filtered, SampleError>);
 
-/// What the filters say after a sample: the state an [`ECompassOutput`] is finished from (the
+impl FilteredSample {
+    /// A placeholder to fill a buffer with (a rejected sample).
+    pub const EMPTY: Self = Self(Err(SampleError::FieldAlongGravity));
+
+    /// Why the sample was rejected, if it was.
+    pub fn error(&self) -> Option<SampleError> {
+        self.0.err()
+    }
+}
+
+/// What the heading side says after a sample: the output's heading part, and the variance
+/// the acceleration gate gives the sample's down direction (for the tilt filter). The
 /// declination, the σ's square root, the frame conversion and the quaternion are left to the
-/// last stage, which depends on the settings alone).
+/// last stage.
 #[derive(Clone, Copy, Debug)]
 struct Filtered {
     /// Magnetic heading, rad in `[0, 2π)`.
@@ -1581,21 +1725,21 @@ struct Filtered {
     variance: f32,
     /// Turn rate, rad/s.
     turn_rate: f32,
-    /// The tilt filter's down vector in the body frame of the settings.
-    down: Vec3,
+    /// Variance of the measured down direction, rad² (the tilt filter's `R`).
+    tilt_var: f32,
     magnetic_disturbance: bool,
     accelerating: bool,
 }
 
 impl Filtered {
     #[inline(always)]
-    fn new(f: &Filters, magnetic_disturbance: bool, accelerating: bool) -> Self {
+    fn new(f: &Filters, magnetic_disturbance: bool, accelerating: bool, tilt_var: f32) -> Self {
         let (heading, variance, turn_rate) = f.heading.estimate();
         Self {
             heading,
             variance,
             turn_rate,
-            down: f.tilt.down(),
+            tilt_var,
             magnetic_disturbance,
             accelerating,
         }
@@ -1609,9 +1753,10 @@ impl Filtered {
         (self.heading + declination).is_finite() && self.variance != f32::INFINITY
     }
 
-    /// The output, without its `orientation` (identity).
+    /// The output with the tilt filter's `down` (body frame of the settings), without its
+    /// `orientation` (identity).
     #[inline(always)]
-    fn output(&self, settings: &ECompassSettings) -> ECompassOutput {
+    fn output(&self, settings: &ECompassSettings, down: Vec3) -> ECompassOutput {
         // Unit to the filter's rounding: `compose_orientation` does not need more, `roll()` and
         // `pitch()` normalise it.
         ECompassOutput {
@@ -1621,18 +1766,8 @@ impl Filtered {
             turn_rate: self.turn_rate,
             magnetic_disturbance: self.magnetic_disturbance,
             accelerating: self.accelerating,
-            down: settings.frame.convert_body_vector(self.down, Frame::Ned),
+            down: settings.frame.convert_body_vector(down, Frame::Ned),
         }
-    }
-}
-
-impl FilteredSample {
-    /// A placeholder to fill a buffer with (a rejected sample).
-    pub const EMPTY: Self = Self(Err(SampleError::FieldAlongGravity));
-
-    /// Why the sample was rejected, if it was.
-    pub fn error(&self) -> Option<SampleError> {
-        self.0.err()
     }
 }
 
@@ -1667,23 +1802,6 @@ impl ECompassSettings {
         {
             *m = MeasuredSample(Measurement::new(self, *a, *b));
         }
-        n
-    }
-
-    /// The last stage of [`ECompass::update_batch`]: each estimate of
-    /// [`ECompass::filter_batch`] with its quaternion composed (in this estimator's frame),
-    /// into `results[i]`: what [`ECompass::update`] returns. Returns the number of samples
-    /// processed (the shorter slice's length).
-    pub fn finish_batch(
-        &self,
-        filtered: &[FilteredSample],
-        results: &mut [Result<ECompassOutput, SampleError>],
-    ) -> usize {
-        let n = filtered.len().min(results.len());
-        for (result, filtered) in results[..n].iter_mut().zip(filtered) {
-            *result = filtered.0.map(|f| f.output(self));
-        }
-        finish_in_place(self.frame, &mut results[..n]);
         n
     }
 }
@@ -2279,11 +2397,12 @@ mod tests {
                     + Vec3::new(noise(), noise(), noise()) * 0.1;
                 let before = compass.clone();
                 compass.update(acc, mag).unwrap();
-                let (Some(old), Some(new)) = (before.filters, compass.filters) else {
+                let (Some(old), Some(new)) = (before.heading.filters, compass.heading.filters)
+                else {
                     continue;
                 };
-                let onset =
-                    compass.magnetic_gate.is_disturbed() && !before.magnetic_gate.is_disturbed();
+                let onset = compass.heading.magnetic_gate.is_disturbed()
+                    && !before.heading.magnetic_gate.is_disturbed();
                 if old.needs_whole_copy(onset) {
                     whole += 1;
                     let rewritten = (0..HISTORY)

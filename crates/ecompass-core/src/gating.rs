@@ -294,7 +294,8 @@ impl MagneticGate {
     ) -> MagneticStatus {
         let s = &self.settings;
         let down_sigma = down_sigma.abs();
-        let dip_tolerance_squared = s.dip_tolerance * s.dip_tolerance + 9.0 * down_sigma * down_sigma;
+        let dip_tolerance_squared =
+            s.dip_tolerance * s.dip_tolerance + 9.0 * down_sigma * down_sigma;
         // A dip measured against an uncertain "down" says little; learn it only from good ones.
         let dip_usable = 3.0 * down_sigma <= s.dip_tolerance;
         if let Some(reference) = self.reference {

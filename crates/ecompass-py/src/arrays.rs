@@ -49,16 +49,32 @@ fn as_float64<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, P
         .map_err(|_| PyTypeError::new_err(format!("{name}: could not be converted to float64")))
 }
 
-/// Each row of an `(N, W)` array (or the one row of a `(W,)` array: `single` = true) mapped by
-/// `f`, in one pass over the numpy buffer.
-fn map_rows<const W: usize, T>(
-    obj: &Bound<'_, PyAny>,
-    name: &str,
-    mut f: impl FnMut(&[f64; W]) -> T,
-) -> PyResult<(Vec<T>, bool)> {
-    let array = as_float64(obj, name)?;
-    let readonly = array.readonly();
-    let view = readonly.as_array();
+/// The float64 rows of an `(N, W)` array (or the one row of a `(W,)` array), read in place
+/// when the buffer is contiguous (the usual case), gathered once otherwise.
+pub struct Rows<'py, const W: usize> {
+    /// Keeps the numpy buffer borrowed (read-only) while `flat` may point into it.
+    array: numpy::PyReadonlyArrayDyn<'py, f64>,
+    gathered: Option<Vec<f64>>,
+    /// Whether the input was one `(W,)` row.
+    pub single: bool,
+}
+
+impl<const W: usize> Rows<'_, W> {
+    /// The rows (no copy for contiguous input).
+    pub fn as_rows(&self) -> &[[f64; W]] {
+        let flat: &[f64] = match &self.gathered {
+            Some(gathered) => gathered,
+            // Contiguous: checked when the rows were taken.
+            None => self.array.as_slice().unwrap_or_default(),
+        };
+        flat.as_chunks::<W>().0
+    }
+}
+
+/// The rows of `obj` (any array-like of real numbers) as float64, with the shape checked.
+pub fn rows<'py, const W: usize>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Rows<'py, W>> {
+    let array = as_float64(obj, name)?.readonly();
+    let view = array.as_array();
     let shape = view.shape().to_vec();
     let single = match shape.as_slice() {
         [w] if *w == W => true,
@@ -69,25 +85,39 @@ fn map_rows<const W: usize, T>(
             )))
         }
     };
-    // Contiguous input (the usual case) is read in place; anything strided is gathered once.
-    let gathered;
-    let flat: &[f64] = match view.as_slice() {
-        Some(slice) => slice,
-        None => {
-            gathered = view.iter().copied().collect::<Vec<f64>>();
-            &gathered
-        }
+    let gathered = match view.as_slice() {
+        Some(_) => None,
+        None => Some(view.iter().copied().collect::<Vec<f64>>()),
     };
-    let (rows, _) = flat.as_chunks::<W>();
-    Ok((rows.iter().map(&mut f).collect(), single))
+    Ok(Rows {
+        array,
+        gathered,
+        single,
+    })
+}
+
+/// Each row of an `(N, W)` array (or the one row of a `(W,)` array: `single` = true) mapped by
+/// `f`, in one pass over the numpy buffer.
+fn map_rows<const W: usize, T>(
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+    f: impl FnMut(&[f64; W]) -> T,
+) -> PyResult<(Vec<T>, bool)> {
+    let rows = rows::<W>(obj, name)?;
+    Ok((rows.as_rows().iter().map(f).collect(), rows.single))
+}
+
+/// A row of 3 float64 as an f32 `Vec3` (values beyond the f32 range become infinite; the
+/// estimators reject them with the row).
+#[inline]
+pub fn vec3(r: &[f64; 3]) -> Vec3 {
+    Vec3::new(r[0] as f32, r[1] as f32, r[2] as f32)
 }
 
 /// Rows of 3-vectors as f32 `Vec3` (values beyond the f32 range become infinite; the estimators
 /// reject them with the row).
 pub fn vec3_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Vec3>, bool)> {
-    map_rows::<3, _>(obj, name, |r| {
-        Vec3::new(r[0] as f32, r[1] as f32, r[2] as f32)
-    })
+    map_rows::<3, _>(obj, name, vec3)
 }
 
 /// Like [`vec3_rows`] but every value must be finite in f32.

@@ -1,5 +1,5 @@
 //! `ecompass.ECompass`: the accelerometer + magnetometer Kalman filter over whole logs.
-use crate::arrays::{flat_rows_out, frame, same_length, vec3_rows};
+use crate::arrays::{flat_rows_out, frame, rows, same_length, vec3};
 use crate::params::{finite, positive};
 use ecompass_core::ecompass::{
     ECompass as Core, ECompassOutput, ECompassSettings, FilteredSample, MeasuredSample,
@@ -30,8 +30,8 @@ const PIPELINE_ROWS: usize = 4 * CHUNK;
 /// results are those of `update_batch`, bit for bit: the same stages on the same rows.
 fn run(
     compass: &mut Core,
-    acc: &[glam::Vec3],
-    mag: &[glam::Vec3],
+    acc: &[[f64; 3]],
+    mag: &[[f64; 3]],
     skip_invalid: bool,
     mut emit: impl FnMut(&ECompassOutput, bool),
 ) -> Result<(), (usize, String)> {
@@ -71,13 +71,17 @@ fn run(
     let outcome = if acc.len() >= PIPELINE_ROWS && two_cores() {
         pipeline(compass, acc, mag, &mut take)
     } else {
-        let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK.min(acc.len())];
+        let rows = CHUNK.min(acc.len());
+        let mut results = vec![Err(SampleError::FieldAlongGravity); rows];
+        let (mut acc_f32, mut mag_f32) = (Vec::with_capacity(rows), Vec::with_capacity(rows));
         acc.chunks(CHUNK)
             .zip(mag.chunks(CHUNK))
             .enumerate()
             .try_for_each(|(c, (acc, mag))| {
                 let results = &mut results[..acc.len()];
-                compass.update_batch(acc, mag, results);
+                to_f32(acc, &mut acc_f32);
+                to_f32(mag, &mut mag_f32);
+                compass.update_batch(&acc_f32, &mag_f32, results);
                 take(c * CHUNK, results)
             })
     };
@@ -94,18 +98,20 @@ fn two_cores() -> bool {
     *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get())) >= 2
 }
 
-/// The pipelined form of the loop in [`run`]: chunk `k` is filtered on a second thread while
-/// this one measures chunk `k + 1` and finishes chunk `k − 1`.
+/// The pipelined form of the loop in [`run`]: the estimator's heading side
+/// (`FilterStage::filter_batch`: the gates and the heading filter) takes chunk `k` on a second
+/// thread while this one measures chunk `k + 2` (`ECompassSettings::measure_batch`) and
+/// finishes chunk `k − 1` (`FinishStage::finish_batch`: the tilt filter and the quaternions).
 fn pipeline(
     compass: &mut Core,
-    acc: &[glam::Vec3],
-    mag: &[glam::Vec3],
+    acc: &[[f64; 3]],
+    mag: &[[f64; 3]],
     take: &mut impl FnMut(usize, &[Result<ECompassOutput, SampleError>]) -> Result<(), (usize, String)>,
 ) -> Result<(), (usize, String)> {
     use std::sync::mpsc::sync_channel;
-    let settings = *compass.settings();
-    let chunks = acc.len().div_ceil(CHUNK);
-    let rows = |k: usize| k * CHUNK..((k + 1) * CHUNK).min(acc.len());
+    let chunks = chunk_rows(acc.len());
+    let (mut filter, mut finish) = compass.stages();
+    let settings = *filter.settings();
     std::thread::scope(|scope| {
         // Two chunks in flight each way: the filter thread always has the next one waiting.
         // The channels live in this closure, so that leaving it (also at a rejected row) drops
@@ -114,52 +120,104 @@ fn pipeline(
         let (to_filter, filter_input) = sync_channel::<Buffers>(2);
         let (to_finish, finish_input) = sync_channel::<Buffers>(2);
         scope.spawn(move || {
-            // Buffers the other thread never touches: the filters read and write only these,
+            // Buffers the other thread never touches: the filter reads and writes only these,
             // and one bulk copy each way moves the rows between the cores. Reading and writing
             // the shared buffers row by row (their cache lines owned by the other core) made
-            // the filters ~50 % slower.
+            // the filter ~50 % slower.
             let mut measured_here = vec![MeasuredSample::EMPTY; CHUNK];
             let mut filtered_here = vec![FilteredSample::EMPTY; CHUNK];
             for (measured, mut filtered) in filter_input {
                 let n = measured.len();
                 measured_here[..n].copy_from_slice(&measured);
-                compass.filter_batch(&measured_here[..n], &mut filtered_here[..n]);
+                filter.filter_batch(&measured_here[..n], &mut filtered_here[..n]);
                 filtered.copy_from_slice(&filtered_here[..n]);
                 if to_finish.send((measured, filtered)).is_err() {
                     break; // the batch stopped at a rejected row
                 }
             }
         });
-        // This thread's own buffer for the same reason.
-        let mut measured_here = vec![MeasuredSample::EMPTY; CHUNK];
-        let mut measure =
-            |k: usize, mut measured: Vec<MeasuredSample>, mut filtered: Vec<FilteredSample>| {
-                let rows = rows(k);
-                measured.resize(rows.len(), MeasuredSample::EMPTY);
-                filtered.resize(rows.len(), FilteredSample::EMPTY);
-                let here = &mut measured_here[..rows.len()];
-                settings.measure_batch(&acc[rows.clone()], &mag[rows], here);
-                measured.copy_from_slice(here);
-                // The filter thread only stops when this one does.
-                let _ = to_filter.send((measured, filtered));
-            };
-        for k in 0..chunks.min(2) {
-            measure(k, Vec::with_capacity(CHUNK), Vec::with_capacity(CHUNK));
+        // This thread's own copies of the chunks in flight (for the tilt filter), for the
+        // same reason.
+        let mut measured_here = [(); 3].map(|_| vec![MeasuredSample::EMPTY; CHUNK]);
+        let mut filtered_here = vec![FilteredSample::EMPTY; CHUNK];
+        let (mut acc_f32, mut mag_f32) = (Vec::with_capacity(CHUNK), Vec::with_capacity(CHUNK));
+        let mut measure = |k: usize,
+                           here: &mut [MeasuredSample],
+                           mut measured: Vec<MeasuredSample>,
+                           mut filtered: Vec<FilteredSample>| {
+            let rows = chunks[k].clone();
+            let here = &mut here[..rows.len()];
+            to_f32(&acc[rows.clone()], &mut acc_f32);
+            to_f32(&mag[rows], &mut mag_f32);
+            settings.measure_batch(&acc_f32, &mag_f32, here);
+            measured.clear();
+            measured.extend_from_slice(here);
+            filtered.resize(here.len(), FilteredSample::EMPTY);
+            // The filter thread only stops when this one does.
+            let _ = to_filter.send((measured, filtered));
+        };
+        for (k, here) in measured_here
+            .iter_mut()
+            .enumerate()
+            .take(chunks.len().min(2))
+        {
+            measure(
+                k,
+                here,
+                Vec::with_capacity(CHUNK),
+                Vec::with_capacity(CHUNK),
+            );
         }
         let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK];
-        for k in 0..chunks {
+        for (k, rows) in chunks.iter().enumerate() {
             let Ok((measured, filtered)) = finish_input.recv() else {
                 break; // unreachable: the filter thread sends every chunk it was given
             };
-            let results = &mut results[..filtered.len()];
-            settings.finish_batch(&filtered, results);
-            if k + 2 < chunks {
-                measure(k + 2, measured, filtered);
+            let n = rows.len();
+            filtered_here[..n].copy_from_slice(&filtered);
+            if k + 2 < chunks.len() {
+                measure(k + 2, &mut measured_here[(k + 2) % 3], measured, filtered);
             }
-            take(k * CHUNK, results)?;
+            let results = &mut results[..n];
+            finish.finish_batch(&measured_here[k % 3][..n], &filtered_here[..n], results);
+            take(rows.start, results)?;
         }
         Ok(())
     })
+}
+
+/// The pipeline's chunks of `n` rows: [`CHUNK`] rows each, but short ones first and last, so
+/// that the filter thread starts soon and this one has little left when it ends.
+fn chunk_rows(n: usize) -> Vec<std::ops::Range<usize>> {
+    const SHORT: usize = CHUNK / 4;
+    let mut chunks = Vec::with_capacity(n / CHUNK + 4);
+    let mut start = 0;
+    for size in [SHORT, 2 * SHORT]
+        .into_iter()
+        .chain(std::iter::repeat(CHUNK))
+    {
+        if start >= n {
+            break;
+        }
+        let end = (start + size).min(n);
+        chunks.push(start..end);
+        start = end;
+    }
+    if let Some(last) = chunks.pop() {
+        if last.len() > SHORT {
+            chunks.push(last.start..last.end - SHORT);
+            chunks.push(last.end - SHORT..last.end);
+        } else {
+            chunks.push(last);
+        }
+    }
+    chunks
+}
+
+/// The rows as f32 vectors, into `out` (cleared first).
+fn to_f32(rows: &[[f64; 3]], out: &mut Vec<glam::Vec3>) {
+    out.clear();
+    out.extend(rows.iter().map(vec3));
 }
 
 fn describe(err: SampleError) -> String {
@@ -244,18 +302,19 @@ impl PyECompass {
         skip_invalid: bool,
         details: bool,
     ) -> PyResult<Py<PyAny>> {
-        let (acc, single_acc) = vec3_rows(acc, "acc")?;
-        let (mag, single_mag) = vec3_rows(mag, "mag")?;
+        // Read in place; each chunk is converted to f32 as the batch reaches it.
+        let (acc, mag) = (rows::<3>(acc, "acc")?, rows::<3>(mag, "mag")?);
+        let single = acc.single && mag.single;
+        let (acc, mag) = (acc.as_rows(), mag.as_rows());
         same_length(acc.len(), mag.len(), "acc and mag")?;
         let compass = &mut self.inner;
-        let single = single_acc && single_mag;
         let row_error =
             |(i, msg): (usize, String)| PyValueError::new_err(format!("row {i}: {msg}"));
         if !details {
             // Only the quaternions: written straight into the buffer numpy will own.
             let mut quats = Vec::with_capacity(4 * acc.len());
             py.detach(|| {
-                run(compass, &acc, &mag, skip_invalid, |o, _| {
+                run(compass, acc, mag, skip_invalid, |o, _| {
                     quats.extend(o.quaternion_wxyz().map(f64::from))
                 })
             })
@@ -265,7 +324,7 @@ impl PyECompass {
         let mut outputs = Vec::with_capacity(acc.len());
         let mut rejected = Vec::with_capacity(acc.len());
         py.detach(|| {
-            run(compass, &acc, &mag, skip_invalid, |o, r| {
+            run(compass, acc, mag, skip_invalid, |o, r| {
                 outputs.push(*o);
                 rejected.push(r);
             })
