@@ -1780,10 +1780,10 @@ impl ECompassSettings {
     ///
     /// Four samples at a time in SIMD lanes where the platform has them (the same values as
     /// one by one).
-    pub fn measure_batch(
+    pub fn measure_batch<V: BatchVector>(
         &self,
-        acc: &[Vec3],
-        mag: &[Vec3],
+        acc: &[V],
+        mag: &[V],
         measured: &mut [MeasuredSample],
     ) -> usize {
         let n = acc.len().min(mag.len()).min(measured.len());
@@ -1800,9 +1800,38 @@ impl ECompassSettings {
             .zip(&acc[four..n])
             .zip(&mag[four..n])
         {
-            *m = MeasuredSample(Measurement::new(self, *a, *b));
+            *m = MeasuredSample(Measurement::new(self, a.to_vec3(), b.to_vec3()));
         }
         n
+    }
+}
+
+/// A 3-vector row as [`ECompassSettings::measure_batch`] reads it: `glam::Vec3`, `[f32; 3]`,
+/// or `[f64; 3]` (rounded to f32 as it is read, e.g. straight from a numpy buffer: no converted
+/// copy of the input).
+pub trait BatchVector: Copy {
+    /// The vector in f32.
+    fn to_vec3(self) -> Vec3;
+}
+
+impl BatchVector for Vec3 {
+    #[inline(always)]
+    fn to_vec3(self) -> Vec3 {
+        self
+    }
+}
+
+impl BatchVector for [f32; 3] {
+    #[inline(always)]
+    fn to_vec3(self) -> Vec3 {
+        Vec3::from_array(self)
+    }
+}
+
+impl BatchVector for [f64; 3] {
+    #[inline(always)]
+    fn to_vec3(self) -> Vec3 {
+        Vec3::new(self[0] as f32, self[1] as f32, self[2] as f32)
     }
 }
 
@@ -1892,9 +1921,22 @@ fn compose4(out: [&mut ECompassOutput; 4], frame: Frame) {
 /// any check, or whose arctangent needs `libm::atan2f` (zero or infinite arguments), is done
 /// again by `Measurement::new`, so that errors and special cases are exactly its own.
 #[inline(always)]
-fn measure4(settings: &ECompassSettings, acc: &[Vec3], mag: &[Vec3], out: &mut [MeasuredSample]) {
+fn measure4<V: BatchVector>(
+    settings: &ECompassSettings,
+    acc: &[V],
+    mag: &[V],
+    out: &mut [MeasuredSample],
+) {
     use glam::Vec4;
-    let lanes = |v: &[Vec3], f: fn(&Vec3) -> f32| Vec4::new(f(&v[0]), f(&v[1]), f(&v[2]), f(&v[3]));
+    // (Each lane converts the one component it reads.)
+    let lanes = |v: &[V], f: fn(Vec3) -> f32| {
+        Vec4::new(
+            f(v[0].to_vec3()),
+            f(v[1].to_vec3()),
+            f(v[2].to_vec3()),
+            f(v[3].to_vec3()),
+        )
+    };
     let (ax, ay, az) = (
         lanes(acc, |v| v.x),
         lanes(acc, |v| v.y),
@@ -1979,7 +2021,7 @@ fn measure4(settings: &ECompassSettings, acc: &[Vec3], mag: &[Vec3], out: &mut [
                 strength_term: strength_term[i],
             })
         } else {
-            Measurement::new(settings, acc[i], mag[i])
+            Measurement::new(settings, acc[i].to_vec3(), mag[i].to_vec3())
         };
     }
 }

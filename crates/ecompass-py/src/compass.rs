@@ -140,16 +140,14 @@ fn pipeline(
         // same reason.
         let mut measured_here = [(); 3].map(|_| vec![MeasuredSample::EMPTY; CHUNK]);
         let mut filtered_here = vec![FilteredSample::EMPTY; CHUNK];
-        let (mut acc_f32, mut mag_f32) = (Vec::with_capacity(CHUNK), Vec::with_capacity(CHUNK));
-        let mut measure = |k: usize,
+        let measure = |k: usize,
                            here: &mut [MeasuredSample],
                            mut measured: Vec<MeasuredSample>,
                            mut filtered: Vec<FilteredSample>| {
             let rows = chunks[k].clone();
             let here = &mut here[..rows.len()];
-            to_f32(&acc[rows.clone()], &mut acc_f32);
-            to_f32(&mag[rows], &mut mag_f32);
-            settings.measure_batch(&acc_f32, &mag_f32, here);
+            // Straight from the numpy rows (f64, rounded as they are read).
+            settings.measure_batch(&acc[rows.clone()], &mag[rows], here);
             measured.clear();
             measured.extend_from_slice(here);
             filtered.resize(here.len(), FilteredSample::EMPTY);
