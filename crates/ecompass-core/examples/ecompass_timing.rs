@@ -6,14 +6,17 @@
 //!
 //! `SAMPLES.f32` holds little-endian f32 rows `gyr_xyz (rad/s), acc_xyz (m/s²), mag_xyz (µT)`
 //! in the ENU/FLU body frame (as for the `broad` example); `RATE` is the sample rate in Hz
-//! (default 2000/7, BROAD's). Prints ns per sample of `update` in a loop and of `update_batch`;
+//! (default 2000/7, BROAD's). Prints ns per sample of `update` in a loop, of `update_batch`, and
+//! of each of the batch stages (`ECompass::stages`);
 //! `--out` writes every output as f32 rows
 //! `w x y z heading roll pitch heading_sigma turn_rate disturbed accelerating` so that two
 //! builds can be compared bit for bit.
 #[path = "support/dump.rs"]
 mod dump;
 use ecompass_core::conventions::Frame;
-use ecompass_core::ecompass::{ECompass, ECompassOutput, ECompassSettings};
+use ecompass_core::ecompass::{
+    ECompass, ECompassOutput, ECompassSettings, FilteredSample, MeasuredSample,
+};
 use ecompass_core::tilt::SampleError;
 use glam::Vec3;
 use std::hint::black_box;
@@ -66,6 +69,7 @@ fn main() {
         rows.len(),
         best * 1e9 / rows.len() as f64
     );
+    stage_times(settings, &acc, &mag);
     if let Some(out_path) = out_path {
         let mut compass = ECompass::new(settings);
         let mut out = Vec::new();
@@ -87,6 +91,55 @@ fn main() {
         assert_eq!(again, batch);
         println!("update_batch == update loop on all rows");
     }
+}
+
+/// The three batch stages one after another over the whole dump (2 048 rows per call, as the
+/// Python pipeline does), each timed on its own: what each of the pipeline's two threads costs.
+fn stage_times(settings: ECompassSettings, acc: &[Vec3], mag: &[Vec3]) {
+    const CHUNK: usize = 2048;
+    let n = acc.len();
+    let mut best = [f64::INFINITY; 3];
+    for _ in 0..5 {
+        let mut compass = ECompass::new(settings);
+        let (mut filter, mut finish) = compass.stages();
+        let mut measured = vec![MeasuredSample::EMPTY; n];
+        let mut filtered = vec![FilteredSample::EMPTY; n];
+        let mut results = vec![Err(SampleError::FieldAlongGravity); n];
+        let start = Instant::now();
+        for ((a, m), out) in acc
+            .chunks(CHUNK)
+            .zip(mag.chunks(CHUNK))
+            .zip(measured.chunks_mut(CHUNK))
+        {
+            filter.settings().measure_batch(a, m, out);
+        }
+        let measure_end = start.elapsed().as_secs_f64();
+        for (m, out) in measured.chunks(CHUNK).zip(filtered.chunks_mut(CHUNK)) {
+            filter.filter_batch(m, out);
+        }
+        let filter_end = start.elapsed().as_secs_f64();
+        for ((m, f), out) in measured
+            .chunks(CHUNK)
+            .zip(filtered.chunks(CHUNK))
+            .zip(results.chunks_mut(CHUNK))
+        {
+            finish.finish_batch(m, f, out);
+        }
+        let finish_end = start.elapsed().as_secs_f64();
+        black_box(&results);
+        for (b, t) in best.iter_mut().zip([
+            measure_end,
+            filter_end - measure_end,
+            finish_end - filter_end,
+        ]) {
+            *b = b.min(t);
+        }
+    }
+    let [measure, filter, finish] = best.map(|t| t * 1e9 / n as f64);
+    println!(
+        "{n} samples: stages measure {measure:.1}, filter {filter:.1}, finish {finish:.1} ns/sample \
+         (best of 5; the Python pipeline runs the filter on a second thread)"
+    );
 }
 
 fn fields(o: &ECompassOutput) -> [f32; 11] {

@@ -858,11 +858,19 @@ impl TiltFilter {
         // Only the part tangent to the sphere is information about the direction.
         let nu = nu - self.down * nu.dot(self.down);
         let k = p / s;
-        // `normalized` (`try_normalize`) on `TiltVector`: the same value.
         let down = self.down + nu * k;
-        let recip = 1.0 / down.length();
-        if recip > 0.0 && recip < f32::INFINITY {
-            self.down = down * recip;
+        let squared = down.length_squared();
+        if (squared - 1.0).abs() <= 1e-4 {
+            // Nearly every step: one Newton step of 1/√x from 1, `(3 − x)/2`, which is within
+            // (3/8)(x − 1)² < 4·10⁻⁹ of it here (below f32's resolution), instead of a square
+            // root and a division.
+            self.down = down * (1.5 - 0.5 * squared);
+        } else {
+            // `normalized` (`try_normalize`) on `TiltVector`.
+            let recip = 1.0 / libm::sqrtf(squared);
+            if recip > 0.0 && recip < f32::INFINITY {
+                self.down = down * recip;
+            }
         }
         self.variance = (1.0 - k) * p;
         self.detector += (nu / libm::sqrtf(s) - self.detector) * self.alpha;
@@ -1333,6 +1341,9 @@ impl ECompass {
     /// assert!(results[7].is_err());
     /// assert_eq!(one_by_one, batched);
     /// ```
+    // Not inlined into callers: its loops get the same code, and so the same speed, in every
+    // program (inlined into a large function, the filter was measured 30 % slower).
+    #[inline(never)]
     pub fn update_batch(
         &mut self,
         acc: &[Vec3],
@@ -1461,6 +1472,9 @@ impl FilterStage<'_> {
     /// Each sample measured by [`ECompassSettings::measure_batch`] in turn through the gates
     /// and the heading filter, its result into `filtered[i]` (a rejected sample changes
     /// nothing). Returns the number of samples processed (the shorter slice's length).
+    // Not inlined into callers: its loops get the same code, and so the same speed, in every
+    // program (inlined into a large function, the filter was measured 30 % slower).
+    #[inline(never)]
     pub fn filter_batch(
         &mut self,
         measured: &[MeasuredSample],
@@ -1522,6 +1536,9 @@ impl FinishStage<'_> {
     /// (`measured[i]` and `filtered[i]`: the same rows in the same order), and `results[i]`
     /// receives what [`ECompass::update`] returns, quaternion and all. Returns the number of
     /// rows processed (the shortest slice's length).
+    // Not inlined into callers: its loops get the same code, and so the same speed, in every
+    // program (inlined into a large function, the filter was measured 30 % slower).
+    #[inline(never)]
     pub fn finish_batch(
         &mut self,
         measured: &[MeasuredSample],
@@ -1780,6 +1797,9 @@ impl ECompassSettings {
     ///
     /// Four samples at a time in SIMD lanes where the platform has them (the same values as
     /// one by one).
+    // Not inlined into callers: its loops get the same code, and so the same speed, in every
+    // program (inlined into a large function, the filter was measured 30 % slower).
+    #[inline(never)]
     pub fn measure_batch<V: BatchVector>(
         &self,
         acc: &[V],
@@ -2480,7 +2500,7 @@ mod tests {
     /// that makes the filter's variance overflow, so that the defensive check rejects samples
     /// inside blocks and the batch must undo and redo them.
     #[test]
-    fn update_batch_is_the_update_loop() {
+    fn update_batch_and_its_stages_are_the_update_loop() {
         use crate::conventions::{EarthField, EulerAngles};
         use std::{vec, vec::Vec};
         let frame = Frame::Enu;
@@ -2511,6 +2531,27 @@ mod tests {
             let mut batched = ECompass::new(settings);
             let mut results = vec![Err(SampleError::FieldAlongGravity); n];
             assert_eq!(batched.update_batch(&acc, &mag, &mut results), n);
+            // The stages as a pipeline would run them, in uneven chunks.
+            let mut staged = ECompass::new(settings);
+            let mut staged_results = vec![Err(SampleError::FieldAlongGravity); n];
+            let (mut filter, mut finish) = staged.stages();
+            let mut start = 0;
+            for len in [7, 33, 64, 1, 95] {
+                let rows = start..start + len;
+                let mut measured = vec![MeasuredSample::EMPTY; len];
+                let mut filtered = vec![FilteredSample::EMPTY; len];
+                filter.settings().measure_batch(
+                    &acc[rows.clone()],
+                    &mag[rows.clone()],
+                    &mut measured,
+                );
+                assert_eq!(filter.filter_batch(&measured, &mut filtered), len);
+                finish.finish_batch(&measured, &filtered, &mut staged_results[rows]);
+                start += len;
+            }
+            assert_eq!(start, n);
+            assert_eq!(staged_results, results, "noise {noise}");
+            assert_eq!(staged, batched, "noise {noise}");
             let mut rejected_by_check = 0;
             for (i, (a, m)) in acc.iter().zip(&mag).enumerate() {
                 let expected = one_by_one.update(*a, *m);

@@ -141,9 +141,9 @@ fn pipeline(
         let mut measured_here = [(); 3].map(|_| vec![MeasuredSample::EMPTY; CHUNK]);
         let mut filtered_here = vec![FilteredSample::EMPTY; CHUNK];
         let measure = |k: usize,
-                           here: &mut [MeasuredSample],
-                           mut measured: Vec<MeasuredSample>,
-                           mut filtered: Vec<FilteredSample>| {
+                       here: &mut [MeasuredSample],
+                       mut measured: Vec<MeasuredSample>,
+                       mut filtered: Vec<FilteredSample>| {
             let rows = chunks[k].clone();
             let here = &mut here[..rows.len()];
             // Straight from the numpy rows (f64, rounded as they are read).
