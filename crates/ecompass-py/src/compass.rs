@@ -23,11 +23,15 @@ const PIPELINE_ROWS: usize = 4 * CHUNK;
 /// otherwise the first rejected row stops the batch and the state is restored to what it was
 /// before the batch.
 ///
-/// A long batch runs the core's three stages as a pipeline: this thread measures the rows
-/// (`ECompassSettings::measure_batch`) and composes the quaternions
-/// (`ECompassSettings::finish_batch`) and hands them to `emit`, while a second thread runs the
-/// filters (`ECompass::filter_batch`), which must see the samples one after another. The
-/// results are those of `update_batch`, bit for bit: the same stages on the same rows.
+/// A long batch (on a machine with two cores or more) runs the core's three stages as a
+/// pipeline ([`pipeline`]): a second thread runs the gates and the heading filter, which must
+/// see the samples one after another, while this one measures the rows and runs the tilt filter
+/// and the quaternions. The results are `update_batch`'s, bit for bit: the same stages on the
+/// same rows in the same order.
+///
+/// The rows are read from the numpy buffers in place with the GIL released, as numpy's own
+/// functions do: another Python thread that writes into the arrays meanwhile gets rows read
+/// before or after its writes.
 fn run(
     compass: &mut Core,
     acc: &[[f64; 3]],
@@ -98,10 +102,11 @@ fn two_cores() -> bool {
     *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get())) >= 2
 }
 
-/// The pipelined form of the loop in [`run`]: the estimator's heading side
-/// (`FilterStage::filter_batch`: the gates and the heading filter) takes chunk `k` on a second
-/// thread while this one measures chunk `k + 2` (`ECompassSettings::measure_batch`) and
-/// finishes chunk `k − 1` (`FinishStage::finish_batch`: the tilt filter and the quaternions).
+/// The pipelined form of the loop in [`run`]: while the estimator's heading side
+/// (`FilterStage::filter_batch`: the gates and the heading filter) takes chunk `k + 1` on a
+/// second thread, this one measures chunk `k + 2` (`ECompassSettings::measure_batch`) and
+/// finishes chunk `k` (`FinishStage::finish_batch`: the tilt filter and the quaternions), then
+/// hands its rows to `take`.
 fn pipeline(
     compass: &mut Core,
     acc: &[[f64; 3]],
@@ -110,15 +115,19 @@ fn pipeline(
 ) -> Result<(), (usize, String)> {
     use std::sync::mpsc::sync_channel;
     let chunks = chunk_rows(acc.len());
+    // The filter thread has less to do than this one (it runs one stage, this one two): it
+    // measures every third chunk itself, which evens the load out.
+    let measured_there = |k: usize| k % 3 == 2;
     let (mut filter, mut finish) = compass.stages();
     let settings = *filter.settings();
     std::thread::scope(|scope| {
         // Two chunks in flight each way: the filter thread always has the next one waiting.
         // The channels live in this closure, so that leaving it (also at a rejected row) drops
         // them before the scope joins the filter thread, which then ends.
-        type Buffers = (Vec<MeasuredSample>, Vec<FilteredSample>);
-        let (to_filter, filter_input) = sync_channel::<Buffers>(2);
-        let (to_finish, finish_input) = sync_channel::<Buffers>(2);
+        type Chunk = (usize, Vec<MeasuredSample>, Vec<FilteredSample>);
+        let (to_filter, filter_input) = sync_channel::<Chunk>(2);
+        let (to_finish, finish_input) = sync_channel::<Chunk>(2);
+        let chunks = &chunks;
         scope.spawn(move || {
             // Buffers the other thread never touches: the filter reads and writes only these,
             // and one bulk copy each way moves the rows between the cores. Reading and writing
@@ -126,12 +135,19 @@ fn pipeline(
             // the filter ~50 % slower.
             let mut measured_here = vec![MeasuredSample::EMPTY; CHUNK];
             let mut filtered_here = vec![FilteredSample::EMPTY; CHUNK];
-            for (measured, mut filtered) in filter_input {
-                let n = measured.len();
-                measured_here[..n].copy_from_slice(&measured);
+            for (k, mut measured, mut filtered) in filter_input {
+                let rows = chunks[k].clone();
+                let n = rows.len();
+                if measured_there(k) {
+                    settings.measure_batch(&acc[rows.clone()], &mag[rows], &mut measured_here[..n]);
+                    measured.clear();
+                    measured.extend_from_slice(&measured_here[..n]);
+                } else {
+                    measured_here[..n].copy_from_slice(&measured);
+                }
                 filter.filter_batch(&measured_here[..n], &mut filtered_here[..n]);
                 filtered.copy_from_slice(&filtered_here[..n]);
-                if to_finish.send((measured, filtered)).is_err() {
+                if to_finish.send((k, measured, filtered)).is_err() {
                     break; // the batch stopped at a rejected row
                 }
             }
@@ -145,14 +161,16 @@ fn pipeline(
                        mut measured: Vec<MeasuredSample>,
                        mut filtered: Vec<FilteredSample>| {
             let rows = chunks[k].clone();
-            let here = &mut here[..rows.len()];
-            // Straight from the numpy rows (f64, rounded as they are read).
-            settings.measure_batch(&acc[rows.clone()], &mag[rows], here);
-            measured.clear();
-            measured.extend_from_slice(here);
-            filtered.resize(here.len(), FilteredSample::EMPTY);
+            filtered.resize(rows.len(), FilteredSample::EMPTY);
+            if !measured_there(k) {
+                let here = &mut here[..rows.len()];
+                // Straight from the numpy rows (f64, rounded as they are read).
+                settings.measure_batch(&acc[rows.clone()], &mag[rows], here);
+                measured.clear();
+                measured.extend_from_slice(here);
+            }
             // The filter thread only stops when this one does.
-            let _ = to_filter.send((measured, filtered));
+            let _ = to_filter.send((k, measured, filtered));
         };
         for (k, here) in measured_here
             .iter_mut()
@@ -168,11 +186,14 @@ fn pipeline(
         }
         let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK];
         for (k, rows) in chunks.iter().enumerate() {
-            let Ok((measured, filtered)) = finish_input.recv() else {
+            let Ok((_, measured, filtered)) = finish_input.recv() else {
                 break; // unreachable: the filter thread sends every chunk it was given
             };
             let n = rows.len();
             filtered_here[..n].copy_from_slice(&filtered);
+            if measured_there(k) {
+                measured_here[k % 3][..n].copy_from_slice(&measured);
+            }
             if k + 2 < chunks.len() {
                 measure(k + 2, &mut measured_here[(k + 2) % 3], measured, filtered);
             }
@@ -290,7 +311,8 @@ impl PyECompass {
     /// Processes `(N, 3)` (or `(3,)`) `acc` and `mag`; returns `(N, 4)` quaternions `[w, x, y, z]`
     /// (or a dict of per-row arrays with `details=True`: `quat`, `heading`, `heading_sigma`,
     /// `roll`, `pitch` in degrees, `magnetic_disturbance`, `accelerating`, `rejected`). The state
-    /// carries over between calls, so a log can be fed in chunks.
+    /// carries over between calls, so a log can be fed in chunks. From 8 192 rows on, and with
+    /// two CPU cores, the work runs on two threads (the same results, bit for bit).
     #[pyo3(signature = (acc, mag, *, skip_invalid=false, details=false))]
     fn update_batch(
         &mut self,
