@@ -37,6 +37,7 @@ fn run(
     acc: &[[f64; 3]],
     mag: &[[f64; 3]],
     skip_invalid: bool,
+    threads: Threads,
     mut emit: impl FnMut(&ECompassOutput, bool),
 ) -> Result<(), (usize, String)> {
     let before = compass.clone();
@@ -72,7 +73,12 @@ fn run(
         }
         Ok(())
     };
-    let outcome = if acc.len() >= PIPELINE_ROWS && two_cores() {
+    let two = match threads {
+        Threads::Automatic => acc.len() >= PIPELINE_ROWS && two_cores(),
+        Threads::One => false,
+        Threads::Two => true,
+    };
+    let outcome = if two {
         pipeline(compass, acc, mag, &mut take)
     } else {
         let rows = CHUNK.min(acc.len());
@@ -94,6 +100,28 @@ fn run(
         *compass = before;
     }
     outcome
+}
+
+/// How many threads `update_batch` may use (its `threads` argument).
+#[derive(Clone, Copy, Debug)]
+enum Threads {
+    /// Two for a long batch on a machine with two cores or more, else one.
+    Automatic,
+    One,
+    Two,
+}
+
+impl Threads {
+    fn parse(threads: Option<i64>) -> PyResult<Self> {
+        match threads {
+            None => Ok(Self::Automatic),
+            Some(1) => Ok(Self::One),
+            Some(2) => Ok(Self::Two),
+            Some(n) => Err(PyValueError::new_err(format!(
+                "threads must be 1 or 2 (or None: two for a long batch on a machine with two cores), got {n}"
+            ))),
+        }
+    }
 }
 
 /// Whether a second thread can run at the same time (asked once).
@@ -311,9 +339,11 @@ impl PyECompass {
     /// Processes `(N, 3)` (or `(3,)`) `acc` and `mag`; returns `(N, 4)` quaternions `[w, x, y, z]`
     /// (or a dict of per-row arrays with `details=True`: `quat`, `heading`, `heading_sigma`,
     /// `roll`, `pitch` in degrees, `magnetic_disturbance`, `accelerating`, `rejected`). The state
-    /// carries over between calls, so a log can be fed in chunks. From 8 192 rows on, and with
-    /// two CPU cores, the work runs on two threads (the same results, bit for bit).
-    #[pyo3(signature = (acc, mag, *, skip_invalid=false, details=false))]
+    /// carries over between calls, so a log can be fed in chunks. `threads`: from 8 192 rows
+    /// on, and with two CPU cores, the work runs on two threads by default (`None`); 1 keeps it
+    /// on the calling thread (e.g. in a pool of worker processes), 2 always uses two. The
+    /// results are the same, bit for bit.
+    #[pyo3(signature = (acc, mag, *, skip_invalid=false, details=false, threads=None))]
     fn update_batch(
         &mut self,
         py: Python<'_>,
@@ -321,7 +351,9 @@ impl PyECompass {
         mag: &Bound<'_, PyAny>,
         skip_invalid: bool,
         details: bool,
+        threads: Option<i64>,
     ) -> PyResult<Py<PyAny>> {
+        let threads = Threads::parse(threads)?;
         // Read in place; each chunk is converted to f32 as the batch reaches it.
         let (acc, mag) = (rows::<3>(acc, "acc")?, rows::<3>(mag, "mag")?);
         let single = acc.single && mag.single;
@@ -334,7 +366,7 @@ impl PyECompass {
             // Only the quaternions: written straight into the buffer numpy will own.
             let mut quats = Vec::with_capacity(4 * acc.len());
             py.detach(|| {
-                run(compass, acc, mag, skip_invalid, |o, _| {
+                run(compass, acc, mag, skip_invalid, threads, |o, _| {
                     quats.extend(o.quaternion_wxyz().map(f64::from))
                 })
             })
@@ -344,7 +376,7 @@ impl PyECompass {
         let mut outputs = Vec::with_capacity(acc.len());
         let mut rejected = Vec::with_capacity(acc.len());
         py.detach(|| {
-            run(compass, acc, mag, skip_invalid, |o, r| {
+            run(compass, acc, mag, skip_invalid, threads, |o, r| {
                 outputs.push(*o);
                 rejected.push(r);
             })

@@ -95,6 +95,22 @@ def test_a_long_batch_on_two_threads_is_the_chunked_batch_bit_for_bit(long_walk)
     assert whole.quat == pieces.quat and whole.heading_sigma == pieces.heading_sigma
     quat = ecompass.ECompass(50.0).update_batch(acc, mag, skip_invalid=True)
     np.testing.assert_array_equal(quat, out["quat"])
+    one = ecompass.ECompass(50.0).update_batch(acc, mag, skip_invalid=True, threads=1)
+    np.testing.assert_array_equal(one, quat)
+
+
+@pytest.mark.parametrize("rows", [0, 1, 100, 600, 3000])
+def test_two_threads_on_a_short_batch_give_the_one_thread_results(long_walk, rows):
+    acc, mag = long_walk["acc"][:rows], long_walk["mag"][:rows]
+    two, one = ecompass.ECompass(50.0), ecompass.ECompass(50.0)
+    np.testing.assert_array_equal(two.update_batch(acc, mag, threads=2), one.update_batch(acc, mag, threads=1))
+    assert two.quat == one.quat
+
+
+@pytest.mark.parametrize("threads, error", [(0, ValueError), (3, ValueError), (-1, ValueError), ("two", TypeError), (1.5, TypeError)])
+def test_threads_must_be_one_or_two(walk, threads, error):
+    with pytest.raises(error, match="threads"):
+        ecompass.ECompass(50.0).update_batch(walk["acc"], walk["mag"], threads=threads)
 
 
 def test_a_bad_row_late_in_a_long_batch_raises_and_loses_nothing(long_walk):

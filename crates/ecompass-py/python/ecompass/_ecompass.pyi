@@ -49,7 +49,13 @@ class ECompass:
         reference_dip: Optional[float] = None,
     ) -> Self: ...
     def update_batch(
-        self, acc: ArrayLike, mag: ArrayLike, *, skip_invalid: bool = False, details: bool = False
+        self,
+        acc: ArrayLike,
+        mag: ArrayLike,
+        *,
+        skip_invalid: bool = False,
+        details: bool = False,
+        threads: Optional[int] = None,
     ) -> Any: ...
     @property
     def quat(self) -> Optional[Tuple[float, float, float, float]]: ...
