@@ -78,9 +78,13 @@
 //!
 //! # Batch use
 //!
-//! [`ECompass::update`] is the whole API; a batch (e.g. the Python bindings'
-//! `update_batch(acc, mag) -> (N, 4)`) is a loop over it with
-//! [`ECompassOutput::quaternion_wxyz`].
+//! [`ECompass::update`] takes one sample. [`ECompass::update_batch`] gives the same results and
+//! state for a whole log, faster: what each sample says on its own (validation and tilt
+//! compensation) is computed four samples at a time, then the filters take the samples in
+//! order. Its stages are public ([`ECompass::stages`]) so that a caller with threads can run
+//! them as a pipeline, as the Python bindings do: the two filters are independent — only the
+//! heading side (the gates, the field-change test and the heading filter) decides whether a
+//! sample is accepted, and the tilt filter takes the accepted samples afterwards.
 //!
 //! ```
 //! use ecompass_core::conventions::{EarthField, EulerAngles, Frame};
