@@ -64,7 +64,7 @@ impl<const W: usize> Rows<'_, W> {
     pub fn as_rows(&self) -> &[[f64; W]] {
         let flat: &[f64] = match &self.gathered {
             Some(gathered) => gathered,
-            // Contiguous: checked when the rows were taken.
+            // In C order: checked when the rows were taken.
             None => self.array.as_slice().unwrap_or_default(),
         };
         flat.as_chunks::<W>().0
@@ -85,10 +85,9 @@ pub fn rows<'py, const W: usize>(obj: &Bound<'py, PyAny>, name: &str) -> PyResul
             )))
         }
     };
-    let gathered = match view.as_slice() {
-        Some(_) => None,
-        None => Some(view.iter().copied().collect::<Vec<f64>>()),
-    };
+    // In place only where numpy's flat buffer is the rows in order (C order: both agree).
+    let in_place = view.as_slice().is_some() && array.as_slice().is_ok();
+    let gathered = (!in_place).then(|| view.iter().copied().collect::<Vec<f64>>());
     Ok(Rows {
         array,
         gathered,

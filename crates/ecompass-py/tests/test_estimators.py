@@ -99,6 +99,24 @@ def test_a_long_batch_on_two_threads_is_the_chunked_batch_bit_for_bit(long_walk)
     np.testing.assert_array_equal(one, quat)
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_any_memory_layout_of_the_input_gives_the_same_result(long_walk, threads):
+    acc, mag = long_walk["acc"][:9000], long_walk["mag"][:9000]
+    expected = ecompass.ECompass(50.0).update_batch(acc, mag, threads=threads)
+    twice_acc, twice_mag = np.repeat(acc, 2, axis=0), np.repeat(mag, 2, axis=0)
+    layouts = {
+        "Fortran order": (np.asfortranarray(acc), np.asfortranarray(mag)),
+        "every second row of a larger array": (twice_acc[::2], twice_mag[::2]),
+        "lists": (acc.tolist(), mag.tolist()),
+    }
+    for name, (a, m) in layouts.items():
+        got = ecompass.ECompass(50.0).update_batch(a, m, threads=threads)
+        np.testing.assert_array_equal(got, expected, err_msg=name)
+    # float32 input: the values the core sees anyway (it rounds every row to f32).
+    a32, m32 = acc.astype(np.float32), mag.astype(np.float32)
+    np.testing.assert_array_equal(ecompass.ECompass(50.0).update_batch(a32, m32, threads=threads), expected)
+
+
 @pytest.mark.parametrize("rows", [0, 1, 100, 600, 3000])
 def test_two_threads_on_a_short_batch_give_the_one_thread_results(long_walk, rows):
     acc, mag = long_walk["acc"][:rows], long_walk["mag"][:rows]
