@@ -427,6 +427,20 @@ fn normalized(v: Vec3) -> Option<Vec3> {
     (recip > 0.0 && recip < f32::INFINITY).then(|| v * recip)
 }
 
+/// `x`, or 0 where |x| < 10⁻³⁰. For the quantities that decay geometrically while the heading
+/// is held (the turn rate, the manoeuvre detector): after a long hold (about 80 s at 285 Hz)
+/// they would reach the subnormal range, where every operation on them costs x86 tens of
+/// cycles (measured: the heading filter 17 % slower on BROAD trial 10). 10⁻³⁰ rad/s or σ is
+/// zero for every purpose here.
+#[inline(always)]
+fn flush_tiny(x: f32) -> f32 {
+    if x.abs() < 1e-30 {
+        0.0
+    } else {
+        x
+    }
+}
+
 /// `x.max(floor)` for a `floor` that is neither NaN nor ±0: the same value (a NaN `x` gives
 /// `floor`, as `max` does; equal non-zero floats have equal bits), as one `maxss` on x86
 /// instead of `max`'s NaN handling (four more instructions).
@@ -576,7 +590,7 @@ impl HeadingFilter {
         };
         // x ← F x, P ← F P Fᵀ + Q.
         let (x0, x1) = (self.x[0], self.x[1]);
-        self.x = Vector2::new(x0 + dt * x1, decay * x1);
+        self.x = Vector2::new(x0 + dt * x1, flush_tiny(decay * x1));
         let p = &self.p;
         let (a00, a01) = (p[(0, 0)] + dt * p[(1, 0)], p[(0, 1)] + dt * p[(1, 1)]);
         let (a10, a11) = (decay * p[(1, 0)], decay * p[(1, 1)]);
@@ -627,7 +641,7 @@ impl HeadingFilter {
             self.detector = detector;
         } else {
             // No information: the detector forgets.
-            self.detector -= alpha * self.detector;
+            self.detector = flush_tiny(self.detector - alpha * self.detector);
         }
         let manoeuvring = if suspect {
             self.manoeuvring
@@ -2152,6 +2166,28 @@ mod tests {
 
     /// The circular innovation makes the heading filter exactly invariant under a rotation of
     /// all measurements: 359° → 1° is handled precisely like 179° → 181°.
+    /// A long hold (no magnetometer: the rate and the detector decay geometrically) ends with
+    /// both exactly zero, not in the subnormal range, where x86 arithmetic is slow (BROAD
+    /// trial 10 holds for two minutes).
+    #[test]
+    fn a_long_hold_decays_the_rate_to_zero_not_to_subnormal_values() {
+        let dt = 1.0 / 285.7;
+        let r = 1e-4;
+        let mut filter = HeadingFilter::new(dt, 1.0, r, [1e-5, 10.0], 1.0, 0.5);
+        // A turn at 0.3 rad/s, then 150 s without measurements.
+        for k in 1..300 {
+            filter.step(Some((wrap_2pi(1.0 + 0.3 * k as f32 * dt), r)), [0.0; 2]);
+        }
+        assert!(filter.x[1] > 0.1 && filter.detector != 0.0);
+        for k in 0..(150.0 / dt) as u32 {
+            filter.step(None, [0.0; 2]);
+            for v in [filter.x[1], filter.detector] {
+                assert!(v == 0.0 || v.is_normal(), "step {k}: {v:e}");
+            }
+        }
+        assert_eq!((filter.x[1], filter.detector), (0.0, 0.0));
+    }
+
     #[test]
     fn heading_filter_is_invariant_under_a_shift_of_180_degrees() {
         let q = [1e-5, 10.0];
