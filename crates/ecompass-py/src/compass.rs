@@ -14,6 +14,9 @@ use pyo3::types::PyDict;
 
 /// Rows per chunk of the core's batch stages (the buffers: ~100 KB each).
 const CHUNK: usize = 2048;
+/// Rows the calling thread finishes and hands on at a time, in the pipeline (its results, ~12 KB,
+/// stay in L1 between the two).
+const PIECE: usize = 256;
 /// Batches of at least this many rows run as a pipeline on two threads (smaller ones are done
 /// before a second thread would have started).
 const PIPELINE_ROWS: usize = 4 * CHUNK;
@@ -212,7 +215,7 @@ fn pipeline(
                 Vec::with_capacity(CHUNK),
             );
         }
-        let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK];
+        let mut results = vec![Err(SampleError::FieldAlongGravity); PIECE];
         for (k, rows) in chunks.iter().enumerate() {
             let Ok((_, measured, filtered)) = finish_input.recv() else {
                 break; // unreachable: the filter thread sends every chunk it was given
@@ -225,9 +228,16 @@ fn pipeline(
             if k + 2 < chunks.len() {
                 measure(k + 2, &mut measured_here[(k + 2) % 3], measured, filtered);
             }
-            let results = &mut results[..n];
-            finish.finish_batch(&measured_here[k % 3][..n], &filtered_here[..n], results);
-            take(rows.start, results)?;
+            // In pieces that stay in L1 between the core writing them and `take` reading them.
+            for (p, (measured, filtered)) in measured_here[k % 3][..n]
+                .chunks(PIECE)
+                .zip(filtered_here[..n].chunks(PIECE))
+                .enumerate()
+            {
+                let results = &mut results[..measured.len()];
+                finish.finish_batch(measured, filtered, results);
+                take(rows.start + p * PIECE, results)?;
+            }
         }
         Ok(())
     })
