@@ -5,6 +5,7 @@ Usage (from the repository root):
 
     pip install numpy vqf imufusion
     python3 scripts/broad_eval.py [--data DIR] [--no-build] [--param key=value ...]
+    python3 scripts/broad_eval.py --only ecompass,ekf   # the gyro-less eCompass too (pip install . first)
 
 For each trial in DIR (default ../shared/data/broad relative to the repository, or
 /work/shared/data/broad) the script decompresses the gzip CSV, runs the Rust example
@@ -97,6 +98,15 @@ def run_vqf(trial):
     return out["quat9D"], dt
 
 
+def run_ecompass(trial):
+    # The gyro-less eCompass (accelerometer + magnetometer only) through the installed Python
+    # package (`pip install .`), default settings, reference field learned at start-up.
+    import ecompass
+    t0 = time.perf_counter()
+    q = ecompass.ECompass(RATE, "ENU").update_batch(trial["acc"], trial["mag"], skip_invalid=True)
+    return q, time.perf_counter() - t0
+
+
 def run_fusion(trial):
     # x-io Fusion (imufusion 1.3.3) at the trial's rate with the settings of Fusion's own
     # examples: ENU, gain 0.5, gyroscope range 2000 °/s (the aktos-t's full scale), acceleration
@@ -139,7 +149,8 @@ def main():
     ap.add_argument("--data", default=None)
     ap.add_argument("--no-build", action="store_true", help="use the already built example")
     ap.add_argument("--param", action="append", default=[], help="override a setting: key=value")
-    ap.add_argument("--only", default="ekf,ukf,vqf,fusion", help="comma list of estimators")
+    ap.add_argument("--only", default="ekf,ukf,vqf,fusion",
+                    help="comma list of estimators (also: ecompass, the gyro-less eCompass, from the installed package)")
     ap.add_argument("--sigma", action="store_true",
                     help="also report how often the EKF/UKF error is within ±2σ (heading, inclination)")
     args = ap.parse_args()
@@ -181,6 +192,8 @@ def main():
                         sigmas.setdefault(f.upper(), []).append(within_2sigma(q, d, trial))
             if "vqf" in only:
                 ests["VQF"] = run_vqf(trial)
+            if "ecompass" in only:
+                ests["ECompass"] = run_ecompass(trial)
             if "fusion" in only:
                 ests["Fusion"] = run_fusion(trial)
             for k, (q, secs) in ests.items():
