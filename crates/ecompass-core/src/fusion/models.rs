@@ -221,6 +221,109 @@ pub(crate) fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
     q.is_finite() && bias.is_finite() && sum.is_finite()
 }
 
+/// What both filters carry, and the part of their `update` around their own predict and
+/// correct: the checks, the first sample's initialisation, the re-initialisation after a lost
+/// attitude, and the undo of a sample that breaks the state.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct FilterState {
+    pub(crate) settings: FusionSettings,
+    pub(crate) q: Quat,
+    pub(crate) bias: Vec3,
+    pub(crate) cov: Covariance,
+    pub(crate) policy: Policy,
+    /// The per-sample constants of `settings`.
+    pub(crate) constants: SampleConstants,
+    pub(crate) initialised: bool,
+    /// `settings.is_valid()`, checked once.
+    pub(crate) valid: bool,
+}
+
+/// What a fused sample may change, kept until [`FilterState::finish`] knows it is finite.
+pub(crate) struct Backup(Quat, Vec3, Covariance, Policy);
+
+impl FilterState {
+    /// A filter that initialises itself from its first sample.
+    pub(crate) fn new(settings: FusionSettings) -> Self {
+        Self {
+            settings,
+            q: Quat::IDENTITY,
+            bias: Vec3::ZERO,
+            cov: initial_covariance(&settings, true),
+            policy: Policy::new(&settings),
+            constants: SampleConstants::new(&settings),
+            initialised: false,
+            valid: settings.is_valid(),
+        }
+    }
+
+    /// Before the filter's predict and correct: `Ok(Some(estimate))` when the sample is used up
+    /// here (the first valid sample initialises the filter; after a lost attitude the next
+    /// still sample re-initialises it), `Ok(None)` when the filter fuses it, an error (state
+    /// unchanged) for a sample that is refused.
+    #[inline(always)]
+    pub(crate) fn begin(
+        &mut self,
+        gyr: Vec3,
+        acc: Vec3,
+        mag: Option<Vec3>,
+    ) -> Result<Option<Estimate>, FusionError> {
+        if !self.valid {
+            return Err(FusionError::InvalidSettings);
+        }
+        check_sample(gyr, acc, mag)?;
+        if !self.initialised {
+            let q = initial_orientation(acc, mag, self.settings.frame)
+                .ok_or(FusionError::CannotInitialise)?;
+            self.q = q;
+            self.bias = Vec3::ZERO;
+            self.cov = initial_covariance(&self.settings, mag.is_some());
+            self.policy.initialise(&self.settings, acc, mag);
+            self.initialised = true;
+            return Ok(Some(self.estimate()));
+        }
+        if self.policy.needs_reinitialisation(acc) {
+            reinitialise(
+                &self.settings,
+                &mut self.policy,
+                &mut self.q,
+                &mut self.cov,
+                acc,
+                mag,
+            );
+            return Ok(Some(self.estimate()));
+        }
+        Ok(None)
+    }
+
+    /// What the filter's predict and correct may change (not the settings).
+    #[inline(always)]
+    pub(crate) fn backup(&self) -> Backup {
+        Backup(self.q, self.bias, self.cov, self.policy.clone())
+    }
+
+    /// After the filter's predict and correct: the estimate, or, if the sample broke the state
+    /// (the last line of defence), the state as it was and [`FusionError::NumericalFailure`].
+    #[inline(always)]
+    pub(crate) fn finish(&mut self, backup: Backup) -> Result<Estimate, FusionError> {
+        if !state_finite(self.q, self.bias, &self.cov) {
+            Backup(self.q, self.bias, self.cov, self.policy) = backup;
+            return Err(FusionError::NumericalFailure);
+        }
+        Ok(self.estimate())
+    }
+
+    /// The public estimate from the state.
+    pub(crate) fn estimate(&self) -> Estimate {
+        estimate(
+            &self.settings,
+            self.q,
+            self.bias,
+            &self.cov,
+            self.policy.flags,
+        )
+    }
+}
+
 /// The covariance right after initialisation.
 pub(crate) fn initial_covariance(settings: &FusionSettings, with_mag: bool) -> Covariance {
     let tilt = settings.initial_tilt_sigma * settings.initial_tilt_sigma;

@@ -22,9 +22,9 @@
 //! assert!(ukf.quaternion().angle_between(q).to_degrees() < 0.5);
 //! ```
 use super::models::{
-    self, apply_correction, condition, exp, heading_residual_to, increment, initial_covariance,
-    initial_orientation, integrate, log, process_noise, symmetrize, tilt_residual, Covariance,
-    Policy, SampleConstants, FULL_MASK, HEADING_MASK, TILT_MASK,
+    self, apply_correction, condition, exp, heading_residual_to, increment, integrate, log,
+    process_noise, symmetrize, tilt_residual, Covariance, FilterState, Policy, FULL_MASK,
+    HEADING_MASK, TILT_MASK,
 };
 use super::{Estimate, FusionError, FusionSettings};
 use crate::conventions::wrap_pi;
@@ -38,16 +38,7 @@ const WEIGHT: f32 = 1.0 / POINTS as f32;
 /// The USQUE-style UKF. See the [module docs](self).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Ukf {
-    settings: FusionSettings,
-    q: Quat,
-    bias: Vec3,
-    cov: Covariance,
-    policy: Policy,
-    /// The per-sample constants of `settings`.
-    constants: SampleConstants,
-    initialised: bool,
-    /// `settings.is_valid()`, checked once.
-    valid: bool,
+    state: FilterState,
 }
 
 /// The error offsets `±√(n·P)` columns of the sigma points.
@@ -76,30 +67,23 @@ impl Ukf {
     /// A filter that initialises itself from its first sample.
     pub fn new(settings: FusionSettings) -> Self {
         Self {
-            settings,
-            q: Quat::IDENTITY,
-            bias: Vec3::ZERO,
-            cov: initial_covariance(&settings, true),
-            policy: Policy::new(&settings),
-            constants: SampleConstants::new(&settings),
-            initialised: false,
-            valid: settings.is_valid(),
+            state: FilterState::new(settings),
         }
     }
 
     /// The settings.
     pub fn settings(&self) -> &FusionSettings {
-        &self.settings
+        &self.state.settings
     }
 
     /// Forgets everything: the next sample initialises the filter again.
     pub fn reset(&mut self) {
-        *self = Self::new(self.settings);
+        *self = Self::new(self.state.settings);
     }
 
     /// Whether the filter has been initialised.
     pub fn is_initialised(&self) -> bool {
-        self.initialised
+        self.state.initialised
     }
 
     /// Fuses one sample; see [`Ekf::update`](super::Ekf::update) for units and errors.
@@ -109,52 +93,26 @@ impl Ukf {
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Result<Estimate, FusionError> {
-        if !self.valid {
-            return Err(FusionError::InvalidSettings);
+        if let Some(estimate) = self.state.begin(gyr, acc, mag)? {
+            return Ok(estimate);
         }
-        models::check_sample(gyr, acc, mag)?;
-        if !self.initialised {
-            let q = initial_orientation(acc, mag, self.settings.frame)
-                .ok_or(FusionError::CannotInitialise)?;
-            self.q = q;
-            self.bias = Vec3::ZERO;
-            self.cov = initial_covariance(&self.settings, mag.is_some());
-            self.policy.initialise(&self.settings, acc, mag);
-            self.initialised = true;
-            return Ok(self.estimate());
-        }
-        let backup = self.clone();
-        if self.policy.needs_reinitialisation(acc) {
-            models::reinitialise(
-                &self.settings,
-                &mut self.policy,
-                &mut self.q,
-                &mut self.cov,
-                acc,
-                mag,
-            );
-            return Ok(self.estimate());
-        }
+        let backup = self.state.backup();
         let increment = self.predict(gyr);
         self.correct(increment, gyr, acc, mag);
-        if !models::state_finite(self.q, self.bias, &self.cov) {
-            *self = backup;
-            return Err(FusionError::NumericalFailure);
-        }
-        Ok(self.estimate())
+        self.state.finish(backup)
     }
 
     fn predict(&mut self, gyr: Vec3) -> Quat {
-        let dt = self.settings.dt();
-        let increment = increment(gyr - self.bias, dt);
-        let centre = (self.q * increment).normalize();
+        let dt = self.state.settings.dt();
+        let increment = increment(gyr - self.state.bias, dt);
+        let centre = (self.state.q * increment).normalize();
         let centre_inv = centre.conjugate();
-        let offsets = sigma_offsets(&self.cov);
+        let offsets = sigma_offsets(&self.state.cov);
         let mut propagated = [Vector6::zeros(); POINTS];
         let mut mean = Vector6::zeros();
         for (d, out) in offsets.iter().zip(propagated.iter_mut()) {
             let (dtheta, db) = split(d);
-            let qi = integrate(exp(dtheta) * self.q, gyr - self.bias - db, dt);
+            let qi = integrate(exp(dtheta) * self.state.q, gyr - self.state.bias - db, dt);
             let e = log(qi * centre_inv);
             *out = Vector6::new(e.x, e.y, e.z, db.x, db.y, db.z);
             mean += *out * WEIGHT;
@@ -164,17 +122,17 @@ impl Ukf {
             let c = d - mean;
             cov += c * c.transpose() * WEIGHT;
         }
-        let (q_angle, q_bias) = process_noise(&self.settings, gyr - self.bias);
+        let (q_angle, q_bias) = process_noise(&self.state.settings, gyr - self.state.bias);
         for i in 0..3 {
             cov[(i, i)] += q_angle;
             cov[(3 + i, 3 + i)] += q_bias;
         }
         symmetrize(&mut cov);
         condition(&mut cov);
-        self.cov = cov;
-        let (q, bias) = apply_correction(centre, self.bias, &mean);
-        self.q = q;
-        self.bias = bias;
+        self.state.cov = cov;
+        let (q, bias) = apply_correction(centre, self.state.bias, &mean);
+        self.state.q = q;
+        self.state.bias = bias;
         increment
     }
 
@@ -189,15 +147,15 @@ impl Ukf {
         wrap: bool,
         accept: impl FnOnce(&mut Policy, &SVector<f32, M>, &SMatrix<f32, M, M>) -> bool,
     ) -> bool {
-        let Some(r0) = residual(self.q, self.bias) else {
+        let Some(r0) = residual(self.state.q, self.state.bias) else {
             return false;
         };
-        let offsets = sigma_offsets(&self.cov);
+        let offsets = sigma_offsets(&self.state.cov);
         let mut h = [SVector::<f32, M>::zeros(); POINTS];
         let mut mean = SVector::<f32, M>::zeros();
         for (d, hi) in offsets.iter().zip(h.iter_mut()) {
             let (dtheta, db) = split(d);
-            let Some(mut ri) = residual(exp(dtheta) * self.q, self.bias + db) else {
+            let Some(mut ri) = residual(exp(dtheta) * self.state.q, self.state.bias + db) else {
                 return false;
             };
             if wrap {
@@ -215,7 +173,7 @@ impl Ukf {
             pxz += d * c.transpose() * WEIGHT;
         }
         let nu = -mean;
-        if !accept(&mut self.policy, &nu, &pzz) {
+        if !accept(&mut self.state.policy, &nu, &pzz) {
             return false;
         }
         let Some(pzz_inv) = pzz.try_inverse() else {
@@ -228,24 +186,24 @@ impl Ukf {
             }
         }
         let kp = k * pxz.transpose();
-        self.cov += -kp - kp.transpose() + k * pzz * k.transpose();
-        symmetrize(&mut self.cov);
-        condition(&mut self.cov);
+        self.state.cov += -kp - kp.transpose() + k * pzz * k.transpose();
+        symmetrize(&mut self.state.cov);
+        condition(&mut self.state.cov);
         let dx = k * nu;
-        let (q, bias) = apply_correction(self.q, self.bias, &dx);
-        self.q = q;
-        self.bias = bias;
+        let (q, bias) = apply_correction(self.state.q, self.state.bias, &dx);
+        self.state.q = q;
+        self.state.bias = bias;
         true
     }
 
     fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
-        let s = self.settings;
-        let tilt_variance = 0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]);
-        let plan = self.policy.plan(
+        let s = self.state.settings;
+        let tilt_variance = 0.5 * (self.state.cov[(0, 0)] + self.state.cov[(1, 1)]);
+        let plan = self.state.policy.plan(
             &s,
-            &self.constants,
-            self.q,
-            self.bias,
+            &self.state.constants,
+            self.state.q,
+            self.state.bias,
             tilt_variance,
             increment,
             gyr,
@@ -253,7 +211,7 @@ impl Ukf {
             mag,
         );
         // At most 1 rad² per axis: beyond it the sigma points wrap around.
-        models::inflate_attitude(&mut self.cov, plan.attitude_inflation, 1.0);
+        models::inflate_attitude(&mut self.state.cov, plan.attitude_inflation, 1.0);
         if let Some(var) = plan.rest {
             self.unscented_update::<3>(
                 var,
@@ -276,7 +234,7 @@ impl Ukf {
             );
         }
         if let (Some(var), Some(m)) = (plan.mag, mag) {
-            let reference = self.policy.heading_reference;
+            let reference = self.state.policy.heading_reference;
             self.unscented_update::<1>(
                 var,
                 HEADING_MASK,
@@ -292,22 +250,16 @@ impl Ukf {
 
     /// The current estimate.
     pub fn estimate(&self) -> Estimate {
-        models::estimate(
-            &self.settings,
-            self.q,
-            self.bias,
-            &self.cov,
-            self.policy.flags,
-        )
+        self.state.estimate()
     }
 
     /// The current orientation (body → earth).
     pub fn quaternion(&self) -> Quat {
-        self.q
+        self.state.q
     }
 
     /// The error covariance `[δθ (rad, earth frame), δb (rad/s)]`.
     pub fn covariance(&self) -> &Covariance {
-        &self.cov
+        &self.state.cov
     }
 }
