@@ -294,39 +294,8 @@ impl MagneticGate {
     ) -> MagneticStatus {
         let s = &self.settings;
         let down_sigma = down_sigma.abs();
-        let dip_tolerance_squared =
-            s.dip_tolerance * s.dip_tolerance + 9.0 * down_sigma * down_sigma;
         // A dip measured against an uncertain "down" says little; learn it only from good ones.
         let dip_usable = 3.0 * down_sigma <= s.dip_tolerance;
-        if let Some(reference) = self.reference {
-            let strength_error = strength - reference.field_strength;
-            let dip_error = dip - reference.dip;
-            // Well within both tolerances (nearly every sample): the deviation below is under
-            // 1/2, so the weight is 1 and nothing is disturbed — decided without its square
-            // root and divisions. The dip bound, 0.249 instead of 1/4 of the squared tolerance,
-            // leaves room for the roundings, so that the full computation agrees exactly.
-            if strength_error.abs() <= 0.5 * s.field_strength_tolerance
-                && dip_error * dip_error <= 0.249 * dip_tolerance_squared
-            {
-                if self.disturbed {
-                    self.agreeing_time += dt;
-                    if self.agreeing_time + 0.5 * dt >= s.recovery_time {
-                        self.disturbed = false;
-                        self.candidate = FieldMean::default();
-                    }
-                }
-                return MagneticStatus {
-                    disturbed: self.disturbed,
-                    weight: if self.disturbed { 0.0 } else { 1.0 },
-                    learning: false,
-                    field_strength: strength,
-                    dip,
-                    field_strength_error: strength_error,
-                    dip_error,
-                };
-            }
-        }
-        let dip_tolerance = libm::sqrtf(dip_tolerance_squared);
 
         let Some(reference) = self.reference else {
             self.learning.add(dt, strength, dip_usable.then_some(dip));
@@ -347,9 +316,24 @@ impl MagneticGate {
 
         let strength_error = strength - reference.field_strength;
         let dip_error = dip - reference.dip;
-        // Normalised deviation: 1 at the tolerance.
-        let deviation = (strength_error.abs() / s.field_strength_tolerance.max(f32::MIN_POSITIVE))
+        let dip_tolerance_squared =
+            s.dip_tolerance * s.dip_tolerance + 9.0 * down_sigma * down_sigma;
+        // Normalised deviation: 1 at the tolerance. Well within both tolerances (nearly every
+        // sample) it is below 1/2, which decides as its value would (not disturbed, weight 1):
+        // it is taken as 0 then, without the square root and the divisions, and the tolerance
+        // is not needed. The dip bound, 0.249 instead of 1/4 of the squared tolerance, leaves
+        // room for the roundings, so that the full computation would agree exactly.
+        let well_within = strength_error.abs() <= 0.5 * s.field_strength_tolerance
+            && dip_error * dip_error <= 0.249 * dip_tolerance_squared;
+        let (deviation, dip_tolerance) = if well_within {
+            (0.0, 0.0)
+        } else {
+            let dip_tolerance = libm::sqrtf(dip_tolerance_squared);
+            let deviation = (strength_error.abs()
+                / s.field_strength_tolerance.max(f32::MIN_POSITIVE))
             .max(dip_error.abs() / dip_tolerance.max(f32::MIN_POSITIVE));
+            (deviation, dip_tolerance)
+        };
 
         if deviation > 1.0 {
             if !self.disturbed {
