@@ -1299,9 +1299,7 @@ impl ECompass {
             {
                 let filtered =
                     Filtered::new(&filters, last.magnetic_disturbance, last.accelerating, 0.0);
-                let mut out = filtered.output(&self.settings, tilt.down());
-                out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
-                self.tilt.last = Some(out);
+                self.tilt.last = Some(filtered.composed(&self.settings, tilt.down()));
             }
         }
     }
@@ -1322,8 +1320,7 @@ impl ECompass {
         let measurement = Measurement::new(&self.settings, acc, mag)?;
         let filtered = self.heading.apply::<true>(&self.settings, &measurement)?;
         let down = self.tilt.step(measurement.down, filtered.tilt_var);
-        let mut out = filtered.output(&self.settings, down);
-        out.orientation = compose_orientation(out.down, out.heading, self.settings.frame);
+        let out = filtered.composed(&self.settings, down);
         self.tilt.last = Some(out);
         Ok(out)
     }
@@ -1331,6 +1328,7 @@ impl ECompass {
     /// [`ECompass::update`] on each pair `(acc[i], mag[i])` in turn, with each result written
     /// to `results[i]`: the same results and the same final state, bit for bit. Rows beyond
     /// the shortest of the three slices are left alone; returns the number of rows processed.
+    /// The rows may be `Vec3`, `[f32; 3]` or `[f64; 3]` ([`BatchVector`]).
     ///
     /// Faster than the loop: it works through blocks of 32 rows in three stages — what each
     /// sample says on its own ([`ECompassSettings::measure_batch`]: validation, the square
@@ -1362,10 +1360,10 @@ impl ECompass {
     // Not inlined into callers: its loops get the same code, and so the same speed, in every
     // program (inlined into a large function, the filter was measured 30 % slower).
     #[inline(never)]
-    pub fn update_batch(
+    pub fn update_batch<V: BatchVector>(
         &mut self,
-        acc: &[Vec3],
-        mag: &[Vec3],
+        acc: &[V],
+        mag: &[V],
         results: &mut [Result<ECompassOutput, SampleError>],
     ) -> usize {
         let n = acc.len().min(mag.len()).min(results.len());
@@ -1726,11 +1724,6 @@ pub struct MeasuredSample(Result<Measurement, SampleError>);
 impl MeasuredSample {
     /// A placeholder to fill a buffer with (a rejected sample).
     pub const EMPTY: Self = Self(Err(SampleError::FieldAlongGravity));
-
-    /// Why the sample was rejected, if it was.
-    pub fn error(&self) -> Option<SampleError> {
-        self.0.err()
-    }
 }
 
 /// One sample's result from the heading side ([`FilterStage::filter_batch`]), which
@@ -1741,11 +1734,6 @@ pub struct FilteredSample(Result<Filtered, SampleError>);
 impl FilteredSample {
     /// A placeholder to fill a buffer with (a rejected sample).
     pub const EMPTY: Self = Self(Err(SampleError::FieldAlongGravity));
-
-    /// Why the sample was rejected, if it was.
-    pub fn error(&self) -> Option<SampleError> {
-        self.0.err()
-    }
 }
 
 /// What the heading side says after a sample: the output's heading part, and the variance
@@ -1786,6 +1774,15 @@ impl Filtered {
     #[inline(always)]
     fn is_finite(&self, declination: f32) -> bool {
         (self.heading + declination).is_finite() && self.variance != f32::INFINITY
+    }
+
+    /// The complete output with the tilt filter's `down` (body frame of the settings): what
+    /// `update` returns. (The batch composes its quaternions four at a time instead.)
+    #[inline(always)]
+    fn composed(&self, settings: &ECompassSettings, down: Vec3) -> ECompassOutput {
+        let mut out = self.output(settings, down);
+        out.orientation = compose_orientation(out.down, out.heading, settings.frame);
+        out
     }
 
     /// The output with the tilt filter's `down` (body frame of the settings), without its

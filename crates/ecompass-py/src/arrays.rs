@@ -109,7 +109,7 @@ fn map_rows<const W: usize, T>(
 /// A row of 3 float64 as an f32 `Vec3` (values beyond the f32 range become infinite; the
 /// estimators reject them with the row).
 #[inline]
-pub fn vec3(r: &[f64; 3]) -> Vec3 {
+fn vec3(r: &[f64; 3]) -> Vec3 {
     Vec3::new(r[0] as f32, r[1] as f32, r[2] as f32)
 }
 

@@ -1,5 +1,5 @@
 //! `ecompass.ECompass`: the accelerometer + magnetometer Kalman filter over whole logs.
-use crate::arrays::{flat_rows_out, frame, rows, same_length, vec3};
+use crate::arrays::{flat_rows_out, frame, rows, same_length};
 use crate::params::{finite, positive};
 use ecompass_core::ecompass::{
     ECompass as Core, ECompassOutput, ECompassSettings, FilteredSample, MeasuredSample,
@@ -84,17 +84,14 @@ fn run(
     let outcome = if two {
         pipeline(compass, acc, mag, &mut take)
     } else {
-        let rows = CHUNK.min(acc.len());
-        let mut results = vec![Err(SampleError::FieldAlongGravity); rows];
-        let (mut acc_f32, mut mag_f32) = (Vec::with_capacity(rows), Vec::with_capacity(rows));
+        let mut results = vec![Err(SampleError::FieldAlongGravity); CHUNK.min(acc.len())];
         acc.chunks(CHUNK)
             .zip(mag.chunks(CHUNK))
             .enumerate()
             .try_for_each(|(c, (acc, mag))| {
                 let results = &mut results[..acc.len()];
-                to_f32(acc, &mut acc_f32);
-                to_f32(mag, &mut mag_f32);
-                compass.update_batch(&acc_f32, &mag_f32, results);
+                // Straight from the numpy rows (f64, rounded as they are read).
+                compass.update_batch(acc, mag, results);
                 take(c * CHUNK, results)
             })
     };
@@ -269,12 +266,6 @@ fn chunk_rows(n: usize) -> Vec<std::ops::Range<usize>> {
         }
     }
     chunks
-}
-
-/// The rows as f32 vectors, into `out` (cleared first).
-fn to_f32(rows: &[[f64; 3]], out: &mut Vec<glam::Vec3>) {
-    out.clear();
-    out.extend(rows.iter().map(vec3));
 }
 
 fn describe(err: SampleError) -> String {
