@@ -115,19 +115,8 @@ impl Ekf {
     }
 
     fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
+        let plan = self.state.plan(increment, gyr, acc, mag);
         let s = &self.state.settings;
-        let tilt_variance = 0.5 * (self.state.cov[(0, 0)] + self.state.cov[(1, 1)]);
-        let plan = self.state.policy.plan(
-            s,
-            &self.state.constants,
-            self.state.q,
-            self.state.bias,
-            tilt_variance,
-            increment,
-            gyr,
-            acc,
-            mag,
-        );
         models::inflate_attitude(&mut self.state.cov, plan.attitude_inflation, f32::INFINITY);
         let mut dx = Vector6::zeros();
         let update =

@@ -295,6 +295,30 @@ impl FilterState {
         Ok(None)
     }
 
+    /// This sample's measurement plan ([`Policy::plan`]) from the state, `increment` being the
+    /// gyro rotation the filter predicted.
+    #[inline(always)]
+    pub(crate) fn plan(
+        &mut self,
+        increment: Quat,
+        gyr: Vec3,
+        acc: Vec3,
+        mag: Option<Vec3>,
+    ) -> Plan {
+        let tilt_variance = 0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]);
+        self.policy.plan(
+            &self.settings,
+            &self.constants,
+            self.q,
+            self.bias,
+            tilt_variance,
+            increment,
+            gyr,
+            acc,
+            mag,
+        )
+    }
+
     /// What the filter's predict and correct may change (not the settings).
     #[inline(always)]
     pub(crate) fn backup(&self) -> Backup {

@@ -198,18 +198,7 @@ impl Ukf {
 
     fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
         let s = self.state.settings;
-        let tilt_variance = 0.5 * (self.state.cov[(0, 0)] + self.state.cov[(1, 1)]);
-        let plan = self.state.policy.plan(
-            &s,
-            &self.state.constants,
-            self.state.q,
-            self.state.bias,
-            tilt_variance,
-            increment,
-            gyr,
-            acc,
-            mag,
-        );
+        let plan = self.state.plan(increment, gyr, acc, mag);
         // At most 1 rad² per axis: beyond it the sigma points wrap around.
         models::inflate_attitude(&mut self.state.cov, plan.attitude_inflation, 1.0);
         if let Some(var) = plan.rest {
