@@ -6,6 +6,7 @@ Usage (from the repository root):
     pip install numpy vqf imufusion
     python3 scripts/broad_eval.py [--data DIR] [--no-build] [--param key=value ...]
     python3 scripts/broad_eval.py --only ecompass,ekf   # the gyro-less eCompass too (pip install . first)
+    python3 scripts/broad_eval.py --ecompass-vs-raw     # the eCompass beside the raw heading, moving and at rest
 
 For each trial in DIR (default ../shared/data/broad relative to the repository, or
 /work/shared/data/broad) the script decompresses the gzip CSV, runs the Rust example
@@ -62,9 +63,12 @@ def qmul(a, b):
     ])
 
 
-def errors(q_est, trial):
+def errors(q_est, trial, rest=False):
+    """Total, heading and inclination RMSE (degrees) over the movement samples (or, with
+    `rest`, over the rest samples, `movement == 0`)."""
     q_ref = trial["quat"]
-    ok = trial["movement"] & np.all(np.isfinite(q_ref), axis=1)
+    phase = ~trial["movement"] if rest else trial["movement"]
+    ok = phase & np.all(np.isfinite(q_ref), axis=1)
     q_ref_inv = q_ref[ok] * np.array([1.0, -1.0, -1.0, -1.0])
     e = qmul(q_est[ok], q_ref_inv)
     e /= np.linalg.norm(e, axis=1, keepdims=True)
@@ -105,6 +109,66 @@ def run_ecompass(trial):
     t0 = time.perf_counter()
     q = ecompass.ECompass(RATE, "ENU").update_batch(trial["acc"], trial["mag"], skip_invalid=True)
     return q, time.perf_counter() - t0
+
+
+def raw_orientation(acc, mag):
+    """The per-sample tilt-compensated orientation (TRIAD: accelerometer up + magnetometer, no
+    filter), body FLU to ENU, as scalar-first quaternions."""
+    up = acc / np.linalg.norm(acc, axis=1, keepdims=True)
+    east = np.cross(mag, up)
+    east /= np.linalg.norm(east, axis=1, keepdims=True)
+    north = np.cross(up, east)
+    r = np.stack([east, north, up], axis=1)  # rows: the earth axes in body coordinates
+    # Shepperd's method, branch by the largest of the trace and the diagonal.
+    q = np.empty((len(r), 4))
+    tr = r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2]
+    cases = np.argmax(np.column_stack([tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]]), axis=1)
+    for c in range(4):
+        m = cases == c
+        rr = r[m]
+        if c == 0:
+            s = 2.0 * np.sqrt(1.0 + tr[m])
+            q[m] = np.column_stack([0.25 * s, (rr[:, 2, 1] - rr[:, 1, 2]) / s,
+                                    (rr[:, 0, 2] - rr[:, 2, 0]) / s, (rr[:, 1, 0] - rr[:, 0, 1]) / s])
+        else:
+            i = c - 1
+            j, k = (i + 1) % 3, (i + 2) % 3
+            s = 2.0 * np.sqrt(1.0 + rr[:, i, i] - rr[:, j, j] - rr[:, k, k])
+            out = np.empty((m.sum(), 4))
+            out[:, 0] = (rr[:, k, j] - rr[:, j, k]) / s
+            out[:, 1 + i] = 0.25 * s
+            out[:, 1 + j] = (rr[:, j, i] + rr[:, i, j]) / s
+            out[:, 1 + k] = (rr[:, k, i] + rr[:, i, k]) / s
+            q[m] = out
+    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
+
+
+def ecompass_table(data_dir):
+    """The eCompass (defaults, causal from the first sample) beside the raw heading on every
+    trial in `data_dir`: per trial, the heading RMSE in movement and at rest, both (degrees)."""
+    rows = []
+    for name in sorted(f for f in os.listdir(data_dir) if f.endswith(".csv.gz")):
+        trial = load(os.path.join(data_dir, name))
+        q, _ = run_ecompass(trial)
+        raw = raw_orientation(trial["acc"], trial["mag"])
+        rows.append({
+            "trial": name.split(".")[0],
+            "moving": errors(q, trial)[1], "raw_moving": errors(raw, trial)[1],
+            "rest": errors(q, trial, rest=True)[1], "raw_rest": errors(raw, trial, rest=True)[1],
+        })
+    return rows
+
+
+def print_ecompass_table(rows):
+    print(f"{'trial':34s} {'moving':>8s} {'raw':>8s} {'ratio':>6s} {'rest':>7s} {'raw':>7s} {'ratio':>6s}")
+    for r in rows:
+        print(f"{r['trial']:34s} {r['moving']:8.2f} {r['raw_moving']:8.2f} {r['moving'] / r['raw_moving']:6.3f}"
+              f" {r['rest']:7.2f} {r['raw_rest']:7.2f} {r['rest'] / r['raw_rest']:6.3f}")
+    mean = lambda k: float(np.mean([r[k] for r in rows]))
+    median = float(np.median([r["moving"] / r["raw_moving"] for r in rows]))
+    print(f"{'mean':34s} {mean('moving'):8.2f} {mean('raw_moving'):8.2f} {mean('moving') / mean('raw_moving'):6.3f}"
+          f" {mean('rest'):7.2f} {mean('raw_rest'):7.2f} {mean('rest') / mean('raw_rest'):6.3f}"
+          f"   (per-trial median ratio, moving: {median:.3f})")
 
 
 def run_fusion(trial):
@@ -153,8 +217,13 @@ def main():
                     help="comma list of estimators (also: ecompass, the gyro-less eCompass, from the installed package)")
     ap.add_argument("--sigma", action="store_true",
                     help="also report how often the EKF/UKF error is within ±2σ (heading, inclination)")
+    ap.add_argument("--ecompass-vs-raw", action="store_true",
+                    help="only the eCompass beside the raw heading, movement and rest (issue 14's table)")
     args = ap.parse_args()
     data_dir = args.data or find_data()
+    if args.ecompass_vs_raw:
+        print_ecompass_table(ecompass_table(data_dir))
+        return
     only = args.only.split(",")
     trials = sorted(f for f in os.listdir(data_dir) if f.endswith(".csv.gz"))
 

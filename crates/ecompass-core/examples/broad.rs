@@ -11,6 +11,7 @@
 #[path = "support/dump.rs"]
 mod dump;
 use ecompass_core::conventions::Frame;
+use ecompass_core::ecompass::{ECompass, ECompassSettings};
 use ecompass_core::fusion::{Ekf, FusionSettings, Ukf};
 use std::time::Instant;
 
@@ -82,12 +83,48 @@ fn main() {
     let mut diags = vec![[0.0f32; 8]; rows.len()];
     let mut ekf = Ekf::new(settings);
     let mut ukf = Ukf::new(settings);
+    let mut cs = ECompassSettings::new(rate, Frame::Enu);
+    for (k, v) in std::env::var("EC_PARAMS")
+        .unwrap_or_default()
+        .split(',')
+        .filter_map(|kv| kv.split_once('='))
+    {
+        let v: f32 = v.parse().expect("EC_PARAMS: name=number");
+        let t = &mut cs.tuning;
+        match k {
+            "tilt_rate" => t.tilt_rate = v,
+            "tilt_rate_time" => t.tilt_rate_time = v,
+            "turn_rate" => t.turn_rate = v,
+            "turn_rate_time" => t.turn_rate_time = v,
+            "rest_rate_noise" => t.rest_rate_noise = v,
+            "linear_acceleration_allowance" => t.linear_acceleration_allowance = v,
+            "sideways_acceleration_ratio" => t.sideways_acceleration_ratio = v,
+            "field_direction_residual" => t.field_direction_residual = v,
+            "manoeuvre_threshold" => t.manoeuvre_threshold = v,
+            "manoeuvre_hold" => t.manoeuvre_hold = v,
+            "rest_rate" => t.rest_rate = v,
+            "onset_samples" => t.onset_samples = v as usize,
+            "tolerance_spreads" => t.tolerance_spreads = v,
+            "rejection_gain" => t.rejection_gain = v,
+            "recovery_time" => t.recovery_time = v,
+            "spread_time" => t.spread_time = v,
+            other => panic!("EC_PARAMS: unknown tuning field {other}"),
+        }
+    }
+    let mut compass = ECompass::new(cs);
     let start = Instant::now();
     for ((row, q_out), d_out) in rows.iter().zip(quats.iter_mut()).zip(diags.iter_mut()) {
         let [gyr, acc, mag] = *row;
         let result = match filter.as_str() {
             "ekf" => ekf.update(gyr, acc, Some(mag)),
             "ukf" => ukf.update(gyr, acc, Some(mag)),
+            "ecompass" => {
+                if let Ok(e) = compass.update(acc, mag) {
+                    let [w, x, y, z] = e.quaternion_wxyz();
+                    *q_out = [w, x, y, z];
+                }
+                continue;
+            }
             other => panic!("unknown filter {other}"),
         };
         // A rejected sample keeps the previous orientation (the state is unchanged).

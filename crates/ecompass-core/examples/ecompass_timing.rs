@@ -101,7 +101,7 @@ fn stage_times(settings: ECompassSettings, acc: &[Vec3], mag: &[Vec3]) {
     let mut best = [f64::INFINITY; 3];
     for _ in 0..5 {
         let mut compass = ECompass::new(settings);
-        let (mut filter, mut finish) = compass.stages();
+        let (mut filter, finish) = compass.stages();
         let mut measured = vec![MeasuredSample::EMPTY; n];
         let mut filtered = vec![FilteredSample::EMPTY; n];
         let mut results = vec![Err(SampleError::FieldAlongGravity); n];

@@ -54,63 +54,6 @@ pub(crate) fn asin(s: f32) -> f32 {
     atan2(s, libm::sqrtf((1.0 - s) * (1.0 + s)))
 }
 
-/// π/2 in three parts for [`sin_cos`]: 1.5703125 (8 bits, so that `k · P1` is exact), then
-/// the rest.
-const P1: f32 = 1.570_312_5;
-const P2: f32 = 4.837_513e-4;
-const P3: f32 = 7.549_79e-8;
-
-/// `(sin x, cos x)` for the half heading, `x` in `[0, π]`: reduction to `|r| ≤ π/4` by
-/// the nearest multiple of π/2 (in three parts, Cody–Waite, so that `r` is exact to ~10⁻¹⁰)
-/// and the minimax polynomials of Cephes' `sinf`/`cosf` (degree 7 and 8), all in f32. Within
-/// 6·10⁻⁸ (1 ulp of values in [½, 1)) of `libm::sincosf`, checked in a unit test; exact at 0. libm's
-/// version evaluates its kernels in f64, which a Cortex-M4F emulates in software: about 1200
-/// instructions per call there, a quarter of an `ECompass::update`. Other arguments go to
-/// `libm::sincosf`.
-#[inline]
-pub(crate) fn sin_cos(x: f32) -> (f32, f32) {
-    use core::f32::consts::{FRAC_2_PI, PI};
-    if !(0.0..=PI).contains(&x) {
-        return libm::sincosf(x);
-    }
-    // k ∈ {0, 1, 2}: the nearest multiple of π/2.
-    let k = (x * FRAC_2_PI + 0.5) as u32;
-    let kf = k as f32;
-    let r = ((x - kf * P1) - kf * P2) - kf * P3;
-    let z = r * r;
-    let sin = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
-    let cos = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
-    match k {
-        0 => (sin, cos),
-        1 => (cos, -sin),
-        _ => (-sin, -cos),
-    }
-}
-
-/// [`sin_cos`] on four lanes (`glam::Vec4`: SSE2 on x86-64), the same operations lane for
-/// lane, hence the same values; with the lanes in `[0, π]` as bits (bit i: lane i; the others
-/// need `libm::sincosf`).
-#[inline(always)]
-pub(crate) fn sin_cos4(x: glam::Vec4) -> (glam::Vec4, glam::Vec4, u32) {
-    use core::f32::consts::{FRAC_2_PI, PI};
-    use glam::Vec4;
-    let ok = (x.cmpge(Vec4::ZERO) & x.cmple(Vec4::splat(PI))).bitmask();
-    // `as u32` of a number in [0.5, 2.5] is its floor.
-    let kf = (x * FRAC_2_PI + Vec4::splat(0.5)).floor();
-    let r = ((x - kf * P1) - kf * P2) - kf * P3;
-    let z = r * r;
-    let c = Vec4::splat;
-    let sin = ((c(-1.951_529_6e-4) * z + c(8.332_161e-3)) * z - c(1.666_665_5e-1)) * z * r + r;
-    let cos = ((c(2.443_315_7e-5) * z - c(1.388_731_6e-3)) * z + c(4.166_664_6e-2)) * z * z
-        - c(0.5) * z
-        + Vec4::ONE;
-    let one = kf.cmpeq(Vec4::ONE);
-    let two = kf.cmpgt(Vec4::ONE);
-    let s = Vec4::select(two, -sin, Vec4::select(one, cos, sin));
-    let co = Vec4::select(two, -cos, Vec4::select(one, -sin, cos));
-    (s, co, ok)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -159,27 +102,5 @@ mod tests {
             worst = worst.max((asin(s) - libm::asinf(s)).abs());
         }
         assert!(worst <= 5e-7, "{worst}");
-    }
-
-    #[test]
-    fn fast_sin_cos_matches_libm() {
-        let (mut worst, mut worst_norm) = (0.0f32, 0.0f32);
-        let n = 1_000_000;
-        for k in 0..=n {
-            let x = PI * k as f32 / n as f32;
-            let (s, c) = sin_cos(x);
-            let (es, ec) = libm::sincosf(x);
-            worst = worst.max((s - es).abs()).max((c - ec).abs());
-            worst_norm = worst_norm.max((s * s + c * c - 1.0).abs());
-        }
-        assert!(worst <= 6e-8, "{worst}");
-        assert!(worst_norm <= 2.4e-7, "{worst_norm}");
-        assert_eq!(sin_cos(0.0), (0.0, 1.0));
-        // Outside [0, π] (never for the half heading) it is libm's.
-        for x in [-1.0, 4.0, 100.0, f32::NAN] {
-            let (s, c) = sin_cos(x);
-            let (es, ec) = libm::sincosf(x);
-            assert!(s.to_bits() == es.to_bits() && c.to_bits() == ec.to_bits());
-        }
     }
 }

@@ -79,7 +79,7 @@ impl core::error::Error for SampleError {}
 
 /// Checks one sample of a sensor and returns its unit vector.
 /// [`unit`] and the length of `v`: the same unit vector as `try_normalize` (`v · (1/|v|)`).
-fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> {
+pub(crate) fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> {
     if !v.is_finite() {
         return Err(SampleError::NotFinite(sensor));
     }

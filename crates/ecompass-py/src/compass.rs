@@ -2,13 +2,14 @@
 use crate::arrays::{flat_rows_out, frame, rows, same_length};
 use crate::params::{finite, positive};
 use ecompass_core::ecompass::{
-    ECompass as Core, ECompassOutput, ECompassSettings, FilteredSample, MeasuredSample,
+    ECompass as Core, ECompassOutput, ECompassSettings, FilteredSample, MeasuredSample, Tuning,
+    MAX_ONSET_SAMPLES,
 };
 use ecompass_core::gating::MagneticReference;
 use ecompass_core::tilt::SampleError;
 use numpy::ndarray::Array1;
 use numpy::IntoPyArray;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -146,7 +147,7 @@ fn pipeline(
     // The filter thread has less to do than this one (it runs one stage, this one two): it
     // measures every third chunk itself, which evens the load out.
     let measured_there = |k: usize| k % 3 == 2;
-    let (mut filter, mut finish) = compass.stages();
+    let (mut filter, finish) = compass.stages();
     let settings = *filter.settings();
     std::thread::scope(|scope| {
         // Two chunks in flight each way: the filter thread always has the next one waiting.
@@ -275,6 +276,97 @@ fn describe(err: SampleError) -> String {
 /// Tilt-compensated eCompass with a Kalman filter on heading and turn rate, a tilt filter and
 /// magnetic / acceleration disturbance gating. Inputs: calibrated `acc` (m/s², specific force)
 /// and `mag` (µT) in the body frame of `frame`.
+/// The core's `Tuning` from keyword arguments: every field by its name, in its SI unit; an
+/// unknown name is a `TypeError` (as for any unknown keyword), a bad value a `ValueError`.
+fn tuning_of(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Tuning> {
+    let mut t = Tuning::default();
+    let Some(kwargs) = kwargs else {
+        return Ok(t);
+    };
+    for (key, value) in kwargs.iter() {
+        let name: String = key.extract()?;
+        if name == "onset_samples" {
+            let n: i64 = value.extract()?;
+            if !(0..=MAX_ONSET_SAMPLES as i64).contains(&n) {
+                return Err(PyValueError::new_err(format!(
+                    "onset_samples must be within 0..={MAX_ONSET_SAMPLES}, got {n}"
+                )));
+            }
+            t.onset_samples = n as usize;
+            continue;
+        }
+        let value: f64 = value.extract()?;
+        let non_negative = |v: f64| {
+            let f = finite(&name, v)?;
+            if f < 0.0 {
+                return Err(PyValueError::new_err(format!(
+                    "{name} must not be negative, got {v}"
+                )));
+            }
+            Ok(f)
+        };
+        let field = match name.as_str() {
+            "gravity" => &mut t.gravity,
+            "tilt_rate" => &mut t.tilt_rate,
+            "tilt_rate_time" => &mut t.tilt_rate_time,
+            "turn_rate" => &mut t.turn_rate,
+            "turn_rate_time" => &mut t.turn_rate_time,
+            "rest_rate_noise" => &mut t.rest_rate_noise,
+            "acceleration_level_time" => &mut t.acceleration_level_time,
+            "acceleration_tolerance" => &mut t.acceleration_tolerance,
+            "manoeuvre_time" => &mut t.manoeuvre_time,
+            "manoeuvre_threshold" => &mut t.manoeuvre_threshold,
+            "rest_rate" => &mut t.rest_rate,
+            "rate_time" => &mut t.rate_time,
+            "spread_time" => &mut t.spread_time,
+            "tolerance_spreads" => &mut t.tolerance_spreads,
+            "linear_acceleration_allowance" => {
+                t.linear_acceleration_allowance = non_negative(value)?;
+                continue;
+            }
+            "sideways_acceleration_ratio" => {
+                t.sideways_acceleration_ratio = non_negative(value)?;
+                continue;
+            }
+            "field_direction_residual" => {
+                t.field_direction_residual = non_negative(value)?;
+                continue;
+            }
+            "manoeuvre_hold" => {
+                t.manoeuvre_hold = non_negative(value)?;
+                continue;
+            }
+            "onset_rate" => {
+                t.onset_rate = non_negative(value)?;
+                continue;
+            }
+            "learning_time" => {
+                t.learning_time = non_negative(value)?;
+                continue;
+            }
+            "spread_floor" => {
+                t.spread_floor = non_negative(value)?;
+                continue;
+            }
+            "rejection_gain" => {
+                t.rejection_gain = non_negative(value)?;
+                continue;
+            }
+            "recovery_time" => {
+                t.recovery_time = non_negative(value)?;
+                continue;
+            }
+            _ => {
+                return Err(PyTypeError::new_err(format!(
+                    "ECompass() got an unexpected keyword argument '{name}'"
+                )))
+            }
+        };
+        *field = positive(&name, value)?;
+    }
+    Ok(t)
+}
+
 #[pyclass(name = "ECompass", module = "ecompass")]
 pub struct PyECompass {
     inner: Core,
@@ -282,15 +374,15 @@ pub struct PyECompass {
 
 #[pymethods]
 impl PyECompass {
-    /// `sample_rate` in Hz; noises as 1σ per axis; `expected_angular_rate` in rad/s;
-    /// `declination` in degrees (east positive) makes headings and quaternions true-north;
-    /// `reference_field_strength` (µT) with `reference_dip` (degrees) give the undisturbed field
-    /// (e.g. from `magnetic_field`) instead of learning it at start-up.
+    /// `sample_rate` in Hz; noises as 1σ per axis (µT, m/s²); `declination` in degrees (east
+    /// positive) makes headings and quaternions true-north; `reference_field_strength` (µT)
+    /// with `reference_dip` (degrees) give the undisturbed field (e.g. from `magnetic_field`)
+    /// instead of learning it at start-up. Every field of the core's `Tuning` is a further
+    /// keyword, in its SI unit (see the stubs for the list and the defaults).
     #[new]
     #[pyo3(signature = (
         sample_rate, frame="NED", *, magnetometer_noise=0.5, accelerometer_noise=0.05,
-        expected_angular_rate=std::f64::consts::FRAC_PI_2, turn_onset_time=0.25, declination=0.0,
-        reference_field_strength=None, reference_dip=None,
+        declination=0.0, reference_field_strength=None, reference_dip=None, **tuning,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -298,11 +390,10 @@ impl PyECompass {
         frame: &str,
         magnetometer_noise: f64,
         accelerometer_noise: f64,
-        expected_angular_rate: f64,
-        turn_onset_time: f64,
         declination: f64,
         reference_field_strength: Option<f64>,
         reference_dip: Option<f64>,
+        tuning: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let magnetic_reference = match (reference_field_strength, reference_dip) {
             (None, None) => None,
@@ -326,8 +417,7 @@ impl PyECompass {
         let settings = ECompassSettings {
             magnetometer_noise: positive("magnetometer_noise", magnetometer_noise)?,
             accelerometer_noise: positive("accelerometer_noise", accelerometer_noise)?,
-            expected_angular_rate: positive("expected_angular_rate", expected_angular_rate)?,
-            turn_onset_time: positive("turn_onset_time", turn_onset_time)?,
+            tuning: tuning_of(tuning)?,
             declination: finite("declination", declination)?.to_radians(),
             magnetic_reference,
             ..ECompassSettings::new(positive("sample_rate", sample_rate)?, frame_of(frame)?)

@@ -1,0 +1,165 @@
+//! The attitude filter: an error-state Kalman filter of the orientation and its rate in the
+//! earth frame (ENU inside), measured by the accelerometer's and the magnetometer's directions.
+//! See the [module documentation](super) for the model.
+use super::covariance::{AxisModel, Covariance};
+use super::measurement::{Measurement, Variances};
+use glam::{Quat, Vec3};
+
+/// Rate model of the horizontal axes (tilting) and of the vertical axis (turning).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct RateModels {
+    pub horizontal: AxisModel,
+    pub vertical: AxisModel,
+}
+
+/// The direction of the reference field in the earth frame: `(0, cos, sin)` of its elevation
+/// (negative where the field points down).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct FieldDirection {
+    pub cos_elevation: f32,
+    pub sin_elevation: f32,
+}
+
+/// The innovations of one sample divided by their predicted σ (≈ N(0, 1) while the model fits).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(super) struct Innovations {
+    /// Tilt about east and north (accelerometer), and about east (the field's elevation).
+    pub tilt: [f32; 3],
+    /// Heading: the field's east component not explained by the tilt the accelerometer saw.
+    pub heading: f32,
+}
+
+/// Orientation (body FLU → ENU), earth-frame rate and the error covariance, which splits into
+/// two independent blocks: the east axis `[θₑ, ωₑ]` and the north and up axes
+/// `[θₙ, θᵤ, ωₙ, ωᵤ]` (the field, pointing north and down, couples only these two).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Attitude {
+    pub orientation: Quat,
+    /// rad/s, ENU.
+    pub rate: Vec3,
+    east: Covariance<2>,
+    north_up: Covariance<4>,
+}
+
+/// `exp(v)` of a rotation vector as a unit quaternion, to second order (`|v|` is one sample's
+/// rotation or correction, where the error is below `|v|³/12`).
+#[inline]
+fn small_rotation(v: Vec3) -> Quat {
+    let h = v * 0.5;
+    Quat::from_xyzw(h.x, h.y, h.z, 1.0) * (1.0 / libm::sqrtf(1.0 + h.length_squared()))
+}
+
+impl Attitude {
+    /// At `orientation` with zero rate; angle variance `angle_var` (rad²) on each axis and rate
+    /// variances `horizontal_rate_var`, `vertical_rate_var` (rad²/s²).
+    pub fn new(
+        orientation: Quat,
+        angle_var: f32,
+        horizontal_rate_var: f32,
+        vertical_rate_var: f32,
+    ) -> Self {
+        Self {
+            orientation,
+            rate: Vec3::ZERO,
+            east: Covariance::diagonal([angle_var, horizontal_rate_var]),
+            north_up: Covariance::diagonal([
+                angle_var,
+                angle_var,
+                horizontal_rate_var,
+                vertical_rate_var,
+            ]),
+        }
+    }
+
+    /// Heading variance, rad².
+    #[inline]
+    pub fn heading_variance(&self) -> f32 {
+        self.north_up.p[1][1]
+    }
+
+    /// Variance of the tilt, summed over both horizontal axes, rad².
+    #[inline]
+    pub fn tilt_variance(&self) -> f32 {
+        self.east.p[0][0] + self.north_up.p[0][0]
+    }
+
+    /// The earth's up axis in body coordinates.
+    #[inline]
+    pub fn up_in_body(&self) -> Vec3 {
+        self.orientation.inverse() * Vec3::Z
+    }
+
+    /// Adds `var` (rad²/s²) to the uncertainty of the horizontal and/or vertical rates.
+    pub fn widen_rates(&mut self, horizontal: Option<f32>, vertical: Option<f32>) {
+        if let Some(v) = horizontal {
+            self.east.p[1][1] += v;
+            self.north_up.p[2][2] += v;
+        }
+        if let Some(v) = vertical {
+            self.north_up.p[3][3] += v;
+        }
+    }
+
+    /// One sample: predict over `dt` s, then correct with the sample's gravity and field
+    /// directions (`field_extra`: rad² added to the field's variance for a suspect field).
+    /// Returns the normalised innovations, or `None` if an update was ill-conditioned (the
+    /// caller then discards this attitude).
+    #[inline]
+    pub fn step(
+        &mut self,
+        dt: f32,
+        models: &RateModels,
+        m: &Measurement,
+        var: Variances,
+        field_extra: f32,
+        field: FieldDirection,
+    ) -> Option<Innovations> {
+        let (h, v) = (models.horizontal, models.vertical);
+        self.orientation = (small_rotation(self.rate * dt) * self.orientation).normalize();
+        self.rate *= Vec3::new(h.decay, h.decay, v.decay);
+        self.east.predict(dt, &[h]);
+        self.north_up.predict(dt, &[h, v]);
+
+        // Predicted earth-frame directions: a small error δθ shows as δθ × (true direction).
+        let acc = self.orientation * m.acc;
+        let mag = self.orientation * m.mag;
+        let (c, s) = (field.cos_elevation, field.sin_elevation);
+        let mut east_x = [0.0; 2];
+        let mut north_up_x = [0.0; 4];
+        let r_acc = var.gravity;
+        let s1 = self.east.update(&mut east_x, &[-1.0, 0.0], acc.y, r_acc)?;
+        let s2 = self
+            .north_up
+            .update(&mut north_up_x, &[1.0, 0.0, 0.0, 0.0], acc.x, r_acc)?;
+        let r_mag = var.field + field_extra;
+        // The field's component perpendicular to it in the north–up plane reads the tilt about
+        // east; its east component reads heading and tilt about north together.
+        let elevation_residual = -s * mag.y + c * mag.z;
+        let s3 = self
+            .east
+            .update(&mut east_x, &[1.0, 0.0], elevation_residual, r_mag)?;
+        let heading_residual = mag.x - s * acc.x;
+        let heading_var = self.north_up.p[1][1] * c * c + r_mag + s * s * r_acc;
+        self.north_up
+            .update(&mut north_up_x, &[s, -c, 0.0, 0.0], mag.x, r_mag)?;
+
+        let angle = Vec3::new(east_x[0], north_up_x[0], north_up_x[1]);
+        self.orientation = (small_rotation(-angle) * self.orientation).normalize();
+        self.rate -= Vec3::new(east_x[1], north_up_x[2], north_up_x[3]);
+        let inv_sqrt = |v: f32| 1.0 / libm::sqrtf(v);
+        let innovations = Innovations {
+            tilt: [
+                acc.y * inv_sqrt(s1),
+                acc.x * inv_sqrt(s2),
+                elevation_residual * inv_sqrt(s3),
+            ],
+            heading: heading_residual * inv_sqrt(heading_var),
+        };
+        let finite = self.orientation.is_finite()
+            && self.rate.is_finite()
+            && self.east.is_finite()
+            && self.north_up.is_finite()
+            && innovations.heading.is_finite();
+        finite.then_some(innovations)
+    }
+}

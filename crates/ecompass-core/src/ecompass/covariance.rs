@@ -1,0 +1,135 @@
+//! Kalman arithmetic of one covariance block: `S/2` rotation axes, each an angle error and a
+//! rate error, ordered `[θ₀ … θₙ, ω₀ … ωₙ]`.
+
+/// The rate model of one axis over one sample: `ω ← decay · ω`, driven by white angular
+/// acceleration of power `noise` (rad²/s³).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct AxisModel {
+    pub decay: f32,
+    pub noise: f32,
+}
+
+/// A symmetric `S × S` covariance (rad², rad²/s, rad²/s²).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Covariance<const S: usize> {
+    pub p: [[f32; S]; S],
+}
+
+impl<const S: usize> Covariance<S> {
+    /// A diagonal covariance.
+    pub fn diagonal(d: [f32; S]) -> Self {
+        let mut p = [[0.0; S]; S];
+        for (i, row) in p.iter_mut().enumerate() {
+            row[i] = d[i];
+        }
+        Self { p }
+    }
+
+    /// `P ← F P Fᵀ + Q` for `θ ← θ + dt·ω`, `ω ← decay·ω` on each axis (`models[i]` for axis
+    /// `i`), with the exact white-acceleration `Q` of an integrated rate.
+    #[inline]
+    pub fn predict(&mut self, dt: f32, models: &[AxisModel]) {
+        let axes = S / 2;
+        let p = &mut self.p;
+        for (i, m) in models.iter().enumerate().take(axes) {
+            let r = i + axes;
+            let rate_row = p[r];
+            for (a, b) in p[i].iter_mut().zip(rate_row) {
+                *a += dt * b;
+            }
+            for v in p[r].iter_mut() {
+                *v *= m.decay;
+            }
+            for row in p.iter_mut() {
+                row[i] += dt * row[r];
+                row[r] *= m.decay;
+            }
+            let (dt2, dt3) = (dt * dt * 0.5, dt * dt * dt * (1.0 / 3.0));
+            p[i][i] += m.noise * dt3;
+            p[i][r] += m.noise * dt2;
+            p[r][i] += m.noise * dt2;
+            p[r][r] += m.noise * dt;
+        }
+        self.mirror_upper();
+    }
+
+    /// Copies the upper triangle into the lower, so that rounding never makes `P` asymmetric.
+    #[inline]
+    fn mirror_upper(&mut self) {
+        for i in 1..S {
+            for c in 0..i {
+                self.p[i][c] = self.p[c][i];
+            }
+        }
+    }
+
+    /// The scalar update of the error estimate `x` with measurement `z = h·x + noise` of
+    /// variance `r`. Returns the innovation variance `h P h + r`, or `None` (nothing changed)
+    /// if it is not a positive finite number.
+    #[inline]
+    pub fn update(&mut self, x: &mut [f32; S], h: &[f32; S], z: f32, r: f32) -> Option<f32> {
+        let mut ph = [0.0; S];
+        for (row, out) in self.p.iter().zip(ph.iter_mut()) {
+            *out = row.iter().zip(h).map(|(a, b)| a * b).sum();
+        }
+        let s = h.iter().zip(&ph).map(|(a, b)| a * b).sum::<f32>() + r;
+        if !(s > 0.0 && s < f32::INFINITY) {
+            return None;
+        }
+        let innovation = z - h.iter().zip(x.iter()).map(|(a, b)| a * b).sum::<f32>();
+        let inv = 1.0 / s;
+        for i in 0..S {
+            let k = ph[i] * inv;
+            x[i] += k * innovation;
+            for (pc, phc) in self.p[i][i..].iter_mut().zip(&ph[i..]) {
+                *pc -= k * phc;
+            }
+        }
+        self.mirror_upper();
+        Some(s)
+    }
+
+    /// Whether every entry is finite.
+    pub fn is_finite(&self) -> bool {
+        self.p.iter().flatten().all(|v| v.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn predict_is_f_p_ft_plus_q() {
+        let dt = 0.1;
+        let m = AxisModel {
+            decay: 0.9,
+            noise: 2.0,
+        };
+        let mut c = Covariance::<2>::diagonal([1.0, 4.0]);
+        c.predict(dt, &[m]);
+        // F = [[1, dt], [0, d]]: FPFᵀ = [[1 + 4dt², 4·dt·d], [4·dt·d, 4d²]].
+        let expect = [
+            [
+                1.0 + 4.0 * dt * dt + 2.0 * dt * dt * dt / 3.0,
+                4.0 * dt * 0.9 + dt * dt,
+            ],
+            [4.0 * dt * 0.9 + dt * dt, 4.0 * 0.81 + 2.0 * dt],
+        ];
+        for (got, want) in c.p.iter().flatten().zip(expect.iter().flatten()) {
+            assert!((got - want).abs() < 1e-6, "{:?}", c.p);
+        }
+    }
+
+    #[test]
+    fn update_halves_an_equal_variance_and_rejects_a_bad_one() {
+        let mut c = Covariance::<2>::diagonal([1.0, 1.0]);
+        let mut x = [0.0; 2];
+        assert_eq!(c.update(&mut x, &[1.0, 0.0], 2.0, 1.0), Some(2.0));
+        assert_eq!(x, [1.0, 0.0]);
+        assert_eq!(c.p[0][0], 0.5);
+        let before = c;
+        assert_eq!(c.update(&mut x, &[1.0, 0.0], 2.0, f32::NAN), None);
+        assert_eq!(c, before);
+    }
+}

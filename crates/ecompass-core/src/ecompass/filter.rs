@@ -1,0 +1,198 @@
+//! One sample through the estimator: the disturbance assessment, the attitude filter, the
+//! manoeuvre detector and, at a detected onset, the re-filtering of the last samples. Each step
+//! works on copies and commits only a finite result, so a rejected sample changes nothing.
+use super::attitude::{Attitude, FieldDirection};
+use super::disturbance::{Disturbance, DisturbanceCoefficients};
+use super::history::{Entry, History};
+use super::measurement::{Measurement, NoiseModel};
+use super::motion::{Modes, MotionCoefficients, MotionDetector};
+use super::output::Filtered;
+use super::settings::ECompassSettings;
+use crate::tilt::{SampleError, Sensor};
+use glam::{Mat3, Quat};
+
+/// Every number the filter uses, derived once from the settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Coefficients {
+    dt: f32,
+    noise: NoiseModel,
+    motion: MotionCoefficients,
+    disturbance: DisturbanceCoefficients,
+    /// rad²/s² added to a rate's variance at a detected onset.
+    onset_rate_var: f32,
+    /// Samples re-filtered at an onset (the current one included).
+    onset_samples: usize,
+    /// Initial variances: angle (rad²), horizontal and vertical rate (rad²/s²).
+    initial: [f32; 3],
+}
+
+impl Coefficients {
+    pub fn new(s: &ECompassSettings) -> Self {
+        let t = &s.tuning;
+        Self {
+            dt: 1.0 / s.sample_rate,
+            noise: NoiseModel::new(s),
+            motion: MotionCoefficients::new(s),
+            disturbance: DisturbanceCoefficients::new(s),
+            onset_rate_var: t.onset_rate * t.onset_rate,
+            onset_samples: t.onset_samples,
+            initial: [0.01, t.tilt_rate * t.tilt_rate, t.turn_rate * t.turn_rate],
+        }
+    }
+}
+
+/// The running part, from the first accepted sample on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Running {
+    attitude: Attitude,
+    motion: MotionDetector,
+}
+
+/// The estimator's state.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Filter {
+    running: Option<Running>,
+    disturbance: Disturbance,
+    history: History,
+    last: Option<Filtered>,
+}
+
+/// The orientation (body FLU → ENU) of one sample on its own: the TRIAD construction.
+fn triad(m: &Measurement) -> Option<Quat> {
+    let up = m.acc;
+    let east = m.mag.cross(up).try_normalize()?;
+    let north = up.cross(east);
+    let q = Quat::from_mat3(&Mat3::from_cols(east, north, up).transpose());
+    q.is_finite().then_some(q)
+}
+
+impl Filter {
+    pub fn new(settings: &ECompassSettings) -> Self {
+        Self {
+            running: None,
+            disturbance: Disturbance::new(settings.magnetic_reference),
+            history: History::new(),
+            last: None,
+        }
+    }
+
+    pub fn last(&self) -> Option<Filtered> {
+        self.last
+    }
+
+    pub fn disturbance(&self) -> &Disturbance {
+        &self.disturbance
+    }
+
+    pub fn disturbance_mut(&mut self) -> &mut Disturbance {
+        &mut self.disturbance
+    }
+
+    /// Takes one validated sample. An error (only for values that validation cannot foresee,
+    /// e.g. an ill-conditioned update) leaves the state as it was.
+    #[inline]
+    pub fn step(&mut self, c: &Coefficients, m: &Measurement) -> Result<Filtered, SampleError> {
+        let not_finite = SampleError::NotFinite(Sensor::Magnetometer);
+        let mut running = match self.running {
+            Some(r) => r,
+            None => Running {
+                attitude: Attitude::new(
+                    triad(m).ok_or(not_finite)?,
+                    c.initial[0],
+                    c.initial[1],
+                    c.initial[2],
+                ),
+                motion: MotionDetector::new(&c.motion),
+            },
+        };
+        let mut disturbance = self.disturbance;
+        disturbance.accelerate(&c.disturbance, m.acc_length);
+        let before = running.attitude;
+        let sin_elevation = m.mag.dot(before.up_in_body());
+        let assessment = disturbance.assess(
+            &c.disturbance,
+            &c.noise,
+            m,
+            sin_elevation,
+            before.tilt_variance(),
+        );
+        let reference = disturbance.current_reference().ok_or(not_finite)?;
+        let field = FieldDirection {
+            cos_elevation: reference.cos_elevation(),
+            sin_elevation: reference.sin_elevation,
+        };
+        let entry = Entry {
+            before,
+            measurement: *m,
+            variances: c
+                .noise
+                .variances(m.mag_length, disturbance.acceleration_level),
+            field_extra: assessment.field_extra,
+        };
+        let take = |a: &mut Attitude, e: &Entry, modes: Modes| {
+            let models = modes.models(&c.motion);
+            a.step(
+                c.dt,
+                &models,
+                &e.measurement,
+                e.variances,
+                e.field_extra,
+                field,
+            )
+        };
+        let held = assessment.field_extra > 0.0;
+        let modes = Modes {
+            holding: held,
+            ..running.motion.modes()
+        };
+        let mut innovations = take(&mut running.attitude, &entry, modes).ok_or(not_finite)?;
+        if held {
+            // A field out of tolerance is no evidence of motion: a magnet would read as a turn.
+            innovations.heading = 0.0;
+            innovations.tilt[2] = 0.0;
+        }
+        let onset = running
+            .motion
+            .update(&c.motion, &innovations, running.attitude.rate);
+        // At a detected change (a motion starting, or the field leaving its tolerance) the
+        // last samples are filtered again as they should have been: the detectors lag.
+        let field_onset = assessment.disturbed && !self.disturbance.is_disturbed();
+        if onset.tilting || onset.turning || field_onset {
+            let earlier = c.onset_samples.saturating_sub(1);
+            if let Some(mut entries) = self.history.last(earlier).filter(|_| earlier > 0) {
+                let first = entries.next().ok_or(not_finite)?;
+                let mut attitude = first.before;
+                let widen = |on: bool| on.then_some(c.onset_rate_var);
+                attitude.widen_rates(widen(onset.tilting), widen(onset.turning && !held));
+                let modes = Modes {
+                    holding: held,
+                    ..running.motion.modes()
+                };
+                for e in core::iter::once(first).chain(entries) {
+                    // The field that bent the heading before it left the tolerance is
+                    // trusted as little as the one that did.
+                    let e = Entry {
+                        field_extra: e.field_extra.max(assessment.field_extra),
+                        ..*e
+                    };
+                    take(&mut attitude, &e, modes).ok_or(not_finite)?;
+                }
+                take(&mut attitude, &entry, modes).ok_or(not_finite)?;
+                running.attitude = attitude;
+            }
+        }
+        let out = Filtered::new(
+            &running.attitude,
+            disturbance.is_disturbed(),
+            disturbance.accelerating,
+        );
+        if !out.is_finite() {
+            return Err(not_finite);
+        }
+        self.running = Some(running);
+        self.disturbance = disturbance;
+        self.history.push(entry);
+        self.last = Some(out);
+        Ok(out)
+    }
+}

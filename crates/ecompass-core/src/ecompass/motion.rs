@@ -1,0 +1,151 @@
+//! The manoeuvre detector: is the device being tilted, is it turning?
+//!
+//! Without a gyroscope no single process noise both smooths a compass at rest and follows a
+//! turn, so the attitude filter has two rate models per axis group and this detector chooses
+//! (an adaptive tracker in the manner of Bar-Shalom). While the rest model fits, the
+//! normalised innovations are white and their fading mean stays near 0; a motion the model
+//! does not follow makes them consistently one-signed. A rate estimate that stays above the
+//! rest rate is evidence too. Tilting and turning are detected separately: a heading can keep
+//! still while the device rocks, and the other way round.
+use super::attitude::{Innovations, RateModels};
+use super::covariance::AxisModel;
+use super::settings::ECompassSettings;
+use glam::Vec3;
+
+/// The detector's numbers, derived once from the settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct MotionCoefficients {
+    /// Smoothing factor of the innovations' fading mean, per sample.
+    innovation_alpha: f32,
+    /// Smoothing factor of the rate's low-pass, per sample.
+    rate_alpha: f32,
+    threshold: f32,
+    rest_rate_squared: f32,
+    /// Moving-model hold, s.
+    hold: f32,
+    dt: f32,
+    /// The rate models: at rest and moving, for the horizontal and the vertical axes.
+    rest: AxisModel,
+    tilting: AxisModel,
+    turning: AxisModel,
+    /// The vertical axis while the field is disturbed: the rate decays as in a turn, and
+    /// nothing drives it (a hold).
+    held: AxisModel,
+}
+
+impl MotionCoefficients {
+    pub fn new(s: &ECompassSettings) -> Self {
+        let t = &s.tuning;
+        let dt = 1.0 / s.sample_rate;
+        let smoothing = |tau: f32| dt / (dt + tau);
+        let gauss_markov = |sigma: f32, tau: f32| AxisModel {
+            decay: libm::expf(-dt / tau),
+            noise: 2.0 * sigma * sigma / tau,
+        };
+        Self {
+            innovation_alpha: smoothing(t.manoeuvre_time),
+            rate_alpha: smoothing(t.rate_time),
+            threshold: t.manoeuvre_threshold,
+            rest_rate_squared: t.rest_rate * t.rest_rate,
+            hold: t.manoeuvre_hold,
+            dt,
+            rest: AxisModel {
+                decay: 1.0,
+                noise: t.rest_rate_noise * t.rest_rate_noise,
+            },
+            tilting: gauss_markov(t.tilt_rate, t.tilt_rate_time),
+            turning: gauss_markov(t.turn_rate, t.turn_rate_time),
+            held: AxisModel {
+                decay: libm::expf(-dt / t.turn_rate_time),
+                noise: t.rest_rate_noise * t.rest_rate_noise,
+            },
+        }
+    }
+}
+
+/// Which models are on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) struct Modes {
+    pub tilting: bool,
+    pub turning: bool,
+    /// The field is out of tolerance: the heading is held (overrides `turning`).
+    pub holding: bool,
+}
+
+impl Modes {
+    pub fn models(self, c: &MotionCoefficients) -> RateModels {
+        RateModels {
+            horizontal: if self.tilting { c.tilting } else { c.rest },
+            vertical: if self.holding {
+                c.held
+            } else if self.turning {
+                c.turning
+            } else {
+                c.rest
+            },
+        }
+    }
+}
+
+/// The detector's state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct MotionDetector {
+    /// Fading means of the normalised innovations: tilt (3), heading.
+    tilt_mean: [f32; 3],
+    heading_mean: f32,
+    /// Low-passed earth-frame rate, rad/s.
+    rate: Vec3,
+    /// Seconds the moving models stay on.
+    tilting_for: f32,
+    turning_for: f32,
+}
+
+impl MotionDetector {
+    /// Starts in the moving models: nothing is known about the motion yet.
+    pub fn new(c: &MotionCoefficients) -> Self {
+        Self {
+            tilt_mean: [0.0; 3],
+            heading_mean: 0.0,
+            rate: Vec3::ZERO,
+            tilting_for: c.hold,
+            turning_for: c.hold,
+        }
+    }
+
+    pub fn modes(&self) -> Modes {
+        Modes {
+            tilting: self.tilting_for > 0.0,
+            turning: self.turning_for > 0.0,
+            holding: false,
+        }
+    }
+
+    /// Takes one sample's innovations and the filter's new rate; returns the modes that just
+    /// switched on.
+    #[inline]
+    pub fn update(&mut self, c: &MotionCoefficients, innov: &Innovations, rate: Vec3) -> Modes {
+        let a = c.innovation_alpha;
+        for (mean, v) in self.tilt_mean.iter_mut().zip(innov.tilt) {
+            *mean += a * (v - *mean);
+        }
+        self.heading_mean += a * (innov.heading - self.heading_mean);
+        self.rate += c.rate_alpha * (rate - self.rate);
+        let [t0, t1, t2] = self.tilt_mean;
+        let horizontal_rate_sq = self.rate.x * self.rate.x + self.rate.y * self.rate.y;
+        let tilting = (t0 * t0 + t1 * t1 + t2 * t2) > 3.0 * c.threshold * c.threshold
+            || horizontal_rate_sq > c.rest_rate_squared;
+        let turning = self.heading_mean.abs() > c.threshold
+            || self.rate.z * self.rate.z > c.rest_rate_squared;
+        let before = self.modes();
+        let count =
+            |on: bool, left: &mut f32| *left = if on { c.hold } else { (*left - c.dt).max(0.0) };
+        count(tilting, &mut self.tilting_for);
+        count(turning, &mut self.turning_for);
+        let now = self.modes();
+        Modes {
+            tilting: now.tilting && !before.tilting,
+            turning: now.turning && !before.turning,
+            holding: false,
+        }
+    }
+}
