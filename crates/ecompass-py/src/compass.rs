@@ -28,9 +28,9 @@ const PIPELINE_ROWS: usize = 4 * CHUNK;
 /// before the batch.
 ///
 /// A long batch (on a machine with two cores or more) runs the core's three stages as a
-/// pipeline ([`pipeline`]): a second thread runs the gates and the heading filter, which must
-/// see the samples one after another, while this one measures the rows and runs the tilt filter
-/// and the quaternions. The results are `update_batch`'s, bit for bit: the same stages on the
+/// pipeline ([`pipeline`]): a second thread runs the filter, which must see the samples one
+/// after another, while this one measures the rows and composes the outputs and the
+/// quaternions. The results are `update_batch`'s, bit for bit: the same stages on the
 /// same rows in the same order.
 ///
 /// The rows are read from the numpy buffers in place with the GIL released, as numpy's own
@@ -131,10 +131,10 @@ fn two_cores() -> bool {
     *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get())) >= 2
 }
 
-/// The pipelined form of the loop in [`run`]: while the estimator's heading side
-/// (`FilterStage::filter_batch`: the gates and the heading filter) takes chunk `k + 1` on a
+/// The pipelined form of the loop in [`run`]: while the estimator's filter
+/// (`FilterStage::filter_batch`) takes chunk `k + 1` on a
 /// second thread, this one measures chunk `k + 2` (`ECompassSettings::measure_batch`) and
-/// finishes chunk `k` (`FinishStage::finish_batch`: the tilt filter and the quaternions), then
+/// finishes chunk `k` (`FinishStage::finish_batch`: the outputs and their quaternions), then
 /// hands its rows to `take`.
 fn pipeline(
     compass: &mut Core,
@@ -181,7 +181,7 @@ fn pipeline(
                 }
             }
         });
-        // This thread's own copies of the chunks in flight (for the tilt filter), for the
+        // This thread's own copies of the chunks in flight (for the outputs), for the
         // same reason.
         let mut measured_here = [(); 3].map(|_| vec![MeasuredSample::EMPTY; CHUNK]);
         let mut filtered_here = vec![FilteredSample::EMPTY; CHUNK];
@@ -273,9 +273,6 @@ fn describe(err: SampleError) -> String {
     format!("{err} (pass skip_invalid=True to hold the estimate over such rows)")
 }
 
-/// Tilt-compensated eCompass with a Kalman filter on heading and turn rate, a tilt filter and
-/// magnetic / acceleration disturbance gating. Inputs: calibrated `acc` (m/s², specific force)
-/// and `mag` (µT) in the body frame of `frame`.
 /// The core's `Tuning` from keyword arguments: every field by its name, in its SI unit; an
 /// unknown name is a `TypeError` (as for any unknown keyword), a bad value a `ValueError`.
 fn tuning_of(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Tuning> {
@@ -367,6 +364,9 @@ fn tuning_of(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Tuning> {
     Ok(t)
 }
 
+/// Tilt-compensated eCompass: a Kalman filter of the orientation and its rate from the
+/// accelerometer and magnetometer alone, with learned magnetic-disturbance tolerances.
+/// Inputs: calibrated `acc` (m/s², specific force) and `mag` (µT) in the body frame of `frame`.
 #[pyclass(name = "ECompass", module = "ecompass")]
 pub struct PyECompass {
     inner: Core,
