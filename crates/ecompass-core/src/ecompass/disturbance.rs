@@ -182,7 +182,7 @@ impl Disturbance {
         let dip_dev = sin_elevation - r.sin_elevation;
         let strength_noise = noise.relative_strength_noise(r.strength);
         let dip_noise = strength_noise + noise.dip_variance(self.acceleration_level) + down_var;
-        if self.spread_strength < 0.0 {
+        if self.spread_strength < 0.0 && strength_noise.is_finite() {
             self.spread_strength = strength_noise;
             self.spread_dip = strength_noise;
         }
@@ -198,8 +198,12 @@ impl Disturbance {
                 dev.abs() - libm::sqrtf(tol_sq)
             }
         };
-        let strength_excess = excess(strength_dev, strength_tol_sq);
-        let dip_excess = excess(dip_dev, dip_tol_sq);
+        // Non-finite deviations or tolerances (a reference learned from a vanishing field) and
+        // the excess itself are capped: such a field is simply not trusted, and nothing NaN
+        // enters the state.
+        let cap = |e: f32| if e.is_finite() { e.min(1.0) } else { 1.0 };
+        let strength_excess = cap(excess(strength_dev, strength_tol_sq));
+        let dip_excess = cap(excess(dip_dev, dip_tol_sq));
         let out = strength_excess > 0.0 || dip_excess > 0.0;
         if out {
             self.disturbed = true;
@@ -212,8 +216,13 @@ impl Disturbance {
                 }
             }
             let a = c.spread_alpha;
-            self.spread_strength += a * (strength_dev * strength_dev - self.spread_strength);
-            self.spread_dip += a * (dip_dev * dip_dev - self.spread_dip);
+            let spread_strength =
+                self.spread_strength + a * (strength_dev * strength_dev - self.spread_strength);
+            let spread_dip = self.spread_dip + a * (dip_dev * dip_dev - self.spread_dip);
+            if spread_strength.is_finite() && spread_dip.is_finite() {
+                self.spread_strength = spread_strength;
+                self.spread_dip = spread_dip;
+            }
         }
         Assessment {
             field_extra: c.gain_squared
