@@ -89,26 +89,9 @@ fn main() {
         .split(',')
         .filter_map(|kv| kv.split_once('='))
     {
-        let v: f32 = v.parse().expect("EC_PARAMS: name=number");
-        let t = &mut cs.tuning;
-        match k {
-            "tilt_rate" => t.tilt_rate = v,
-            "tilt_rate_time" => t.tilt_rate_time = v,
-            "turn_rate" => t.turn_rate = v,
-            "turn_rate_time" => t.turn_rate_time = v,
-            "rest_rate_noise" => t.rest_rate_noise = v,
-            "linear_acceleration_allowance" => t.linear_acceleration_allowance = v,
-            "sideways_acceleration_ratio" => t.sideways_acceleration_ratio = v,
-            "field_direction_residual" => t.field_direction_residual = v,
-            "manoeuvre_threshold" => t.manoeuvre_threshold = v,
-            "manoeuvre_hold" => t.manoeuvre_hold = v,
-            "rest_rate" => t.rest_rate = v,
-            "onset_samples" => t.onset_samples = v as usize,
-            "tolerance_spreads" => t.tolerance_spreads = v,
-            "rejection_gain" => t.rejection_gain = v,
-            "recovery_time" => t.recovery_time = v,
-            "spread_time" => t.spread_time = v,
-            other => panic!("EC_PARAMS: unknown tuning field {other}"),
+        let v: f64 = v.parse().expect("EC_PARAMS: name=number");
+        if let Err(e) = cs.tuning.set(k, v) {
+            panic!("EC_PARAMS: {k}={v}: {e}");
         }
     }
     let mut compass = ECompass::new(cs);

@@ -79,7 +79,7 @@ impl core::error::Error for SampleError {}
 
 /// Checks one sample of a sensor and returns its unit vector.
 /// [`unit`] and the length of `v`: the same unit vector as `try_normalize` (`v · (1/|v|)`).
-pub(crate) fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> {
+fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> {
     if !v.is_finite() {
         return Err(SampleError::NotFinite(sensor));
     }
@@ -110,27 +110,47 @@ pub(crate) fn unit(v: Vec3, sensor: Sensor) -> Result<Vec3, SampleError> {
 /// # Errors
 /// See [`SampleError`].
 pub fn earth_axes_in_body(acc: Vec3, mag: Vec3) -> Result<[Vec3; 3], SampleError> {
-    earth_axes_and_lengths(acc, mag).map(|(axes, _, _)| axes)
+    unit_pair(acc, mag).map(|pair| earth_axes_of(&pair))
 }
 
-/// [`earth_axes_in_body`] and the lengths |acc|, |mag| it computed on the way (the eCompass's
-/// gates need them; computing them once saves two square roots per sample).
-pub(crate) fn earth_axes_and_lengths(
-    acc: Vec3,
-    mag: Vec3,
-) -> Result<([Vec3; 3], f32, f32), SampleError> {
-    let (down, acc_length) = unit_and_length(acc, Sensor::Accelerometer)?;
-    let down = -down;
+/// One validated accelerometer + magnetometer pair, as the estimators take it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct UnitPair {
+    /// Unit specific force (points up at rest).
+    pub acc: Vec3,
+    /// |acc|, m/s².
+    pub acc_length: f32,
+    /// Unit field.
+    pub mag: Vec3,
+    /// |mag|, µT.
+    pub mag_length: f32,
+    /// `down × unit field`: east, of length cos(dip).
+    east: Vec3,
+}
+
+/// Validates a pair: finite, non-zero vectors and a field not parallel to gravity.
+pub(crate) fn unit_pair(acc: Vec3, mag: Vec3) -> Result<UnitPair, SampleError> {
+    let (acc, acc_length) = unit_and_length(acc, Sensor::Accelerometer)?;
     let (mag, mag_length) = unit_and_length(mag, Sensor::Magnetometer)?;
-    let east = down.cross(mag);
+    let east = mag.cross(acc);
     // |down × mag| = cos(dip); below ~0.06° from vertical the direction of east is noise.
-    let east = if east.length_squared() > 1e-6 {
-        east.normalize()
-    } else {
+    if east.length_squared() <= 1e-6 {
         return Err(SampleError::FieldAlongGravity);
-    };
-    let north = east.cross(down);
-    Ok(([north, east, down], acc_length, mag_length))
+    }
+    Ok(UnitPair {
+        acc,
+        acc_length,
+        mag,
+        mag_length,
+        east,
+    })
+}
+
+/// [`earth_axes_in_body`] of a validated pair.
+fn earth_axes_of(pair: &UnitPair) -> [Vec3; 3] {
+    let down = -pair.acc;
+    let east = pair.east.normalize();
+    [east.cross(down), east, down]
 }
 
 /// Magnetic heading of the body x axis, radians in `[0, 2π)`, from a specific-force sample `acc`

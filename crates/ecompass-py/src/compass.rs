@@ -3,7 +3,7 @@ use crate::arrays::{flat_rows_out, frame, rows, same_length};
 use crate::params::{finite, positive};
 use ecompass_core::ecompass::{
     ECompass as Core, ECompassOutput, ECompassSettings, FilteredSample, MeasuredSample, Tuning,
-    MAX_ONSET_SAMPLES,
+    TuningError, TUNING_FIELDS,
 };
 use ecompass_core::gating::MagneticReference;
 use ecompass_core::tilt::SampleError;
@@ -277,89 +277,15 @@ fn describe(err: SampleError) -> String {
 /// unknown name is a `TypeError` (as for any unknown keyword), a bad value a `ValueError`.
 fn tuning_of(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Tuning> {
     let mut t = Tuning::default();
-    let Some(kwargs) = kwargs else {
-        return Ok(t);
-    };
-    for (key, value) in kwargs.iter() {
+    for (key, value) in kwargs.into_iter().flat_map(|k| k.iter()) {
         let name: String = key.extract()?;
-        if name == "onset_samples" {
-            let n: i64 = value.extract()?;
-            if !(0..=MAX_ONSET_SAMPLES as i64).contains(&n) {
-                return Err(PyValueError::new_err(format!(
-                    "onset_samples must be within 0..={MAX_ONSET_SAMPLES}, got {n}"
-                )));
-            }
-            t.onset_samples = n as usize;
-            continue;
-        }
-        let value: f64 = value.extract()?;
-        let non_negative = |v: f64| {
-            let f = finite(&name, v)?;
-            if f < 0.0 {
-                return Err(PyValueError::new_err(format!(
-                    "{name} must not be negative, got {v}"
-                )));
-            }
-            Ok(f)
-        };
-        let field = match name.as_str() {
-            "gravity" => &mut t.gravity,
-            "tilt_rate" => &mut t.tilt_rate,
-            "tilt_rate_time" => &mut t.tilt_rate_time,
-            "turn_rate" => &mut t.turn_rate,
-            "turn_rate_time" => &mut t.turn_rate_time,
-            "rest_rate_noise" => &mut t.rest_rate_noise,
-            "acceleration_level_time" => &mut t.acceleration_level_time,
-            "acceleration_tolerance" => &mut t.acceleration_tolerance,
-            "manoeuvre_time" => &mut t.manoeuvre_time,
-            "manoeuvre_threshold" => &mut t.manoeuvre_threshold,
-            "rest_rate" => &mut t.rest_rate,
-            "rate_time" => &mut t.rate_time,
-            "spread_time" => &mut t.spread_time,
-            "tolerance_spreads" => &mut t.tolerance_spreads,
-            "linear_acceleration_allowance" => {
-                t.linear_acceleration_allowance = non_negative(value)?;
-                continue;
-            }
-            "sideways_acceleration_ratio" => {
-                t.sideways_acceleration_ratio = non_negative(value)?;
-                continue;
-            }
-            "field_direction_residual" => {
-                t.field_direction_residual = non_negative(value)?;
-                continue;
-            }
-            "manoeuvre_hold" => {
-                t.manoeuvre_hold = non_negative(value)?;
-                continue;
-            }
-            "onset_rate" => {
-                t.onset_rate = non_negative(value)?;
-                continue;
-            }
-            "learning_time" => {
-                t.learning_time = non_negative(value)?;
-                continue;
-            }
-            "spread_floor" => {
-                t.spread_floor = non_negative(value)?;
-                continue;
-            }
-            "rejection_gain" => {
-                t.rejection_gain = non_negative(value)?;
-                continue;
-            }
-            "recovery_time" => {
-                t.recovery_time = non_negative(value)?;
-                continue;
-            }
-            _ => {
-                return Err(PyTypeError::new_err(format!(
-                    "ECompass() got an unexpected keyword argument '{name}'"
-                )))
-            }
-        };
-        *field = positive(&name, value)?;
+        let number: f64 = value.extract()?;
+        t.set(&name, number).map_err(|e| match e {
+            TuningError::UnknownField => PyTypeError::new_err(format!(
+                "ECompass() got an unexpected keyword argument '{name}'"
+            )),
+            e => PyValueError::new_err(format!("{name} {e}, got {number}")),
+        })?;
     }
     Ok(t)
 }
@@ -542,6 +468,19 @@ impl PyECompass {
     #[getter]
     fn accelerating(&self) -> bool {
         self.inner.output().is_some_and(|o| o.accelerating)
+    }
+
+    /// The tuning in use: every field of the core's `Tuning` by name (the keywords of the
+    /// constructor), in SI units.
+    #[getter]
+    fn tuning<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let t = self.inner.settings().tuning;
+        let out = PyDict::new(py);
+        for f in &TUNING_FIELDS {
+            out.set_item(f.name, f64::from(f.value(&t)))?;
+        }
+        out.set_item("onset_samples", t.onset_samples)?;
+        Ok(out)
     }
 
     /// Forgets the estimate (keeps the settings).

@@ -1,5 +1,7 @@
 """Estimators over whole logs: accuracy against the simulator's truth, chunking, bad input."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -160,6 +162,36 @@ def test_a_bad_row_late_in_a_long_batch_raises_and_loses_nothing(long_walk):
 def test_bad_settings_raise(kwargs, words):
     with pytest.raises(ValueError, match=words):
         ecompass.ECompass(**kwargs)
+
+
+def test_every_tuning_field_is_a_keyword_with_the_stub_s_default():
+    import ast
+    stub = os.path.join(os.path.dirname(ecompass.__file__), "_ecompass.pyi")
+    tree = ast.parse(open(stub).read())
+    (cls,) = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "ECompass"]
+    (new,) = [n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == "__new__"]
+    args = new.args
+    stub_defaults = {a.arg: ast.literal_eval(d) for a, d in zip(args.kwonlyargs, args.kw_defaults)}
+    tuning = ecompass.ECompass(50.0).tuning
+    assert set(tuning) <= set(stub_defaults)
+    for name, value in tuning.items():
+        assert value == pytest.approx(stub_defaults[name], rel=1e-6), name
+    # Each keyword reaches the core, in its unit.
+    for name, value in tuning.items():
+        changed = value + 1
+        assert ecompass.ECompass(50.0, **{name: changed}).tuning[name] == pytest.approx(changed, rel=1e-6)
+
+
+@pytest.mark.parametrize("kwargs, error, words", [
+    ({"tilt_rate": -1.0}, ValueError, "tilt_rate must be positive"),
+    ({"recovery_time": float("nan")}, ValueError, "recovery_time"),
+    ({"onset_samples": 2.5}, ValueError, "onset_samples must be an integer"),
+    ({"tilt_rat": 1.0}, TypeError, "unexpected keyword argument 'tilt_rat'"),
+    ({"tilt_rate": "fast"}, TypeError, "real number"),
+])
+def test_bad_tuning_keywords_raise(kwargs, error, words):
+    with pytest.raises(error, match=words):
+        ecompass.ECompass(50.0, **kwargs)
 
 
 def test_magnetic_field_matches_the_official_wmm2025_test_value():

@@ -12,7 +12,7 @@
 //! accelerometer's, under acceleration) is part of the dip's tolerance: a swinging dip
 //! under acceleration does not read as a magnet.
 use super::measurement::{Measurement, NoiseModel};
-use super::settings::ECompassSettings;
+use super::settings::{smoothing, ECompassSettings};
 use crate::gating::MagneticReference;
 
 /// The tolerance's numbers, derived once from the settings.
@@ -36,13 +36,13 @@ impl DisturbanceCoefficients {
         let dt = 1.0 / s.sample_rate;
         Self {
             learning_samples: ((t.learning_time * s.sample_rate) as u32).max(1),
-            spread_alpha: dt / (dt + t.spread_time),
+            spread_alpha: smoothing(dt, t.spread_time),
             spreads_squared: t.tolerance_spreads * t.tolerance_spreads,
             floor_squared: t.spread_floor * t.spread_floor,
             gain_squared: t.rejection_gain * t.rejection_gain,
             recovery_time: t.recovery_time,
             dt,
-            level_alpha: dt / (dt + t.acceleration_level_time),
+            level_alpha: smoothing(dt, t.acceleration_level_time),
             gravity: t.gravity,
             acceleration_tolerance: t.acceleration_tolerance,
         }
@@ -55,22 +55,24 @@ impl DisturbanceCoefficients {
 pub(super) struct Reference {
     pub strength: f32,
     pub sin_elevation: f32,
+    pub cos_elevation: f32,
 }
 
 impl Reference {
-    pub fn from_public(r: MagneticReference) -> Self {
+    fn new(strength: f32, sin_elevation: f32) -> Self {
         Self {
-            strength: r.field_strength,
-            sin_elevation: -libm::sinf(r.dip),
+            strength,
+            sin_elevation,
+            cos_elevation: libm::sqrtf((1.0 - sin_elevation * sin_elevation).max(0.0)),
         }
+    }
+
+    pub fn from_public(r: MagneticReference) -> Self {
+        Self::new(r.field_strength, -libm::sinf(r.dip))
     }
 
     pub fn to_public(self) -> MagneticReference {
         MagneticReference::new(self.strength, libm::asinf(-self.sin_elevation))
-    }
-
-    pub fn cos_elevation(&self) -> f32 {
-        libm::sqrtf((1.0 - self.sin_elevation * self.sin_elevation).max(0.0))
     }
 }
 
@@ -127,10 +129,7 @@ impl Disturbance {
         self.reference.or_else(|| {
             (self.learned > 0).then(|| {
                 let n = self.learned as f32;
-                Reference {
-                    strength: self.sum_strength / n,
-                    sin_elevation: self.sum_sin_elevation / n,
-                }
+                Reference::new(self.sum_strength / n, self.sum_sin_elevation / n)
             })
         })
     }

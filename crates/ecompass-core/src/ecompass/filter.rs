@@ -8,8 +8,8 @@ use super::measurement::{Measurement, NoiseModel};
 use super::motion::{Modes, MotionCoefficients, MotionDetector};
 use super::output::Filtered;
 use super::settings::ECompassSettings;
-use crate::tilt::{SampleError, Sensor};
-use glam::{Mat3, Quat};
+use crate::conventions::Frame;
+use crate::tilt::{tilt_compensated_orientation, SampleError, Sensor};
 
 /// Every number the filter uses, derived once from the settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -57,15 +57,6 @@ pub(super) struct Filter {
     last: Option<Filtered>,
 }
 
-/// The orientation (body FLU → ENU) of one sample on its own: the TRIAD construction.
-fn triad(m: &Measurement) -> Option<Quat> {
-    let up = m.acc;
-    let east = m.mag.cross(up).try_normalize()?;
-    let north = up.cross(east);
-    let q = Quat::from_mat3(&Mat3::from_cols(east, north, up).transpose());
-    q.is_finite().then_some(q)
-}
-
 impl Filter {
     pub fn new(settings: &ECompassSettings) -> Self {
         Self {
@@ -97,7 +88,8 @@ impl Filter {
             Some(r) => r,
             None => Running {
                 attitude: Attitude::new(
-                    triad(m).ok_or(not_finite)?,
+                    // The sample on its own (TRIAD), body FLU → ENU.
+                    tilt_compensated_orientation(m.acc, m.mag, Frame::Enu)?,
                     c.initial[0],
                     c.initial[1],
                     c.initial[2],
@@ -118,7 +110,7 @@ impl Filter {
         );
         let reference = disturbance.current_reference().ok_or(not_finite)?;
         let field = FieldDirection {
-            cos_elevation: reference.cos_elevation(),
+            cos_elevation: reference.cos_elevation,
             sin_elevation: reference.sin_elevation,
         };
         let entry = Entry {
@@ -141,19 +133,11 @@ impl Filter {
             )
         };
         let held = assessment.field_extra > 0.0;
-        let modes = Modes {
-            holding: held,
-            ..running.motion.modes()
-        };
-        let mut innovations = take(&mut running.attitude, &entry, modes).ok_or(not_finite)?;
-        if held {
-            // A field out of tolerance is no evidence of motion: a magnet would read as a turn.
-            innovations.heading = 0.0;
-            innovations.tilt[2] = 0.0;
-        }
+        let innovations =
+            take(&mut running.attitude, &entry, running.motion.modes(held)).ok_or(not_finite)?;
         let onset = running
             .motion
-            .update(&c.motion, &innovations, running.attitude.rate);
+            .update(&c.motion, &innovations, running.attitude.rate, held);
         // At a detected change (a motion starting, or the field leaving its tolerance) the
         // last samples are filtered again as they should have been: the detectors lag.
         let field_onset = assessment.disturbed && !self.disturbance.is_disturbed();
@@ -164,10 +148,7 @@ impl Filter {
                 let mut attitude = first.before;
                 let widen = |on: bool| on.then_some(c.onset_rate_var);
                 attitude.widen_rates(widen(onset.tilting), widen(onset.turning && !held));
-                let modes = Modes {
-                    holding: held,
-                    ..running.motion.modes()
-                };
+                let modes = running.motion.modes(held);
                 for e in core::iter::once(first).chain(entries) {
                     // The field that bent the heading before it left the tolerance is
                     // trusted as little as the one that did.
@@ -186,9 +167,6 @@ impl Filter {
             disturbance.is_disturbed(),
             disturbance.accelerating,
         );
-        if !out.is_finite() {
-            return Err(not_finite);
-        }
         self.running = Some(running);
         self.disturbance = disturbance;
         self.history.push(entry);

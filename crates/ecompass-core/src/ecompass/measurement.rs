@@ -2,15 +2,13 @@
 //! of those directions (the only place they are computed).
 use super::settings::{ECompassSettings, Tuning};
 use crate::conventions::Frame;
-use crate::tilt::{unit_and_length, SampleError, Sensor};
+use crate::tilt::{unit_pair, SampleError, Sensor};
 use glam::Vec3;
 
 /// Largest accepted |acc|, m/s² (10⁴ g; as the fusion filters).
 const MAX_ACCELERATION: f32 = 1e5;
 /// Largest accepted |mag|, µT.
 const MAX_FIELD: f32 = 1e6;
-/// `|unit acc × unit mag|²` below this (within ~0.06° of vertical) leaves no heading.
-const MIN_HORIZONTAL_FIELD_SQUARED: f32 = 1e-6;
 
 /// A validated sample in the filter's body frame (FLU).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,22 +26,18 @@ pub(super) struct Measurement {
 impl Measurement {
     /// Validates `acc` (m/s²) and `mag` (µT), body frame of `frame`.
     pub fn new(frame: Frame, acc: Vec3, mag: Vec3) -> Result<Self, SampleError> {
-        let (acc_unit, acc_length) = unit_and_length(acc, Sensor::Accelerometer)?;
-        let (mag_unit, mag_length) = unit_and_length(mag, Sensor::Magnetometer)?;
-        if acc_length > MAX_ACCELERATION {
+        let pair = unit_pair(acc, mag)?;
+        if pair.acc_length > MAX_ACCELERATION {
             return Err(SampleError::OutOfRange(Sensor::Accelerometer));
         }
-        if mag_length > MAX_FIELD {
+        if pair.mag_length > MAX_FIELD {
             return Err(SampleError::OutOfRange(Sensor::Magnetometer));
         }
-        if acc_unit.cross(mag_unit).length_squared() <= MIN_HORIZONTAL_FIELD_SQUARED {
-            return Err(SampleError::FieldAlongGravity);
-        }
         Ok(Self {
-            acc: frame.convert_body_vector(acc_unit, Frame::Enu),
-            mag: frame.convert_body_vector(mag_unit, Frame::Enu),
-            acc_length,
-            mag_length,
+            acc: frame.convert_body_vector(pair.acc, Frame::Enu),
+            mag: frame.convert_body_vector(pair.mag, Frame::Enu),
+            acc_length: pair.acc_length,
+            mag_length: pair.mag_length,
         })
     }
 }

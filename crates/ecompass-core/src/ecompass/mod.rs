@@ -88,7 +88,9 @@ mod settings;
 pub use batch::{FilterStage, FilteredSample, FinishStage};
 pub use measurement::{BatchVector, MeasuredSample};
 pub use output::ECompassOutput;
-pub use settings::{ECompassSettings, Tuning, MAX_ONSET_SAMPLES};
+pub use settings::{
+    Bound, ECompassSettings, Tuning, TuningError, TuningField, MAX_ONSET_SAMPLES, TUNING_FIELDS,
+};
 
 use crate::gating::MagneticReference;
 use crate::tilt::SampleError;
@@ -147,14 +149,8 @@ impl ECompass {
     /// its tolerance is learned again. A reference that is not a field (non-positive strength,
     /// dip beyond ±90°) is ignored.
     pub fn set_magnetic_reference(&mut self, reference: MagneticReference) {
-        let valid = ECompassSettings {
-            magnetic_reference: Some(reference),
-            ..self.settings
-        }
-        .repaired()
-        .magnetic_reference;
-        if let Some(r) = valid {
-            self.filter.disturbance_mut().set_reference(r);
+        if settings::is_field(&reference) {
+            self.filter.disturbance_mut().set_reference(reference);
         }
     }
 

@@ -9,7 +9,7 @@
 //! still while the device rocks, and the other way round.
 use super::attitude::{Innovations, RateModels};
 use super::covariance::AxisModel;
-use super::settings::ECompassSettings;
+use super::settings::{smoothing, ECompassSettings};
 use glam::Vec3;
 
 /// The detector's numbers, derived once from the settings.
@@ -37,14 +37,13 @@ impl MotionCoefficients {
     pub fn new(s: &ECompassSettings) -> Self {
         let t = &s.tuning;
         let dt = 1.0 / s.sample_rate;
-        let smoothing = |tau: f32| dt / (dt + tau);
         let gauss_markov = |sigma: f32, tau: f32| AxisModel {
             decay: libm::expf(-dt / tau),
             noise: 2.0 * sigma * sigma / tau,
         };
         Self {
-            innovation_alpha: smoothing(t.manoeuvre_time),
-            rate_alpha: smoothing(t.rate_time),
+            innovation_alpha: smoothing(dt, t.manoeuvre_time),
+            rate_alpha: smoothing(dt, t.rate_time),
             threshold: t.manoeuvre_threshold,
             rest_rate_squared: t.rest_rate * t.rest_rate,
             hold: t.manoeuvre_hold,
@@ -87,6 +86,13 @@ impl Modes {
     }
 }
 
+/// The moving models that have just switched on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) struct Onset {
+    pub tilting: bool,
+    pub turning: bool,
+}
+
 /// The detector's state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct MotionDetector {
@@ -112,23 +118,37 @@ impl MotionDetector {
         }
     }
 
-    pub fn modes(&self) -> Modes {
+    /// The models to use, with `holding` while the field is out of tolerance.
+    pub fn modes(&self, holding: bool) -> Modes {
         Modes {
             tilting: self.tilting_for > 0.0,
             turning: self.turning_for > 0.0,
-            holding: false,
+            holding,
         }
     }
 
-    /// Takes one sample's innovations and the filter's new rate; returns the modes that just
-    /// switched on.
+    /// Takes one sample's innovations and the filter's new rate (`field_suspect`: the field
+    /// was out of tolerance, so its innovations are no evidence of motion — a magnet would
+    /// read as a turn); returns the modes that just switched on.
     #[inline]
-    pub fn update(&mut self, c: &MotionCoefficients, innov: &Innovations, rate: Vec3) -> Modes {
+    pub fn update(
+        &mut self,
+        c: &MotionCoefficients,
+        innov: &Innovations,
+        rate: Vec3,
+        field_suspect: bool,
+    ) -> Onset {
         let a = c.innovation_alpha;
-        for (mean, v) in self.tilt_mean.iter_mut().zip(innov.tilt) {
+        let mut tilt = innov.tilt;
+        let mut heading = innov.heading;
+        if field_suspect {
+            tilt[2] = 0.0;
+            heading = 0.0;
+        }
+        for (mean, v) in self.tilt_mean.iter_mut().zip(tilt) {
             *mean += a * (v - *mean);
         }
-        self.heading_mean += a * (innov.heading - self.heading_mean);
+        self.heading_mean += a * (heading - self.heading_mean);
         self.rate += c.rate_alpha * (rate - self.rate);
         let [t0, t1, t2] = self.tilt_mean;
         let horizontal_rate_sq = self.rate.x * self.rate.x + self.rate.y * self.rate.y;
@@ -136,16 +156,15 @@ impl MotionDetector {
             || horizontal_rate_sq > c.rest_rate_squared;
         let turning = self.heading_mean.abs() > c.threshold
             || self.rate.z * self.rate.z > c.rest_rate_squared;
-        let before = self.modes();
+        let before = self.modes(false);
         let count =
             |on: bool, left: &mut f32| *left = if on { c.hold } else { (*left - c.dt).max(0.0) };
         count(tilting, &mut self.tilting_for);
         count(turning, &mut self.turning_for);
-        let now = self.modes();
-        Modes {
+        let now = self.modes(false);
+        Onset {
             tilting: now.tilting && !before.tilting,
             turning: now.turning && !before.turning,
-            holding: false,
         }
     }
 }

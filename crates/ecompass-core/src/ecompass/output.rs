@@ -90,13 +90,6 @@ impl Filtered {
         }
     }
 
-    pub fn is_finite(&self) -> bool {
-        self.orientation.is_finite()
-            && self.heading.is_finite()
-            && self.heading_variance.is_finite()
-            && self.turn_rate.is_finite()
-    }
-
     /// The output in `frame`, with `declination` (rad) applied as the rotation `rotation`
     /// (about the vertical, ENU).
     #[inline]

@@ -127,8 +127,154 @@ pub struct Tuning {
     pub recovery_time: f32,
 }
 
+/// The per-sample factor of a one-pole low-pass (fading mean) with time constant `tau` s at
+/// sample interval `dt` s.
+pub(super) fn smoothing(dt: f32, tau: f32) -> f32 {
+    dt / (dt + tau)
+}
+
+/// Whether `r` describes a field: a positive finite strength and a dip within ±90°.
+pub(super) fn is_field(r: &MagneticReference) -> bool {
+    r.field_strength.is_finite()
+        && r.field_strength > 0.0
+        && r.dip.is_finite()
+        && r.dip.abs() < core::f32::consts::FRAC_PI_2
+}
+
 /// The longest onset history (samples) the estimator keeps.
 pub const MAX_ONSET_SAMPLES: usize = 16;
+
+/// The values a [`Tuning`] field accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bound {
+    /// Finite and > 0.
+    Positive,
+    /// Finite and ≥ 0.
+    NonNegative,
+}
+
+/// One real-valued [`Tuning`] field by name (for bindings and command lines).
+#[derive(Clone, Copy, Debug)]
+pub struct TuningField {
+    /// The field's name, as in the struct.
+    pub name: &'static str,
+    /// What it accepts.
+    pub bound: Bound,
+    get: fn(&Tuning) -> f32,
+    put: fn(&mut Tuning, f32),
+}
+
+impl TuningField {
+    /// The field's value in `tuning`.
+    pub fn value(&self, tuning: &Tuning) -> f32 {
+        (self.get)(tuning)
+    }
+}
+
+macro_rules! fields {
+    ($($name:ident: $bound:ident),* $(,)?) => {
+        [$(TuningField {
+            name: stringify!($name),
+            bound: Bound::$bound,
+            get: |t| t.$name,
+            put: |t, v| t.$name = v,
+        }),*]
+    };
+}
+
+/// Every real-valued field of [`Tuning`] (all but [`Tuning::onset_samples`]).
+pub const TUNING_FIELDS: [TuningField; 23] = fields![
+    gravity: Positive,
+    tilt_rate: Positive,
+    tilt_rate_time: Positive,
+    turn_rate: Positive,
+    turn_rate_time: Positive,
+    rest_rate_noise: Positive,
+    linear_acceleration_allowance: NonNegative,
+    sideways_acceleration_ratio: NonNegative,
+    acceleration_level_time: Positive,
+    acceleration_tolerance: Positive,
+    field_direction_residual: NonNegative,
+    manoeuvre_time: Positive,
+    manoeuvre_threshold: Positive,
+    manoeuvre_hold: NonNegative,
+    rest_rate: Positive,
+    rate_time: Positive,
+    onset_rate: NonNegative,
+    learning_time: NonNegative,
+    spread_time: Positive,
+    tolerance_spreads: Positive,
+    spread_floor: NonNegative,
+    rejection_gain: NonNegative,
+    recovery_time: NonNegative,
+];
+
+/// Why [`Tuning::set`] refused a value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TuningError {
+    /// No field has this name.
+    UnknownField,
+    /// The value is outside what the field accepts (for `onset_samples`: an integer in
+    /// `0..=MAX_ONSET_SAMPLES`).
+    OutOfRange(Option<Bound>),
+}
+
+impl core::fmt::Display for TuningError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            TuningError::UnknownField => f.write_str("no such tuning field"),
+            TuningError::OutOfRange(Some(Bound::Positive)) => {
+                f.write_str("must be positive and finite")
+            }
+            TuningError::OutOfRange(Some(Bound::NonNegative)) => {
+                f.write_str("must be finite and not negative")
+            }
+            TuningError::OutOfRange(None) => {
+                write!(f, "must be an integer within 0..={MAX_ONSET_SAMPLES}")
+            }
+        }
+    }
+}
+
+impl core::error::Error for TuningError {}
+
+impl Tuning {
+    /// Sets the field `name` to `value`, checked against the field's [`Bound`].
+    ///
+    /// ```
+    /// use ecompass_core::ecompass::{Tuning, TuningError};
+    /// let mut t = Tuning::default();
+    /// t.set("recovery_time", 1.5).unwrap();
+    /// assert_eq!(t.recovery_time, 1.5);
+    /// assert!(t.set("tilt_rate", -1.0).is_err());
+    /// assert_eq!(t.set("no_such", 1.0), Err(TuningError::UnknownField));
+    /// ```
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), TuningError> {
+        if name == "onset_samples" {
+            let n = value as usize;
+            if !((0.0..=MAX_ONSET_SAMPLES as f64).contains(&value) && n as f64 == value) {
+                return Err(TuningError::OutOfRange(None));
+            }
+            self.onset_samples = n;
+            return Ok(());
+        }
+        let field = TUNING_FIELDS
+            .iter()
+            .find(|f| f.name == name)
+            .ok_or(TuningError::UnknownField)?;
+        let v = value as f32;
+        let ok = v.is_finite()
+            && match field.bound {
+                Bound::Positive => v > 0.0,
+                Bound::NonNegative => v >= 0.0,
+            };
+        if !ok {
+            return Err(TuningError::OutOfRange(Some(field.bound)));
+        }
+        (field.put)(self, v);
+        Ok(())
+    }
+}
 
 impl Default for Tuning {
     fn default() -> Self {
@@ -180,49 +326,18 @@ impl ECompassSettings {
                 default
             }
         }
-        let d = Tuning::default();
-        let t = self.tuning;
-        let tuning = Tuning {
-            gravity: positive(t.gravity, d.gravity),
-            tilt_rate: positive(t.tilt_rate, d.tilt_rate),
-            tilt_rate_time: positive(t.tilt_rate_time, d.tilt_rate_time),
-            turn_rate: positive(t.turn_rate, d.turn_rate),
-            turn_rate_time: positive(t.turn_rate_time, d.turn_rate_time),
-            rest_rate_noise: positive(t.rest_rate_noise, d.rest_rate_noise),
-            linear_acceleration_allowance: non_negative(
-                t.linear_acceleration_allowance,
-                d.linear_acceleration_allowance,
-            ),
-            sideways_acceleration_ratio: non_negative(
-                t.sideways_acceleration_ratio,
-                d.sideways_acceleration_ratio,
-            ),
-            acceleration_level_time: positive(t.acceleration_level_time, d.acceleration_level_time),
-            acceleration_tolerance: positive(t.acceleration_tolerance, d.acceleration_tolerance),
-            field_direction_residual: non_negative(
-                t.field_direction_residual,
-                d.field_direction_residual,
-            ),
-            manoeuvre_time: positive(t.manoeuvre_time, d.manoeuvre_time),
-            manoeuvre_threshold: positive(t.manoeuvre_threshold, d.manoeuvre_threshold),
-            manoeuvre_hold: non_negative(t.manoeuvre_hold, d.manoeuvre_hold),
-            rest_rate: positive(t.rest_rate, d.rest_rate),
-            rate_time: positive(t.rate_time, d.rate_time),
-            onset_samples: t.onset_samples.min(MAX_ONSET_SAMPLES),
-            onset_rate: non_negative(t.onset_rate, d.onset_rate),
-            learning_time: non_negative(t.learning_time, d.learning_time),
-            spread_time: positive(t.spread_time, d.spread_time),
-            tolerance_spreads: positive(t.tolerance_spreads, d.tolerance_spreads),
-            spread_floor: non_negative(t.spread_floor, d.spread_floor),
-            rejection_gain: non_negative(t.rejection_gain, d.rejection_gain),
-            recovery_time: non_negative(t.recovery_time, d.recovery_time),
-        };
-        let reference = self.magnetic_reference.filter(|r| {
-            r.field_strength.is_finite()
-                && r.field_strength > 0.0
-                && r.dip.is_finite()
-                && r.dip.abs() < core::f32::consts::FRAC_PI_2
-        });
+        let mut tuning = self.tuning;
+        let defaults = Tuning::default();
+        for field in &TUNING_FIELDS {
+            let (value, default) = (field.value(&tuning), field.value(&defaults));
+            let repaired = match field.bound {
+                Bound::Positive => positive(value, default),
+                Bound::NonNegative => non_negative(value, default),
+            };
+            (field.put)(&mut tuning, repaired);
+        }
+        tuning.onset_samples = tuning.onset_samples.min(MAX_ONSET_SAMPLES);
+        let reference = self.magnetic_reference.filter(is_field);
         Self {
             sample_rate: if self.sample_rate.is_finite() && self.sample_rate > 0.0 {
                 self.sample_rate
@@ -240,5 +355,45 @@ impl ECompassSettings {
             magnetic_reference: reference,
             tuning,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_field_table_names_every_field_once() {
+        // 23 f32 fields and one usize, no padding beyond the usize's alignment.
+        assert_eq!(
+            core::mem::size_of::<Tuning>(),
+            (23 * 4 + core::mem::size_of::<usize>())
+                .next_multiple_of(core::mem::align_of::<usize>())
+        );
+        let mut t = Tuning::default();
+        for (i, f) in TUNING_FIELDS.iter().enumerate() {
+            t.set(f.name, 100.0 + i as f64).unwrap();
+        }
+        for (i, f) in TUNING_FIELDS.iter().enumerate() {
+            assert_eq!(f.value(&t), 100.0 + i as f32, "{}", f.name);
+        }
+        assert_eq!(t.set("onset_samples", 3.0), Ok(()));
+        assert_eq!(t.onset_samples, 3);
+        assert!(t.set("onset_samples", 2.5).is_err());
+        assert!(t.set("onset_samples", 17.0).is_err());
+    }
+
+    #[test]
+    fn repair_restores_defaults_only_where_a_value_is_out_of_bounds() {
+        let mut s = ECompassSettings::default();
+        s.tuning.tilt_rate = -2.0;
+        s.tuning.learning_time = f32::NAN;
+        s.tuning.manoeuvre_hold = 0.0;
+        s.tuning.rest_rate = 0.0;
+        let r = s.repaired().tuning;
+        assert_eq!(r.tilt_rate, 2.0);
+        assert_eq!(r.learning_time, Tuning::default().learning_time);
+        assert_eq!(r.manoeuvre_hold, 0.0);
+        assert_eq!(r.rest_rate, Tuning::default().rest_rate);
     }
 }
