@@ -3,8 +3,8 @@
 //! works on copies and commits only a finite result, so a rejected sample changes nothing.
 use super::attitude::{Attitude, FieldDirection};
 use super::disturbance::{Disturbance, DisturbanceCoefficients};
-use super::history::{Entry, History};
-use super::measurement::{Measurement, NoiseModel};
+use super::history::History;
+use super::measurement::{Measurement, NoiseModel, Variances};
 use super::motion::{Modes, MotionCoefficients, MotionDetector};
 use super::output::Filtered;
 use super::settings::ECompassSettings;
@@ -84,9 +84,10 @@ impl Filter {
     #[inline]
     pub fn step(&mut self, c: &Coefficients, m: &Measurement) -> Result<Filtered, SampleError> {
         let not_finite = SampleError::NotFinite(Sensor::Magnetometer);
-        let mut running = match self.running {
+        let fresh = self.running.is_none();
+        let running = match &mut self.running {
             Some(r) => r,
-            None => Running {
+            none => none.insert(Running {
                 attitude: Attitude::new(
                     // The sample on its own (TRIAD), body FLU → ENU.
                     tilt_compensated_orientation(m.acc, m.mag, Frame::Enu)?,
@@ -95,82 +96,108 @@ impl Filter {
                     c.initial[2],
                 ),
                 motion: MotionDetector::new(&c.motion),
-            },
+            }),
         };
-        let mut disturbance = self.disturbance;
-        disturbance.accelerate(&c.disturbance, m.acc_length);
-        let before = running.attitude;
-        let sin_elevation = m.mag.dot(before.up_in_body());
-        let assessment = disturbance.assess(
-            &c.disturbance,
-            &c.noise,
-            m,
-            sin_elevation,
-            before.tilt_variance(),
-        );
-        let reference = disturbance.current_reference().ok_or(not_finite)?;
-        let field = FieldDirection {
-            cos_elevation: reference.cos_elevation,
-            sin_elevation: reference.sin_elevation,
-        };
-        let entry = Entry {
-            before,
-            measurement: *m,
-            variances: c
-                .noise
-                .variances(m.mag_length, disturbance.acceleration_level),
-            field_extra: assessment.field_extra,
-        };
-        let take = |a: &mut Attitude, e: &Entry, modes: Modes| {
-            let models = modes.models(&c.motion);
-            a.step(
-                c.dt,
-                &models,
-                &e.measurement,
-                e.variances,
-                e.field_extra,
-                field,
-            )
-        };
-        let held = assessment.field_extra > 0.0;
-        let innovations =
-            take(&mut running.attitude, &entry, running.motion.modes(held)).ok_or(not_finite)?;
-        let onset = running
-            .motion
-            .update(&c.motion, &innovations, running.attitude.rate, held);
-        // At a detected change (a motion starting, or the field leaving its tolerance) the
-        // last samples are filtered again as they should have been: the detectors lag.
-        let field_onset = assessment.disturbed && !self.disturbance.is_disturbed();
-        if onset.tilting || onset.turning || field_onset {
-            let earlier = c.onset_samples.saturating_sub(1);
-            if let Some(mut entries) = self.history.last(earlier).filter(|_| earlier > 0) {
-                let first = entries.next().ok_or(not_finite)?;
-                let mut attitude = first.before;
-                let widen = |on: bool| on.then_some(c.onset_rate_var);
-                attitude.widen_rates(widen(onset.tilting), widen(onset.turning && !held));
-                let modes = running.motion.modes(held);
-                for e in core::iter::once(first).chain(entries) {
-                    // The field that bent the heading before it left the tolerance is
-                    // trusted as little as the one that did.
-                    let e = Entry {
-                        field_extra: e.field_extra.max(assessment.field_extra),
-                        ..*e
-                    };
-                    take(&mut attitude, &e, modes).ok_or(not_finite)?;
+        // The state changes in place; what a failure must restore is the attitude (kept in the
+        // history's next entry anyway), the detector and the disturbance state.
+        let (motion_before, disturbance_before) = (running.motion, self.disturbance);
+        let entry = self.history.next_entry();
+        entry.before = running.attitude;
+        entry.measurement = *m;
+        let out = advance(c, running, &mut self.disturbance, &self.history, m);
+        match out {
+            Some((out, variances, field_extra)) => {
+                let entry = self.history.next_entry();
+                entry.variances = variances;
+                entry.field_extra = field_extra;
+                self.history.commit();
+                self.last = Some(out);
+                Ok(out)
+            }
+            None => {
+                if fresh {
+                    self.running = None;
+                } else if let Some(r) = &mut self.running {
+                    r.attitude = self.history.peek_next().before;
+                    r.motion = motion_before;
                 }
-                take(&mut attitude, &entry, modes).ok_or(not_finite)?;
-                running.attitude = attitude;
+                self.disturbance = disturbance_before;
+                Err(not_finite)
             }
         }
-        let out = Filtered::new(
-            &running.attitude,
-            disturbance.is_disturbed(),
-            disturbance.accelerating,
-        );
-        self.running = Some(running);
-        self.disturbance = disturbance;
-        self.history.push(entry);
-        self.last = Some(out);
-        Ok(out)
     }
+}
+
+/// [`Filter::step`] on the state in place, with the sample already in the history's next
+/// entry; returns the output and the sample's variances and extra field variance (for the
+/// history), or `None` if an update was ill-conditioned (the caller restores the state).
+#[inline]
+fn advance(
+    c: &Coefficients,
+    running: &mut Running,
+    disturbance: &mut Disturbance,
+    history: &History,
+    m: &Measurement,
+) -> Option<(Filtered, Variances, f32)> {
+    disturbance.accelerate(&c.disturbance, m.acc_length);
+    let was_disturbed = disturbance.is_disturbed();
+    let before = &history.peek_next().before;
+    let sin_elevation = m.mag.dot(before.up_in_body());
+    let assessment = disturbance.assess(
+        &c.disturbance,
+        &c.noise,
+        m,
+        sin_elevation,
+        before.tilt_variance(),
+    );
+    let reference = disturbance.current_reference()?;
+    let field = FieldDirection {
+        cos_elevation: reference.cos_elevation,
+        sin_elevation: reference.sin_elevation,
+    };
+    let variances = c
+        .noise
+        .variances(m.mag_length, disturbance.acceleration_level);
+    let held = assessment.field_extra > 0.0;
+    let take = |a: &mut Attitude, m: &Measurement, v: Variances, extra: f32, modes: Modes| {
+        a.step(c.dt, &modes.models(&c.motion), m, v, extra, field)
+    };
+    let modes = running.motion.modes(held);
+    let innovations = take(
+        &mut running.attitude,
+        m,
+        variances,
+        assessment.field_extra,
+        modes,
+    )?;
+    let onset = running
+        .motion
+        .update(&c.motion, &innovations, running.attitude.rate, held);
+    // At a detected change (a motion starting, or the field leaving its tolerance) the last
+    // samples are filtered again as they should have been: the detectors lag.
+    let field_onset = assessment.disturbed && !was_disturbed;
+    if onset.tilting || onset.turning || field_onset {
+        let earlier = c.onset_samples.saturating_sub(1);
+        if let Some(mut entries) = history.last(earlier).filter(|_| earlier > 0) {
+            let first = entries.next()?;
+            let mut attitude = first.before;
+            let widen = |on: bool| on.then_some(c.onset_rate_var);
+            attitude.widen_rates(widen(onset.tilting), widen(onset.turning && !held));
+            let modes = running.motion.modes(held);
+            for e in core::iter::once(first).chain(entries) {
+                // The field that bent the heading before it left the tolerance is trusted as
+                // little as the one that did.
+                let extra = e.field_extra.max(assessment.field_extra);
+                take(&mut attitude, &e.measurement, e.variances, extra, modes)?;
+            }
+            take(&mut attitude, m, variances, assessment.field_extra, modes)?;
+            running.attitude = attitude;
+        }
+    }
+    let out = Filtered::new(
+        &running.attitude,
+        disturbance.is_disturbed(),
+        disturbance.accelerating,
+    );
+    Some((out, variances, assessment.field_extra))
 }

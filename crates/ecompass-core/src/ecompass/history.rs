@@ -16,8 +16,9 @@ pub(super) struct Entry {
     pub field_extra: f32,
 }
 
-/// A ring of the last [`MAX_ONSET_SAMPLES`] entries.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A ring of the last [`MAX_ONSET_SAMPLES`] − 1 entries, and the next one being written (the
+/// sample in progress, committed once it is accepted).
+#[derive(Clone, Copy, Debug)]
 pub(super) struct History {
     entries: [Entry; MAX_ONSET_SAMPLES],
     /// Where the next entry goes.
@@ -48,19 +49,42 @@ impl History {
         }
     }
 
+    /// The entry of the sample in progress (not part of the history until committed).
     #[inline]
-    pub fn push(&mut self, entry: Entry) {
-        self.entries[self.next] = entry;
-        self.next = (self.next + 1) % MAX_ONSET_SAMPLES;
-        self.len = (self.len + 1).min(MAX_ONSET_SAMPLES);
+    pub fn next_entry(&mut self) -> &mut Entry {
+        &mut self.entries[self.next]
     }
 
-    /// The last `n` entries, oldest first, or `None` if fewer are stored.
+    /// The entry of the sample in progress.
+    #[inline]
+    pub fn peek_next(&self) -> &Entry {
+        &self.entries[self.next]
+    }
+
+    /// Makes the sample in progress the newest entry.
+    #[inline]
+    pub fn commit(&mut self) {
+        self.next = (self.next + 1) % MAX_ONSET_SAMPLES;
+        self.len = (self.len + 1).min(MAX_ONSET_SAMPLES - 1);
+    }
+
+    /// The last `n` committed entries, oldest first, or `None` if fewer are stored.
     pub fn last(&self, n: usize) -> Option<impl Iterator<Item = &Entry>> {
         (n <= self.len).then(|| {
             let start = (self.next + MAX_ONSET_SAMPLES - n) % MAX_ONSET_SAMPLES;
             (0..n).map(move |i| &self.entries[(start + i) % MAX_ONSET_SAMPLES])
         })
+    }
+}
+
+/// Equal histories hold the same committed entries (the entry in progress is scratch).
+impl PartialEq for History {
+    fn eq(&self, other: &Self) -> bool {
+        self.len == other.len
+            && match (self.last(self.len), other.last(other.len)) {
+                (Some(a), Some(b)) => a.eq(b),
+                _ => false,
+            }
     }
 }
 
@@ -75,7 +99,8 @@ mod tests {
         assert!(h.last(1).is_none());
         for k in 0..(MAX_ONSET_SAMPLES + 3) {
             e.field_extra = k as f32;
-            h.push(e);
+            *h.next_entry() = e;
+            h.commit();
         }
         let mut got = [0.0; 4];
         for (g, e) in got.iter_mut().zip(h.last(4).unwrap()) {
@@ -83,6 +108,10 @@ mod tests {
         }
         let n = MAX_ONSET_SAMPLES as f32 + 3.0;
         assert_eq!(got, [n - 4.0, n - 3.0, n - 2.0, n - 1.0]);
-        assert!(h.last(MAX_ONSET_SAMPLES + 1).is_none());
+        assert!(h.last(MAX_ONSET_SAMPLES).is_none());
+        // The entry in progress is not part of the history.
+        let before = h;
+        h.next_entry().field_extra = -1.0;
+        assert_eq!(h, before);
     }
 }
