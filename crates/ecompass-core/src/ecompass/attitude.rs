@@ -41,12 +41,13 @@ pub(super) struct Attitude {
     north_up: Covariance<4>,
 }
 
-/// `exp(v)` of a rotation vector as a unit quaternion, to second order (`|v|` is one sample's
-/// rotation or correction, where the error is below `|v|³/12`).
+/// `exp(v)` of a rotation vector to second order, as a quaternion of length `√(1 + |v|²/4)`
+/// (`|v|` is one sample's rotation or correction, where the angle's error is below
+/// `|v|³/12`): the product it multiplies is normalised once.
 #[inline]
 fn small_rotation(v: Vec3) -> Quat {
     let h = v * 0.5;
-    Quat::from_xyzw(h.x, h.y, h.z, 1.0) * (1.0 / libm::sqrtf(1.0 + h.length_squared()))
+    Quat::from_xyzw(h.x, h.y, h.z, 1.0)
 }
 
 impl Attitude {
