@@ -54,6 +54,17 @@ pub(crate) fn asin(s: f32) -> f32 {
     atan2(s, libm::sqrtf((1.0 - s) * (1.0 + s)))
 }
 
+/// `1/√x` for positive normal `x`: the bit-level first guess and two Newton steps (relative
+/// error below 5·10⁻⁶, checked in a unit test) — a tenth of libm's software `sqrtf` and a
+/// division on a Cortex-M4F. For the estimators' normalised innovations, which feed
+/// thresholds, not states.
+#[inline]
+pub(crate) fn inv_sqrt(x: f32) -> f32 {
+    let y = f32::from_bits(0x5f37_5a86 - (x.to_bits() >> 1));
+    let y = y * (1.5 - 0.5 * x * y * y);
+    y * (1.5 - 0.5 * x * y * y)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -102,5 +113,17 @@ mod tests {
             worst = worst.max((asin(s) - libm::asinf(s)).abs());
         }
         assert!(worst <= 5e-7, "{worst}");
+    }
+
+    #[test]
+    fn fast_inv_sqrt_is_within_5e_6() {
+        let mut worst = 0.0f32;
+        let mut x = 1e-30f32;
+        while x < 1e30 {
+            let exact = 1.0 / libm::sqrtf(x);
+            worst = worst.max(((inv_sqrt(x) - exact) / exact).abs());
+            x *= 1.0137;
+        }
+        assert!(worst <= 5e-6, "{worst}");
     }
 }

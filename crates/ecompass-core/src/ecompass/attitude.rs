@@ -3,6 +3,7 @@
 //! See the [module documentation](super) for the model.
 use super::covariance::{AxisModel, Covariance};
 use super::measurement::{Measurement, Variances};
+use crate::fastmath::inv_sqrt;
 use glam::{Quat, Vec3};
 
 /// Rate model of the horizontal axes (tilting) and of the vertical axis (turning).
@@ -147,7 +148,6 @@ impl Attitude {
         let angle = Vec3::new(east_x[0], north_up_x[0], north_up_x[1]);
         self.orientation = (small_rotation(-angle) * self.orientation).normalize();
         self.rate -= Vec3::new(east_x[1], north_up_x[2], north_up_x[3]);
-        let inv_sqrt = |v: f32| 1.0 / libm::sqrtf(v);
         let innovations = Innovations {
             tilt: [
                 acc.y * inv_sqrt(s1),
@@ -160,7 +160,8 @@ impl Attitude {
             && self.rate.is_finite()
             && self.east.is_finite()
             && self.north_up.is_finite()
-            && innovations.heading.is_finite();
+            && innovations.heading.is_finite()
+            && innovations.tilt.iter().all(|v| v.is_finite());
         finite.then_some(innovations)
     }
 }
