@@ -7,6 +7,7 @@ Usage (from the repository root):
     python3 scripts/broad_eval.py [--data DIR] [--no-build] [--param key=value ...]
     python3 scripts/broad_eval.py --only ecompass,ekf   # the gyro-less eCompass too (pip install . first)
     python3 scripts/broad_eval.py --ecompass-vs-raw     # the eCompass beside the raw heading, moving and at rest
+    python3 scripts/broad_eval.py --ecompass-loto       # leave-one-trial-out over its tunables' grid
 
 For each trial in DIR (default ../shared/data/broad relative to the repository, or
 /work/shared/data/broad) the script decompresses the gzip CSV, runs the Rust example
@@ -102,12 +103,13 @@ def run_vqf(trial):
     return out["quat9D"], dt
 
 
-def run_ecompass(trial):
+def run_ecompass(trial, **tuning):
     # The gyro-less eCompass (accelerometer + magnetometer only) through the installed Python
-    # package (`pip install .`), default settings, reference field learned at start-up.
+    # package (`pip install .`), default settings unless `tuning` keywords are given, reference
+    # field learned at start-up.
     import ecompass
     t0 = time.perf_counter()
-    q = ecompass.ECompass(RATE, "ENU").update_batch(trial["acc"], trial["mag"], skip_invalid=True)
+    q = ecompass.ECompass(RATE, "ENU", **tuning).update_batch(trial["acc"], trial["mag"], skip_invalid=True)
     return q, time.perf_counter() - t0
 
 
@@ -143,16 +145,19 @@ def raw_orientation(acc, mag):
     return q * np.where(q[:, :1] < 0, -1.0, 1.0)
 
 
-def ecompass_table(data_dir):
-    """The eCompass (defaults, causal from the first sample) beside the raw heading on every
-    trial in `data_dir`: per trial, the heading RMSE in movement and at rest, both (degrees)."""
+def ecompass_table(data_dir, trials=None, **tuning):
+    """The eCompass (defaults or `tuning` keywords, causal from the first sample) beside the raw
+    heading on every trial in `data_dir` (or the already loaded `trials`: name → trial): per
+    trial, the heading RMSE in movement and at rest, both (degrees)."""
     rows = []
-    for name in sorted(f for f in os.listdir(data_dir) if f.endswith(".csv.gz")):
-        trial = load(os.path.join(data_dir, name))
-        q, _ = run_ecompass(trial)
+    if trials is None:
+        trials = {f.split(".")[0]: load(os.path.join(data_dir, f))
+                  for f in sorted(os.listdir(data_dir)) if f.endswith(".csv.gz")}
+    for name, trial in trials.items():
+        q, _ = run_ecompass(trial, **tuning)
         raw = raw_orientation(trial["acc"], trial["mag"])
         rows.append({
-            "trial": name.split(".")[0],
+            "trial": name,
             "moving": errors(q, trial)[1], "raw_moving": errors(raw, trial)[1],
             "rest": errors(q, trial, rest=True)[1], "raw_rest": errors(raw, trial, rest=True)[1],
         })
@@ -169,6 +174,46 @@ def print_ecompass_table(rows):
     print(f"{'mean':34s} {mean('moving'):8.2f} {mean('raw_moving'):8.2f} {mean('moving') / mean('raw_moving'):6.3f}"
           f" {mean('rest'):7.2f} {mean('raw_rest'):7.2f} {mean('rest') / mean('raw_rest'):6.3f}"
           f"   (per-trial median ratio, moving: {median:.3f})")
+
+
+# The eCompass tunables the defaults were chosen among, and the values tried.
+LOTO_GRID = {
+    "rejection_gain": [3.0, 10.0],
+    "manoeuvre_threshold": [1.0, 1.3],
+    "tolerance_spreads": [2.5, 4.0],
+    "turn_rate": [0.55, 1.0],
+}
+
+
+def ecompass_loto(data_dir):
+    """Leave-one-trial-out over LOTO_GRID: for each trial, the grid point with the lowest mean
+    movement ratio to the raw heading on the other seven, scored on the held-out trial (movement
+    and rest), beside the defaults."""
+    import itertools
+    trials = {f.split(".")[0]: load(os.path.join(data_dir, f))
+              for f in sorted(os.listdir(data_dir)) if f.endswith(".csv.gz")}
+    tables = {}
+    for values in itertools.product(*LOTO_GRID.values()):
+        tuning = dict(zip(LOTO_GRID, values))
+        tables[values] = {r["trial"]: r for r in ecompass_table(data_dir, trials, **tuning)}
+    default = {r["trial"]: r for r in ecompass_table(data_dir, trials)}
+    ratio = lambda table, names, k: sum(table[n][k] for n in names) / sum(table[n]["raw_" + k] for n in names)
+    print(f"grid: {LOTO_GRID}")
+    print(f"{'held-out trial':34s} {'chosen on the other 7':28s} {'moving':>7s} {'ratio':>6s} {'rest':>6s} {'ratio':>6s}"
+          f" | defaults: {'ratio':>6s} {'rest ratio':>10s}")
+    held = {}
+    for h in trials:
+        others = [n for n in trials if n != h]
+        best = min(tables, key=lambda v: ratio(tables[v], others, "moving"))
+        held[h] = tables[best][h]
+        r, d = held[h], default[h]
+        print(f"{h:34s} {str(best):28s} {r['moving']:7.2f} {r['moving'] / r['raw_moving']:6.3f}"
+              f" {r['rest']:6.2f} {r['rest'] / r['raw_rest']:6.3f} | {d['moving'] / d['raw_moving']:15.3f}"
+              f" {d['rest'] / d['raw_rest']:10.3f}")
+    names = list(trials)
+    med = lambda table: float(np.median([table[n]["moving"] / table[n]["raw_moving"] for n in names]))
+    print(f"held-out: moving {ratio(held, names, 'moving'):.3f} (median {med(held):.3f}), rest {ratio(held, names, 'rest'):.3f};"
+          f" defaults: moving {ratio(default, names, 'moving'):.3f} (median {med(default):.3f}), rest {ratio(default, names, 'rest'):.3f}")
 
 
 def run_fusion(trial):
@@ -219,8 +264,13 @@ def main():
                     help="also report how often the EKF/UKF error is within ±2σ (heading, inclination)")
     ap.add_argument("--ecompass-vs-raw", action="store_true",
                     help="only the eCompass beside the raw heading, movement and rest (issue 14's table)")
+    ap.add_argument("--ecompass-loto", action="store_true",
+                    help="leave-one-trial-out over the eCompass tunables' grid (LOTO_GRID)")
     args = ap.parse_args()
     data_dir = args.data or find_data()
+    if args.ecompass_loto:
+        ecompass_loto(data_dir)
+        return
     if args.ecompass_vs_raw:
         print_ecompass_table(ecompass_table(data_dir))
         return
