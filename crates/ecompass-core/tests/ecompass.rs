@@ -327,8 +327,7 @@ fn crossing(frame: Frame, h0: f64, seed: u64) -> SimConfig {
 
 /// 359° → 1° and back. The heading passes north at t = 5 s and t = 11 s; the error in the
 /// second around each crossing must stay within 1°. The same moves around south are shown for
-/// comparison (the filter's noise, not the crossing, sets the figure). The exact invariance of
-/// the heading filter under a 180° shift is a unit test in `src/ecompass.rs`.
+/// comparison (the filter's noise, not the crossing, sets the figure).
 #[test]
 fn crossing_north_gives_no_transient() {
     for (frame, seed) in [(Frame::Ned, 8), (Frame::Enu, 9)] {
@@ -642,4 +641,124 @@ fn a_slow_wobbling_turn_with_calibration_residuals_does_not_lag() {
     assert!(rms <= 0.3, "RMS {rms}°");
     assert!(worst_rms <= 0.32, "worst run {worst_rms}°");
     assert!(honest >= 0.9, "σ honest in {honest}");
+}
+
+/// A causal first-order low-pass of the raw heading error on the circle, time constant `tau`
+/// s: what a plain compass with smoothing shows.
+fn low_pass(raw_err_deg: &[f64], t: &[f64], tau: f64) -> Vec<f64> {
+    let mut out = Vec::with_capacity(raw_err_deg.len());
+    let mut state: Option<f64> = None;
+    for (k, &e) in raw_err_deg.iter().enumerate() {
+        let dt = if k == 0 { 0.0 } else { t[k] - t[k - 1] };
+        let a = dt / (dt + tau);
+        let next = match state {
+            None => e,
+            Some(s) => {
+                let step = (e - s + 540.0).rem_euclid(360.0) - 180.0;
+                s + a * step
+            }
+        };
+        state = Some(next);
+        out.push((next + 540.0).rem_euclid(360.0) - 180.0);
+    }
+    out
+}
+
+/// ±20° around `centre` (degrees) and back, each swing a smoothstep of 6 s (peak 10°/s),
+/// with 0.5 s holds, from rest.
+fn sweep(cfg: SimConfig, centre: f64) -> SimConfig {
+    let poses = (0..6)
+        .map(|k| Pose::deg(0.0, 0.0, centre + if k % 2 == 0 { -20.0 } else { 20.0 }))
+        .collect();
+    SimConfig {
+        motion: Motion::Poses {
+            poses,
+            hold: 0.5,
+            transition: 6.0,
+        },
+        ..cfg
+    }
+}
+
+#[test]
+#[ignore = "missed (issue 14): worst 2.51° > 2° (BENCHMARKS.md, eCompass)"]
+fn a_slow_sweep_across_north_stays_within_2_degrees() {
+    for (frame, seed) in [(Frame::Ned, 41), (Frame::Enu, 42)] {
+        let placeholder = Motion::Static(Pose::deg(0.0, 0.0, 0.0));
+        let r = run(&sweep(config(frame, placeholder, 36.0, seed), 0.0));
+        let idx = r.idx(3.0, 36.0);
+        let worst = Run::max_abs(&r.err, &idx);
+        let lp = low_pass(&r.raw, &r.t, 0.3);
+        println!(
+            "slow sweep ±20° across north {frame:?}: worst {worst:.2}° (RMSE {:.2}°); raw worst \
+             {:.2}°, 0.3 s low-pass of the raw worst {:.2}°",
+            Run::rms(&r.err, &idx),
+            Run::max_abs(&r.raw, &idx),
+            Run::max_abs(&lp, &idx)
+        );
+        assert!(worst <= 2.0, "{frame:?}: {worst}°");
+    }
+}
+
+#[test]
+#[ignore = "missed (issue 14): 4.08° vs the low-pass's 2.06° (BENCHMARKS.md, eCompass)"]
+fn hand_held_walk_beats_a_low_pass_of_the_raw_heading() {
+    for (frame, heading, seed) in [(Frame::Ned, 135.0, 5), (Frame::Enu, 20.0, 6)] {
+        let r = run(&config(frame, Motion::hand_held_walk(heading), 40.0, seed));
+        let idx = r.idx(3.0, 40.0);
+        let lp = low_pass(&r.raw, &r.t, 0.3);
+        let (filt, low) = (Run::rms(&r.err, &idx), Run::rms(&lp, &idx));
+        println!("walk {frame:?}: RMSE {filt:.2}° vs 0.3 s low-pass of the raw {low:.2}°");
+        assert!(filt <= low, "{frame:?}: {filt} vs {low}");
+    }
+}
+
+/// The realistic preset (residual soft and hard iron leaving |B| ±6 % with orientation, the
+/// magnetometer 2° off the accelerometer, BROAD's noise): a slow full turn is followed, never
+/// held as disturbed, and the eCompass beats the raw heading.
+#[test]
+fn a_slow_360_degree_turn_on_the_realistic_preset_is_never_held() {
+    use ecompass_core::sim::presets::realistic;
+    for (frame, seed) in [(Frame::Ned, 51), (Frame::Enu, 52)] {
+        let motion = Motion::Turntable {
+            initial_heading: 0.0,
+            rate: 10f64.to_radians(),
+            roll: 0.0,
+            pitch: 0.0,
+            wobble: 3f64.to_radians(),
+        };
+        let cfg = realistic(frame, motion, 38.0, seed);
+        let r = run_with(&cfg, ECompassSettings::new(cfg.sample_rate as f32, frame));
+        let idx = r.idx(2.0, 38.0);
+        let held = idx.iter().filter(|&&i| r.mag_flag[i]).count();
+        let (filt, raw) = (Run::rms(&r.err, &idx), Run::rms(&r.raw, &idx));
+        println!(
+            "realistic preset, slow 360° turn {frame:?}: RMSE {filt:.2}° (raw {raw:.2}°), held as \
+             disturbed on {held} of {} samples",
+            idx.len()
+        );
+        assert_eq!(held, 0, "{frame:?}: held on {held} samples");
+        assert!(filt <= raw, "{frame:?}: {filt} vs {raw}");
+    }
+}
+
+/// The static line on the realistic preset: the filtered heading's noise ≤ 0.2× the raw's,
+/// no false alarms (the residual calibration biases both alike).
+#[test]
+fn static_noise_on_the_realistic_preset() {
+    use ecompass_core::sim::presets::realistic;
+    for (frame, seed) in [(Frame::Ned, 53), (Frame::Enu, 54)] {
+        let cfg = realistic(
+            frame,
+            Motion::Static(Pose::deg(10.0, -15.0, 230.0)),
+            30.0,
+            seed,
+        );
+        let r = run_with(&cfg, ECompassSettings::new(cfg.sample_rate as f32, frame));
+        let idx = r.idx(5.0, 30.0);
+        let (filt, raw) = (Run::std(&r.err, &idx), Run::std(&r.raw, &idx));
+        println!("realistic preset, static {frame:?}: heading σ {filt:.3}° vs raw {raw:.3}°");
+        assert!(filt <= 0.2 * raw, "{frame:?}: {filt} vs {raw}");
+        assert!(!r.mag_flag.iter().any(|&f| f), "false magnetic alarm");
+    }
 }

@@ -42,7 +42,7 @@ def test_mean_movement_heading_is_at_most_three_quarters_of_the_raw(table):
 
 def test_no_undisturbed_or_tapping_trial_is_worse_than_the_raw_heading_plus_1_degree(table):
     # Acceptance line: every trial. Missed on the attached magnet (32, a magnet 1 cm from the
-    # sensor: 87.7° vs raw 72.4°); guarded below so that it cannot get worse unnoticed.
+    # sensor: 85.1° vs raw 72.4°); guarded below so that it cannot get worse unnoticed.
     for r in table:
         if "attached_magnet" in r["trial"]:
             continue
@@ -50,9 +50,9 @@ def test_no_undisturbed_or_tapping_trial_is_worse_than_the_raw_heading_plus_1_de
 
 
 def test_attached_magnet_regression_guard(table):
-    # Acceptance line missed (see above): the measured 87.7° (raw 72.4°) must not grow.
+    # Acceptance line missed (see above): the measured 85.1° (raw 72.4°) must not grow.
     (r,) = [r for r in table if "attached_magnet" in r["trial"]]
-    assert r["moving"] <= r["raw_moving"] + 16.0, r
+    assert r["moving"] <= r["raw_moving"] + 13.0, r
 
 
 def test_slow_rotation_regression_guard(table):
@@ -63,7 +63,7 @@ def test_slow_rotation_regression_guard(table):
 
 
 def test_rest_regression_guard(table):
-    # Acceptance line ≤ 0.35× raw missed: measured 0.78× (the attached magnet's rests 19.4° vs
+    # Acceptance line ≤ 0.35× raw missed: measured 0.72× (the attached magnet's rests 17.1° vs
     # raw 15.7°; 0.46× without it). Guarded at the measured level.
     ratio = _mean(table, "rest") / _mean(table, "raw_rest")
-    assert ratio <= 0.80, ratio
+    assert ratio <= 0.75, ratio

@@ -97,6 +97,9 @@ pub(super) struct Disturbance {
     spread_strength: f32,
     spread_dip: f32,
     disturbed: bool,
+    /// The previous sample was out of tolerance (initially true: before the first comparison
+    /// nothing has agreed with the reference yet).
+    was_out: bool,
     agreeing_for: f32,
     /// Mean of `(|a| − g)²`, (m/s²)².
     pub acceleration_level: f32,
@@ -113,6 +116,7 @@ impl Disturbance {
             spread_strength: -1.0,
             spread_dip: -1.0,
             disturbed: false,
+            was_out: true,
             agreeing_for: 0.0,
             acceleration_level: 0.0,
             accelerating: false,
@@ -204,8 +208,10 @@ impl Disturbance {
         let strength_excess = cap(excess(strength_dev, strength_tol_sq));
         let dip_excess = cap(excess(dip_dev, dip_tol_sq));
         let out = strength_excess > 0.0 || dip_excess > 0.0;
+        // The flag needs two samples in a row out of tolerance: a single one is a 4σ noise
+        // excursion once in every ~10⁴ samples, a magnet stays.
         if out {
-            self.disturbed = true;
+            self.disturbed |= self.was_out;
             self.agreeing_for = 0.0;
         } else {
             if self.disturbed {
@@ -223,6 +229,7 @@ impl Disturbance {
                 self.spread_dip = spread_dip;
             }
         }
+        self.was_out = out;
         Assessment {
             field_extra: c.gain_squared
                 * (strength_excess * strength_excess + dip_excess * dip_excess),

@@ -24,6 +24,7 @@
 pub mod device;
 pub mod disturbance;
 pub mod motion;
+pub mod presets;
 pub mod sensors;
 
 pub use disturbance::{AnomalyFrame, Disturbance, Envelope};
