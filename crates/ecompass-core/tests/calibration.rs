@@ -90,6 +90,32 @@ fn full_sphere_100_noisy_samples() {
     assert!(median <= 0.8, "median {median}°");
 }
 
+/// Few clean samples: the robust geometric fit within 1.05× of the best algebraic reference
+/// (AN4246's 10-parameter quadric, Li–Griffiths), device by device the same data.
+#[test]
+fn few_samples_match_the_best_algebraic_fit() {
+    let poses = &tilted_test_poses();
+    let (mut ours, mut q10, mut lg) = (Vec::new(), Vec::new(), Vec::new());
+    for device in 0..DEVICES as u64 {
+        let seed = 2 * 1000 + device;
+        let mut draws = Draws::new(seed);
+        let mag = draws.mag_errors(1.0);
+        let q: Vec<DQuat> = (0..100).map(|_| draws.orientation()).collect();
+        let samples = readings(mag, q, seed);
+        let cal = calibrate(&samples, MagModel::Auto, &CalibrationSettings::default()).unwrap();
+        ours.push(heading_error(&cal, &mag, poses));
+        let error = |fit: Option<_>| fit.map_or(f64::INFINITY, |c| heading_error(&c, &mag, poses));
+        q10.push(error(reference::quadric10(&samples)));
+        lg.push(error(reference::li_griffiths(&samples)));
+    }
+    let (ours, _) = report("100 samples, σ 1.0 µT, ecompass", &ours);
+    let (q10, _) = report("100 samples, σ 1.0 µT, AN4246 10-parameter quadric", &q10);
+    let (lg, _) = report("100 samples, σ 1.0 µT, Li–Griffiths", &lg);
+    let best = q10.min(lg);
+    println!("ecompass / best algebraic = {:.3}", ours / best);
+    assert!(ours <= 1.05 * best, "{ours}° vs best algebraic {best}°");
+}
+
 #[test]
 fn mostly_level_400_samples() {
     let mut k = 0usize;
@@ -191,8 +217,14 @@ fn level_turntable_with_known_field() {
         let samples = readings(mag, q, seed);
         for model in [MagModel::HardIron, MagModel::AxisAligned, MagModel::Full] {
             let result = calibrate(&samples, model, &settings);
+            // Too thin for a 3-D model, or thick enough but the offset along the turn axis
+            // undetermined: both say the device turned about one axis.
             assert!(
-                matches!(result, Err(CalibrationError::Planar { .. })),
+                matches!(
+                    result,
+                    Err(CalibrationError::Planar { .. }
+                        | CalibrationError::UndeterminedOffset { .. })
+                ),
                 "device {device}: {model:?} accepted on turntable data: {result:?}"
             );
         }

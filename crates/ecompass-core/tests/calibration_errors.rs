@@ -1,5 +1,7 @@
 //! Degenerate and bad inputs give the right typed error, never a panic or NaN.
-use ecompass_core::calibration::{calibrate, CalibrationError, CalibrationSettings, MagModel};
+use ecompass_core::calibration::{
+    calibrate, calibrate_report, CalibrationError, CalibrationSettings, MagModel, Validity,
+};
 use glam::Vec3;
 
 const MODELS_3D: [MagModel; 3] = [MagModel::HardIron, MagModel::AxisAligned, MagModel::Full];
@@ -103,15 +105,27 @@ fn a_plane_through_the_origin() {
     // Auto does not accept a 3-D model either: it falls back to the planar fit.
     let cal = calibrate(&samples, MagModel::Auto, &settings()).unwrap();
     assert_eq!(cal.model, MagModel::Planar);
-    // A plane seen edge-on from above (vertical plane) leaves no horizontal ellipse.
-    let vertical: Vec<Vec3> = (0..300)
+    // A turn about the sensor's y axis (a board on its side, or a log with swapped axes): the
+    // planar fit finds the axis in the data and fits the circle in the x–z plane.
+    let centre = Vec3::new(-20.0, 35.0, 8.0);
+    let about_y: Vec<Vec3> = (0..300)
         .map(|k| {
             let a = k as f32 * 0.021;
-            50.0 * Vec3::new(a.cos(), 0.0, a.sin())
+            centre + 40.0 * Vec3::new(a.cos(), 0.0, a.sin())
         })
         .collect();
-    let e = calibrate(&vertical, MagModel::Auto, &settings()).unwrap_err();
-    assert_eq!(e, CalibrationError::Degenerate { dimensions: 1 });
+    let report = calibrate_report(&about_y, MagModel::Auto, &settings(), Validity::Refuse).unwrap();
+    assert_eq!(report.calibration.model, MagModel::Planar);
+    assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+    assert_eq!(report.turn_axis, Some(Vec3::Y));
+    for m in &about_y {
+        let b = report.calibration.apply(*m);
+        // The in-plane field has the circle's radius; the axial offset is unknown (taken 0).
+        assert!(
+            (Vec3::new(b.x, 0.0, b.z).length() - 40.0).abs() < 0.01,
+            "{b}"
+        );
+    }
 }
 
 #[test]
@@ -131,22 +145,35 @@ fn non_finite_samples() {
 }
 
 #[test]
-fn a_small_cap_is_not_enough_for_the_full_model() {
-    // Directions within 48° of +z: a sixth of the sphere.
-    let samples: Vec<Vec3> = fib_sphere(800, 50.0, Vec3::ZERO)
-        .into_iter()
-        .filter(|m| m.z > 33.0)
-        .map(|m| m + Vec3::new(5.0, 5.0, 5.0))
-        .collect();
-    let e = calibrate(&samples, MagModel::Full, &settings()).unwrap_err();
+fn a_cap_is_fitted_and_a_tiny_cap_refused() {
+    // Directions within 48° of +z (a sixth of the sphere): the full model is fitted, its
+    // unseen directions held by the isotropy prior, and so is Auto's choice.
+    let cap = |cos_half_angle: f32| -> Vec<Vec3> {
+        fib_sphere(2000, 50.0, Vec3::ZERO)
+            .into_iter()
+            .filter(|m| m.z > 50.0 * cos_half_angle)
+            .map(|m| m + Vec3::new(5.0, 5.0, 5.0))
+            .collect()
+    };
+    let samples = cap(48f32.to_radians().cos());
+    let full = calibrate(&samples, MagModel::Full, &settings()).unwrap();
+    assert!(
+        (full.hard_iron - Vec3::splat(5.0)).length() < 0.05,
+        "{full:?}"
+    );
+    let cal = calibrate(&samples, MagModel::Auto, &settings()).unwrap();
+    assert!(
+        (cal.hard_iron - Vec3::splat(5.0)).length() < 0.05,
+        "{cal:?}"
+    );
+    assert!((cal.soft_iron - glam::Mat3::IDENTITY).abs_diff_eq(glam::Mat3::ZERO, 1e-3));
+    // Within 25° of +z: 5 % of the sphere, below the 10 % any 3-D model needs.
+    let tiny = cap(25f32.to_radians().cos());
+    let e = calibrate(&tiny, MagModel::Auto, &settings()).unwrap_err();
     assert!(
         matches!(e, CalibrationError::InsufficientCoverage { coverage, needed } if coverage < needed),
         "{e:?}"
     );
-    // The hard-iron model is supported, and Auto settles for it.
-    let cal = calibrate(&samples, MagModel::Auto, &settings()).unwrap();
-    assert_eq!(cal.model, MagModel::HardIron);
-    assert!((cal.hard_iron - Vec3::splat(5.0)).length() < 0.05);
 }
 
 #[test]
@@ -198,6 +225,15 @@ fn every_error_explains_itself() {
         CalibrationError::Planar {
             thickness: 0.01,
             min: 0.2,
+        },
+        CalibrationError::UndeterminedOffset {
+            uncertainty: 6.4,
+            max: 1.0,
+            axis: [0.0, 1.0, 0.0],
+        },
+        CalibrationError::HorizontalFieldOutOfRange {
+            horizontal_intensity: 120.0,
+            max: 100.0,
         },
         CalibrationError::InsufficientCoverage {
             coverage: 0.2,

@@ -3,15 +3,15 @@
 use crate::arrays::{finite_vec3_rows, frame, rows_out, vec3_rows};
 use crate::params::positive;
 use ecompass_core::calibration::{
-    calibrate as core_calibrate, CalibrationSettings, MagCalibration as Core,
-    MagCalibrator as CoreCalibrator, MagModel,
+    calibrate_report, CalibrationReport, CalibrationSettings, MagCalibration as Core,
+    MagCalibrator as CoreCalibrator, MagModel, SettingError, Validity, THRESHOLDS,
 };
 use ecompass_core::conventions::EarthField;
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
+use pyo3::types::{PyBytes, PyDict};
 
 fn model(name: &str) -> PyResult<MagModel> {
     Ok(match name.to_ascii_lowercase().as_str() {
@@ -38,21 +38,32 @@ fn model_name(model: MagModel) -> &'static str {
     }
 }
 
-/// Settings from the keyword arguments shared by `calibrate` and `MagCalibrator`.
+/// The core's `CalibrationSettings` from the keyword arguments: every threshold by its name
+/// (see `THRESHOLDS`); an unknown name is a `TypeError` (as for any unknown keyword), a bad
+/// value a `ValueError`.
 fn settings(
-    min_field_strength: f64,
-    max_field_strength: f64,
+    caller: &str,
+    thresholds: Option<&Bound<'_, PyDict>>,
     known_field: Option<(f64, f64)>,
     frame_name: &str,
 ) -> PyResult<CalibrationSettings> {
-    let min = positive("min_field_strength", min_field_strength)?;
-    let max = positive("max_field_strength", max_field_strength)?;
-    if min >= max {
-        return Err(PyValueError::new_err(format!(
-            "min_field_strength ({min}) must be below max_field_strength ({max})"
-        )));
+    let mut settings = CalibrationSettings::default();
+    for (key, value) in thresholds.into_iter().flat_map(|k| k.iter()) {
+        let name: String = key.extract()?;
+        let number: f64 = value
+            .extract()
+            .map_err(|_| PyTypeError::new_err(format!("{name} must be a number, got {value}")))?;
+        settings.set(&name, number).map_err(|e| match e {
+            SettingError::UnknownField => PyTypeError::new_err(format!(
+                "{caller}() got an unexpected keyword argument '{name}'"
+            )),
+            e => PyValueError::new_err(format!("{name} {e}, got {number}")),
+        })?;
     }
-    let known_field = match known_field {
+    settings
+        .check()
+        .map_err(|e| PyValueError::new_err(format!("the field range {e}")))?;
+    settings.known_field = match known_field {
         None => None,
         Some((intensity, inclination)) => {
             if !(inclination.is_finite() && inclination.abs() <= 90.0) {
@@ -67,25 +78,82 @@ fn settings(
             ))
         }
     };
-    Ok(CalibrationSettings {
-        min_field_strength: min,
-        max_field_strength: max,
-        known_field,
-        frame: frame(frame_name)?,
-        ..CalibrationSettings::default()
-    })
+    settings.frame = frame(frame_name)?;
+    Ok(settings)
+}
+
+fn validity(strict: bool) -> Validity {
+    if strict {
+        Validity::Refuse
+    } else {
+        Validity::Warn
+    }
 }
 
 /// A magnetometer calibration: `apply(m) = soft_iron @ (m - hard_iron)` maps raw readings (µT)
-/// onto a sphere of radius `field_strength` centred at zero.
+/// onto a sphere of radius `field_strength` centred at zero. Equality compares the calibration
+/// parameters (what `to_bytes` keeps), not the fit's report.
 #[pyclass(name = "MagCalibration", module = "ecompass", frozen, eq)]
-#[derive(PartialEq)]
 pub struct PyMagCalibration {
     inner: Core,
+    /// The fit's report; `None` for a calibration read with `from_bytes`.
+    report: Option<CalibrationReport>,
+}
+
+impl PartialEq for PyMagCalibration {
+    fn eq(&self, other: &Self) -> bool {
+        self.inner == other.inner
+    }
+}
+
+impl PyMagCalibration {
+    fn from_report(report: CalibrationReport) -> Self {
+        Self {
+            inner: report.calibration,
+            report: Some(report),
+        }
+    }
 }
 
 #[pymethods]
 impl PyMagCalibration {
+    /// The validity checks this fit failed (only with `strict=False`), each saying what it
+    /// means and what to do; empty for a fit that passed them all (or read with `from_bytes`).
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.report
+            .map(|r| r.warnings.iter().map(|w| w.to_string()).collect())
+            .unwrap_or_default()
+    }
+
+    /// Fraction of the equal-area regions of field directions the fitted samples covered (for
+    /// the planar model: of the turn circle's 30° sectors), or None after `from_bytes`.
+    #[getter]
+    fn coverage(&self) -> Option<f64> {
+        self.report.map(|r| r.coverage as f64)
+    }
+
+    /// Smallest over largest principal standard deviation of the fitted samples, or None.
+    #[getter]
+    fn thickness(&self) -> Option<f64> {
+        self.report.map(|r| r.thickness as f64)
+    }
+
+    /// Standard error of the hard-iron offset along its worst-determined direction, % of the
+    /// field strength (inf for the planar model), or None.
+    #[getter]
+    fn offset_uncertainty(&self) -> Option<f64> {
+        self.report.map(|r| r.offset_uncertainty as f64)
+    }
+
+    /// Planar model: the turn axis found in the data, a unit vector in the sensor frame, shape
+    /// (3,); None for the 3-D models.
+    #[getter]
+    fn turn_axis<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        let axis = self.report?.turn_axis?;
+        Some(Array1::from(axis.to_array().map(f64::from).to_vec()).into_pyarray(py))
+    }
+
     /// Hard-iron offset v, µT, shape (3,).
     #[getter]
     fn hard_iron<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -149,7 +217,10 @@ impl PyMagCalibration {
             .extract()
             .map_err(|_| PyTypeError::new_err("from_bytes expects bytes (or bytearray)"))?;
         Core::from_bytes(&bytes)
-            .map(|inner| Self { inner })
+            .map(|inner| Self {
+                inner,
+                report: None,
+            })
             .map_err(|e| PyValueError::new_err(format!("not a valid calibration record: {e}")))
     }
 
@@ -169,25 +240,28 @@ impl PyMagCalibration {
 
 /// Fits a calibration to magnetometer samples `mag` (N, 3), µT. `model`: "auto" (the simplest
 /// model the data supports that is not significantly worse), "hard_iron", "axis_aligned",
-/// "full" or "planar" (level rotations only). `known_field=(intensity µT, inclination deg)`
-/// resolves the vertical offset of a planar fit. Raises ValueError saying why a fit is refused.
+/// "full" or "planar" (turns about one axis, found in the data). `known_field=(intensity µT,
+/// inclination deg)` resolves the axial offset of a planar fit. The thresholds are those of the
+/// core's `CalibrationSettings` (defaults in `MagCalibrator().settings`). Raises ValueError
+/// saying why a fit is refused; `strict=False` returns it instead with its failed checks in
+/// `warnings`.
 #[pyfunction]
-#[pyo3(signature = (mag, model="auto", *, min_field_strength=15.0, max_field_strength=100.0, known_field=None, frame="NED"))]
+#[pyo3(signature = (mag, model="auto", *, known_field=None, frame="NED", strict=true, **thresholds))]
 pub fn calibrate(
     py: Python<'_>,
     mag: &Bound<'_, PyAny>,
     model: &str,
-    min_field_strength: f64,
-    max_field_strength: f64,
     known_field: Option<(f64, f64)>,
     frame: &str,
+    strict: bool,
+    thresholds: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyMagCalibration> {
     let model = self::model(model)?;
-    let settings = settings(min_field_strength, max_field_strength, known_field, frame)?;
+    let settings = settings("calibrate", thresholds, known_field, frame)?;
     // Non-finite rows are reported by the core with their index.
     let (samples, _) = vec3_rows(mag, "mag")?;
-    py.detach(|| core_calibrate(&samples, model, &settings))
-        .map(|inner| PyMagCalibration { inner })
+    py.detach(|| calibrate_report(&samples, model, &settings, validity(strict)))
+        .map(PyMagCalibration::from_report)
         .map_err(|e| PyValueError::new_err(format!("calibration failed: {e}")))
 }
 
@@ -201,20 +275,14 @@ pub struct PyMagCalibrator {
 #[pymethods]
 impl PyMagCalibrator {
     #[new]
-    #[pyo3(signature = (*, min_field_strength=15.0, max_field_strength=100.0, known_field=None, frame="NED"))]
+    #[pyo3(signature = (*, known_field=None, frame="NED", **thresholds))]
     fn new(
-        min_field_strength: f64,
-        max_field_strength: f64,
         known_field: Option<(f64, f64)>,
         frame: &str,
+        thresholds: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         Ok(Self {
-            inner: CoreCalibrator::new(settings(
-                min_field_strength,
-                max_field_strength,
-                known_field,
-                frame,
-            )?),
+            inner: CoreCalibrator::new(settings("MagCalibrator", thresholds, known_field, frame)?),
         })
     }
 
@@ -257,15 +325,27 @@ impl PyMagCalibrator {
         self.inner.len()
     }
 
-    /// Solves on the stored samples (see `calibrate` for `model`); raises ValueError saying why
-    /// when the data cannot support it.
-    #[pyo3(signature = (model="auto"))]
-    fn solve(&self, py: Python<'_>, model: &str) -> PyResult<PyMagCalibration> {
+    /// Solves on the stored samples (see `calibrate` for `model` and `strict`); raises
+    /// ValueError saying why when the data cannot support it.
+    #[pyo3(signature = (model="auto", *, strict=true))]
+    fn solve(&self, py: Python<'_>, model: &str, strict: bool) -> PyResult<PyMagCalibration> {
         let model = self::model(model)?;
         let inner = &self.inner;
-        py.detach(|| inner.solve(model))
-            .map(|inner| PyMagCalibration { inner })
+        py.detach(|| inner.solve_report(model, validity(strict)))
+            .map(PyMagCalibration::from_report)
             .map_err(|e| PyValueError::new_err(format!("calibration failed: {e}")))
+    }
+
+    /// The thresholds in force, by keyword name (every one `calibrate` and the constructor
+    /// accept).
+    #[getter]
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.inner.settings();
+        let out = PyDict::new(py);
+        for t in &THRESHOLDS {
+            out.set_item(t.name, f64::from(t.value(s)))?;
+        }
+        Ok(out)
     }
 
     /// Residual |B| RMS (µT) of `calibration` on the stored samples.

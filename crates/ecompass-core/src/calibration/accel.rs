@@ -119,6 +119,9 @@ pub fn calibrate_accel(
         min_field_strength: g * (1.0 - settings.tolerance),
         max_field_strength: g * (1.0 + settings.tolerance),
         min_thickness: settings.min_thickness,
+        // A handful of static poses: the thickness check guards them (the offset's standard
+        // error assumes many samples of one noise).
+        max_offset_uncertainty: f32::INFINITY,
         // A handful of poses cannot cover many regions; the thickness check guards the fit.
         min_coverage: 0.0,
         min_coverage_full: 0.0,
@@ -127,7 +130,7 @@ pub fn calibrate_accel(
         outlier_scale: settings.outlier_scale,
         ..CalibrationSettings::default()
     };
-    let Some(fit) = fit_3d(poses, shape, &fit_settings, 1)? else {
+    let Some(fit) = fit_3d(poses, shape, &fit_settings, 1, true)? else {
         // Only reached for planar poses (all with one axis horizontal, say).
         return Err(CalibrationError::Planar {
             thickness: spread(poses).map_or(0.0, |s| s.thickness()),

@@ -4,10 +4,11 @@ use super::eigen::eigen3;
 use super::quadric::{algebraic_fit, scatter, Ellipsoid, Shape};
 use super::refine::{loss_of, refine, sample_residual, Refined};
 use super::regions::RegionSet;
+use super::report::{CalibrationReport, Warnings};
 use super::samples::{spread, SampleSet, Spread};
 use super::{planar, CalibrationError, CalibrationSettings, MagCalibration, MagModel};
 use glam::Vec3;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 /// How much worse (in clipped residual sum of squares per extra parameter, relative to the
 /// better model's residual variance) a simpler model may be and still be chosen: an F-test at
@@ -17,10 +18,12 @@ const F_CRITICAL: f32 = 6.6;
 /// Samples a magnetometer fit needs per free parameter.
 pub(crate) const MAG_SAMPLES_PER_PARAMETER: usize = 3;
 
-/// One fitted 3-D candidate.
+/// One fitted 3-D candidate and the validity checks it failed (lenient mode only; in strict
+/// mode a candidate that fails one is not kept).
 struct Candidate {
     shape: Shape,
     refined: Refined,
+    warnings: Warnings,
 }
 
 /// Converts a normalised ellipsoid into the physical calibration with `det(W) = 1`.
@@ -88,13 +91,16 @@ fn shape_model(shape: Shape) -> MagModel {
     }
 }
 
-/// The fitted 3-D ellipsoid of one shape (normalised coordinates) with its robust σ, after the
-/// model-independent checks.
+/// The fitted 3-D ellipsoid of one shape (normalised coordinates) with its robust σ and the
+/// measures its validity was judged by.
 pub(crate) struct Ellipsoid3 {
     pub spread: Spread,
     pub ellipsoid: Ellipsoid,
     pub sigma: f32,
     pub shape: Shape,
+    pub warnings: Warnings,
+    pub coverage: f32,
+    pub offset_uncertainty: f32,
 }
 
 /// Minimum coverage a shape needs.
@@ -105,14 +111,56 @@ fn coverage_needed(shape: Shape, settings: &CalibrationSettings) -> f32 {
     }
 }
 
+/// How the samples' directions dilute noise into the hard-iron offset: `√λmax` of the centre
+/// block of `(JᵀJ)⁻¹`, with `J` the Jacobian of the sphere's geometric residual `|x − v| − ρ`
+/// in `(v, ρ)` at the sphere `sphere`, and the direction of `λmax`. Times the residual σ it is
+/// the offset's standard error. Infinite when `JᵀJ` is singular (samples in one plane).
+fn offset_dilution<S: SampleSet + ?Sized>(
+    set: &S,
+    spread: &Spread,
+    sphere: &Ellipsoid,
+) -> (f32, Vec3) {
+    let undetermined = (f32::INFINITY, spread.axes[2]);
+    let centre = vec_from_na(&sphere.centre);
+    let mut normal = Matrix4::<f32>::zeros();
+    for i in 0..set.count() {
+        let d = spread.normalise(set.sample(i)) - centre;
+        let Some(u) = d.try_normalize() else {
+            continue;
+        };
+        let j = Vector4::new(u.x, u.y, u.z, 1.0);
+        normal += j * j.transpose();
+    }
+    let Some(inverse) = normal.try_inverse() else {
+        return undetermined;
+    };
+    let block: Matrix3<f32> = inverse.fixed_view::<3, 3>(0, 0).into();
+    let Some(eigen) = eigen3(&block) else {
+        return undetermined;
+    };
+    let k = eigen.eigenvalues.imax();
+    let lambda = eigen.eigenvalues[k];
+    if !(lambda > 0.0) {
+        return undetermined;
+    }
+    let axis = eigen.eigenvectors.column(k);
+    (libm::sqrtf(lambda), Vec3::new(axis[0], axis[1], axis[2]))
+}
+
 /// Fits a 3-D ellipsoid: `shape` fixed, or `None` for the automatic choice. Shared by the
 /// magnetometer and the accelerometer calibration. `Ok(None)` means the data is planar and the
 /// caller may fall back to a planar fit (only when `shape` is `None`).
+///
+/// Every shape up to the richest wanted is fitted first; then each wanted one is checked
+/// (thickness, offset uncertainty, coverage, field range, fit error, in that order), the
+/// simplest adequate one is chosen among those that pass (among all when none does), and
+/// `strict` refuses the choice with its first failed check.
 pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
     set: &S,
     shape: Option<Shape>,
     settings: &CalibrationSettings,
     per_parameter: usize,
+    strict: bool,
 ) -> Result<Option<Ellipsoid3>, CalibrationError> {
     let min_samples = |s: Shape| per_parameter * s.parameters();
     let n = set.count();
@@ -123,115 +171,160 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
     let spread = spread(set)?;
     let thickness = spread.thickness();
     if thickness < settings.min_thickness {
-        return match shape {
-            None => Ok(None),
-            Some(_) => Err(CalibrationError::Planar {
-                thickness,
-                min: settings.min_thickness,
-            }),
+        let planar = CalibrationError::Planar {
+            thickness,
+            min: settings.min_thickness,
         };
+        match (shape, strict) {
+            (None, _) => return Ok(None),
+            // The first check of every shape: refuse before fitting (a plane may not even
+            // give a sphere).
+            (Some(_), true) => return Err(planar),
+            (Some(_), false) => {}
+        }
     }
     let m = scatter(set, &spread);
     let sphere = algebraic_fit(&m, Shape::HardIron)?;
     let coverage = coverage_around(set, &spread, &sphere.centre);
+    let shapes = [Shape::HardIron, Shape::AxisAligned, Shape::Full];
     let last = shape.unwrap_or(Shape::Full);
-    let mut fitted: [Option<Candidate>; 3] = [None, None, None];
-    let mut first_error = None;
-    // Each richer shape starts from the better (lower robust loss) of its algebraic fit and the
-    // refined simpler shape: on partial coverage the algebraic ellipsoid is often not an
-    // ellipsoid at all, while the geometric refinement from the sphere still converges.
-    let mut previous: Option<Refined> = None;
-    let mut simpler: [Option<Refined>; 3] = [None, None, None];
-    for (index, (slot, s)) in fitted
-        .iter_mut()
-        .zip([Shape::HardIron, Shape::AxisAligned, Shape::Full])
-        .enumerate()
-    {
-        let wanted = shape.is_none_or(|w| w == s);
-        if wanted {
-            let needed_coverage = coverage_needed(s, settings);
-            let unsupported = if n < min_samples(s) {
-                Some(CalibrationError::TooFewSamples {
-                    needed: min_samples(s),
-                    got: n,
-                })
-            } else if coverage < needed_coverage {
-                Some(CalibrationError::InsufficientCoverage {
-                    coverage,
-                    needed: needed_coverage,
-                })
-            } else {
-                None
-            };
-            if let Some(e) = unsupported {
-                first_error.get_or_insert(e);
-                // The richer shapes need at least as much.
-                break;
-            }
+    // Phase 1: every shape up to `last`. Each richer shape starts from the better (lower robust
+    // loss) of its algebraic fit and the refined simpler shapes: on partial coverage the
+    // algebraic ellipsoid is often not an ellipsoid at all, while the geometric refinement from
+    // the sphere still converges.
+    let mut refined: [Option<Refined>; 3] = [None, None, None];
+    let mut error = None;
+    for (index, &s) in shapes.iter().enumerate() {
+        if n < min_samples(s) {
+            error = Some(CalibrationError::TooFewSamples {
+                needed: min_samples(s),
+                got: n,
+            });
+            break;
         }
-        let algebraic = if s == Shape::HardIron {
+        let start = if s == Shape::HardIron {
             Ok(sphere)
         } else {
-            algebraic_fit(&m, s)
-        };
-        // Candidate starts: the algebraic fit, and every refined simpler shape.
-        let mut start = algebraic;
-        let c = settings.outlier_scale * previous.map_or(1.0, |p| p.sigma.max(1e-5));
-        let mut start_loss = match &start {
-            Ok(a) => loss_of(set, &spread, a, s, c),
-            Err(_) => f32::INFINITY,
-        };
-        for p in simpler.iter().flatten() {
-            let l = loss_of(set, &spread, &p.ellipsoid, s, c);
-            if l < start_loss || start.is_err() {
-                start = Ok(p.ellipsoid);
-                start_loss = l;
-            }
-        }
-        let refined = match start {
-            Ok(start) => refine(set, &spread, &start, s, settings.outlier_scale),
-            Err(e) => {
-                first_error.get_or_insert(e);
-                break;
-            }
-        };
-        previous = Some(refined);
-        simpler[index] = Some(refined);
-        if wanted {
-            let valid = to_physical(&refined.ellipsoid, &spread)
-                .and_then(|(_, _, field)| {
-                    check_range(
-                        field,
-                        settings.min_field_strength,
-                        settings.max_field_strength,
-                    )
-                })
-                .and_then(|()| check_fit(refined.sigma_fraction, settings.max_fit_error));
-            match valid {
-                Ok(()) => *slot = Some(Candidate { shape: s, refined }),
-                Err(e) => {
-                    first_error.get_or_insert(e);
+            let mut start = algebraic_fit(&m, s);
+            let sigma = refined[index - 1].map_or(1.0, |p| p.sigma.max(1e-5));
+            let c = settings.outlier_scale * sigma;
+            let mut start_loss = match &start {
+                Ok(a) => loss_of(set, &spread, a, s, c),
+                Err(_) => f32::INFINITY,
+            };
+            for p in refined.iter().flatten() {
+                let l = loss_of(set, &spread, &p.ellipsoid, s, c);
+                if l < start_loss || start.is_err() {
+                    start = Ok(p.ellipsoid);
+                    start_loss = l;
                 }
+            }
+            start
+        };
+        match start {
+            Ok(start) => {
+                refined[index] = Some(refine(set, &spread, &start, s, settings.outlier_scale))
+            }
+            Err(e) => {
+                error = Some(e);
+                break;
             }
         }
         if s == last {
             break;
         }
     }
+    // The offset's standard error: the directions' dilution times the noise, i.e. the σ of the
+    // best-fitting shape (a simpler shape's σ also holds its misfit).
+    let Some(sphere_fit) = refined[0] else {
+        return Err(error.unwrap_or(CalibrationError::Singular));
+    };
+    let (dilution, weakest) = offset_dilution(set, &spread, &sphere_fit.ellipsoid);
+    let noise = refined
+        .iter()
+        .flatten()
+        .map(|r| r.sigma_fraction)
+        .fold(f32::INFINITY, f32::min);
+    let uncertainty = 100.0 * dilution * noise;
+    if !(uncertainty <= settings.max_offset_uncertainty) && shape.is_none() {
+        return Ok(None);
+    }
+    // Phase 2: the checks of each wanted shape.
+    let mut fitted: [Option<Candidate>; 3] = [None, None, None];
+    for ((slot, &s), fit) in fitted.iter_mut().zip(shapes.iter()).zip(refined) {
+        let Some(fit) = fit else { continue };
+        if !shape.is_none_or(|w| w == s) {
+            continue;
+        }
+        let Ok((_, _, field)) = to_physical(&fit.ellipsoid, &spread) else {
+            error = Some(CalibrationError::NotAnEllipsoid);
+            continue;
+        };
+        let mut warnings = Warnings::default();
+        if thickness < settings.min_thickness {
+            warnings.push(CalibrationError::Planar {
+                thickness,
+                min: settings.min_thickness,
+            });
+        }
+        if !(uncertainty <= settings.max_offset_uncertainty) && strict {
+            // Refused whatever else holds: the data cannot determine a 3-D offset.
+            return Err(CalibrationError::UndeterminedOffset {
+                uncertainty,
+                max: settings.max_offset_uncertainty,
+                axis: weakest.to_array(),
+            });
+        }
+        if !(uncertainty <= settings.max_offset_uncertainty) {
+            warnings.push(CalibrationError::UndeterminedOffset {
+                uncertainty,
+                max: settings.max_offset_uncertainty,
+                axis: weakest.to_array(),
+            });
+        }
+        let needed_coverage = coverage_needed(s, settings);
+        if coverage < needed_coverage {
+            warnings.push(CalibrationError::InsufficientCoverage {
+                coverage,
+                needed: needed_coverage,
+            });
+        }
+        for check in [
+            check_range(
+                field,
+                settings.min_field_strength,
+                settings.max_field_strength,
+            ),
+            check_fit(fit.sigma_fraction, settings.max_fit_error),
+        ] {
+            if let Err(e) = check {
+                warnings.push(e);
+            }
+        }
+        *slot = Some(Candidate {
+            shape: s,
+            refined: fit,
+            warnings,
+        });
+    }
+    // Valid candidates first; the others when none is valid.
+    let any_valid = fitted.iter().flatten().any(|c| c.warnings.is_empty());
+    let eligible = |c: &&Candidate| !any_valid || c.warnings.is_empty();
     // The best (lowest σ) candidate sets the clipping level, then the simplest model that is
     // not significantly worse than the best wins.
     let best = fitted
         .iter()
         .flatten()
+        .filter(eligible)
         .min_by(|a, b| a.refined.sigma.total_cmp(&b.refined.sigma));
     let Some(best) = best else {
-        return Err(first_error.unwrap_or(CalibrationError::Singular));
+        return Err(error.unwrap_or(CalibrationError::Singular));
     };
     let clip = 3.0 * best.refined.sigma.max(1e-6);
     let best_rss = clipped_rss(set, &spread, &best.refined.ellipsoid, best.shape, clip);
     let best_params = best.shape.parameters();
     let mut chosen = best;
-    for c in fitted.iter().flatten() {
+    for c in fitted.iter().flatten().filter(eligible) {
         if c.shape.parameters() >= chosen.shape.parameters() {
             continue;
         }
@@ -242,11 +335,17 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
             chosen = c;
         }
     }
+    if let (true, Some(e)) = (strict, chosen.warnings.first()) {
+        return Err(e);
+    }
     Ok(Some(Ellipsoid3 {
         spread,
         ellipsoid: chosen.refined.ellipsoid,
         sigma: chosen.refined.sigma_fraction,
         shape: chosen.shape,
+        warnings: chosen.warnings,
+        coverage,
+        offset_uncertainty: uncertainty,
     }))
 }
 
@@ -272,24 +371,40 @@ pub(crate) fn check_range(field: f32, min: f32, max: f32) -> Result<(), Calibrat
     }
 }
 
-/// The batch calibration of any sample set (slice or streaming store).
+/// The batch calibration of any sample set (slice or streaming store); `strict` as for
+/// [`fit_3d`].
 pub(crate) fn calibrate_set<S: SampleSet + ?Sized>(
     set: &S,
     model: MagModel,
     settings: &CalibrationSettings,
-) -> Result<MagCalibration, CalibrationError> {
+    strict: bool,
+) -> Result<CalibrationReport, CalibrationError> {
     if model == MagModel::Planar {
-        return planar::fit(set, settings);
+        return planar::fit(set, settings, strict);
     }
-    let Some(fit) = fit_3d(set, model_shape(model), settings, MAG_SAMPLES_PER_PARAMETER)? else {
-        return planar::fit(set, settings);
+    let Some(fit) = fit_3d(
+        set,
+        model_shape(model),
+        settings,
+        MAG_SAMPLES_PER_PARAMETER,
+        strict,
+    )?
+    else {
+        return planar::fit(set, settings, strict);
     };
     let (hard_iron, w, field_strength) = to_physical(&fit.ellipsoid, &fit.spread)?;
-    Ok(MagCalibration {
-        hard_iron,
-        soft_iron: mat_from_na(&w),
-        field_strength,
-        fit_error: 100.0 * fit.sigma,
-        model: shape_model(fit.shape),
+    Ok(CalibrationReport {
+        calibration: MagCalibration {
+            hard_iron,
+            soft_iron: mat_from_na(&w),
+            field_strength,
+            fit_error: 100.0 * fit.sigma,
+            model: shape_model(fit.shape),
+        },
+        warnings: fit.warnings,
+        coverage: fit.coverage,
+        thickness: fit.spread.thickness(),
+        offset_uncertainty: fit.offset_uncertainty,
+        turn_axis: None,
     })
 }

@@ -38,6 +38,16 @@ pub enum CalibrationError {
         /// The smallest ratio a 3-D model accepts.
         min: f32,
     },
+    /// The samples do not determine the hard-iron offset in 3-D: its standard error along
+    /// `axis` exceeds the limit. The device turned about (nearly) one axis only.
+    UndeterminedOffset {
+        /// Standard error of the offset along `axis`, % of the field strength.
+        uncertainty: f32,
+        /// The largest accepted, %.
+        max: f32,
+        /// The worst-determined direction (≈ the turn axis), unit vector, sensor frame.
+        axis: [f32; 3],
+    },
     /// The samples do not cover enough of the sphere of field directions for the model.
     InsufficientCoverage {
         /// Fraction of the equal-area sphere regions (or, for planar data, of the circle
@@ -56,6 +66,13 @@ pub enum CalibrationError {
         /// The fit error, % of the field strength.
         fit_error: f32,
         /// The largest accepted, %.
+        max: f32,
+    },
+    /// The planar fit's horizontal intensity (no known field given) is beyond the plausible.
+    HorizontalFieldOutOfRange {
+        /// The fitted radius of the horizontal circle, µT.
+        horizontal_intensity: f32,
+        /// The largest plausible, µT (the settings' `max_field_strength`).
         max: f32,
     },
     /// The fitted field strength is outside the plausible range.
@@ -98,6 +115,14 @@ impl fmt::Display for CalibrationError {
                 f,
                 "the samples lie in a plane (thickness {thickness:.3} < {min:.3}): the device turned about one axis only; tilt it through other orientations or use the planar model"
             ),
+            Self::UndeterminedOffset {
+                uncertainty,
+                max,
+                axis: [x, y, z],
+            } => write!(
+                f,
+                "the samples do not determine the offset along the sensor axis ({x:.2}, {y:.2}, {z:.2}) (standard error {uncertainty:.1} % of the field > {max:.1} %): the device turned about that axis only; tilt it through other orientations, or use the planar model"
+            ),
             Self::InsufficientCoverage { coverage, needed } => write!(
                 f,
                 "the samples cover {:.0} % of the directions, the model needs {:.0} %; rotate the device towards the missing directions",
@@ -110,7 +135,14 @@ impl fmt::Display for CalibrationError {
             ),
             Self::PoorFit { fit_error, max } => write!(
                 f,
-                "the samples fit no ellipsoid well (fit error {fit_error:.1} % > {max:.1} %): a magnet or iron moved relative to the sensor, the field changed, or a level rotation was not level; move away from disturbances and repeat"
+                "the samples fit no ellipsoid well (fit error {fit_error:.2} % > {max:.2} %): a magnet or iron moved relative to the sensor, the field changed, or a level rotation was not level; move away from disturbances and repeat"
+            ),
+            Self::HorizontalFieldOutOfRange {
+                horizontal_intensity,
+                max,
+            } => write!(
+                f,
+                "fitted horizontal field {horizontal_intensity:.1} exceeds the plausible {max:.1} µT; check the units, move away from magnetic disturbances, or widen the range in the settings"
             ),
             Self::FieldOutOfRange {
                 field_strength,

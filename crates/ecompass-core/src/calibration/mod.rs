@@ -42,6 +42,8 @@
 //! | item | what |
 //! |---|---|
 //! | [`calibrate`] | batch fit of a slice of samples, with the model of your choice or [`MagModel::Auto`] |
+//! | [`calibrate_report`] | the same with the fit's quality, and with [`Validity::Warn`] a fit that fails a check |
+//! | [`CalibrationSettings`] | every threshold, documented; [`THRESHOLDS`] by name |
 //! | [`MagCalibrator`] | streaming calibrator for firmware: 4 KiB, coverage and gap feedback |
 //! | [`calibrate_accel`] | accelerometer offset, scale and cross-axis from static poses |
 //! | [`GyroBiasEstimator`] | gyroscope bias from periods of rest, with its rest detector |
@@ -50,10 +52,15 @@
 //! How the batch fit works: the samples are centred and scaled (so that f32 suffices), the
 //! corrected general quadric is fitted by algebraic least squares (with the trace constraint
 //! `a + b + c = 3`), then refined by robust Levenberg–Marquardt on the distance of the samples
-//! from the ellipsoid `|W (m − v)| = B` (a Cauchy loss, so outliers do not drag it). Before any
-//! of this the data must be finite, spread in 3-D (not a point, line or plane) and cover enough
-//! of the sphere for the model; after it, `W` must be positive definite, the field strength
-//! plausible and the fit error below the limit.
+//! from the ellipsoid `|W (m − v)| = B` (a Cauchy loss, so outliers do not drag it). A weak
+//! prior that the soft iron is isotropic (a ridge toward the sphere) holds the directions a cap
+//! of samples leaves unseen, so an aircraft rolling ±25° at every heading gets a 3-D fit, not a
+//! planar one. Validity follows the data: the samples must be finite and spread in 3-D, and
+//! the hard-iron offset must be determined — its standard error, from the directions' geometry
+//! and the fit's noise, below [`CalibrationSettings::max_offset_uncertainty`]; turns about one
+//! axis leave it undetermined along that axis, and [`MagModel::Auto`] then fits the planar
+//! model about the axis found in the data. After the fit, `W` must be positive definite, the
+//! field strength plausible and the fit error below the limit.
 //! Every failure is a [`CalibrationError`] saying why.
 // `!(x > y)` is used on purpose throughout: unlike `x <= y` it is also true when `x` is NaN,
 // so a NaN can never pass a validity check.
@@ -70,7 +77,9 @@ mod quadric;
 mod record;
 mod refine;
 mod regions;
+mod report;
 mod samples;
+mod settings;
 mod streaming;
 
 pub use accel::{calibrate_accel, AccelCalibration, AccelSettings};
@@ -78,9 +87,10 @@ pub use error::CalibrationError;
 pub use gyro_bias::{GyroBiasEstimator, GyroBiasSettings, GyroCalibration, RestDetector};
 pub use record::{RecordError, RECORD_LEN};
 pub use regions::{region_centre, REGION_COUNT};
+pub use report::{CalibrationReport, Warnings, MAX_WARNINGS};
+pub use settings::{CalibrationSettings, Limit, SettingError, Threshold, THRESHOLDS};
 pub use streaming::{BodyAxis, Gaps, MagCalibrator, Quality, STORE_CAPACITY};
 
-use crate::conventions::{EarthField, Frame};
 use glam::{Mat3, Vec3};
 
 /// Which magnetometer error model to fit.
@@ -163,67 +173,6 @@ impl MagCalibration {
     }
 }
 
-/// Settings of the magnetometer calibration. Every field has a physical meaning; `default()`
-/// suits a hand-held device on Earth.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CalibrationSettings {
-    /// Smallest plausible field strength, µT (default 15: the weakest geomagnetic field is
-    /// about 22 µT, and soft iron may shrink it a little).
-    pub min_field_strength: f32,
-    /// Largest plausible field strength, µT (default 100: the strongest is about 67 µT).
-    pub max_field_strength: f32,
-    /// Thinnest sample cloud a 3-D model accepts: the ratio of the smallest to the largest
-    /// principal standard deviation of the readings (default 0.2; a level turntable with ±3°
-    /// wobble gives about 0.05, a half-sphere of directions about 0.5).
-    pub min_thickness: f32,
-    /// Coverage the hard-iron and axis-aligned models need: fraction of the 54 equal-area
-    /// regions of field directions that hold a sample (default 0.2).
-    pub min_coverage: f32,
-    /// Coverage the full model needs (default 0.35; a device tilted up to ±60° without turning
-    /// upside down covers about half the sphere).
-    pub min_coverage_full: f32,
-    /// Coverage the planar model needs: fraction of the twelve 30° sectors of the horizontal
-    /// circle that hold a sample (default 0.75).
-    pub min_planar_coverage: f32,
-    /// Largest accepted fit error (see [`MagCalibration::fit_error`]), % of the field strength
-    /// (default 5: about 2.5 µT RMS at 50 µT, several times a MEMS magnetometer's noise; a
-    /// disturbed or non-ellipsoidal data set is refused with [`CalibrationError::PoorFit`]).
-    pub max_fit_error: f32,
-    /// Largest accepted fit error of the planar model, % of the horizontal intensity (default
-    /// 35: a tilt wobble mixes the vertical field into the horizontal circle, about
-    /// `tan(dip) · θ_rms` — 7 % for a ±3° wobble at a 66° dip, 26 % for ±8° — which spreads the
-    /// residuals but hardly biases a level heading).
-    pub max_planar_fit_error: f32,
-    /// Scale of the Cauchy loss in units of the robust residual σ (default 4: 98 % efficiency
-    /// on Gaussian noise; a sample 10 σ off the ellipsoid keeps 14 % of the weight of a good
-    /// one, 30 σ off 2 %).
-    pub outlier_scale: f32,
-    /// The Earth's field at the site, if known (e.g. from the WMM): used by the planar model to
-    /// resolve the vertical offset and the field strength. Default `None`.
-    pub known_field: Option<EarthField>,
-    /// Frame convention of the body axes, for the sign of the vertical field in the planar
-    /// model (default NED, body z down).
-    pub frame: Frame,
-}
-
-impl Default for CalibrationSettings {
-    fn default() -> Self {
-        Self {
-            min_field_strength: 15.0,
-            max_field_strength: 100.0,
-            min_thickness: 0.2,
-            min_coverage: 0.2,
-            min_coverage_full: 0.35,
-            min_planar_coverage: 0.75,
-            max_fit_error: 5.0,
-            max_planar_fit_error: 35.0,
-            outlier_scale: 4.0,
-            known_field: None,
-            frame: Frame::Ned,
-        }
-    }
-}
-
 /// Batch magnetometer calibration of `samples` (µT, sensor frame) with `model`.
 ///
 /// Needs at least 12 samples for the hard-iron model, 18 for axis-aligned, 27 for full and 15
@@ -234,5 +183,55 @@ pub fn calibrate(
     model: MagModel,
     settings: &CalibrationSettings,
 ) -> Result<MagCalibration, CalibrationError> {
-    batch::calibrate_set(samples, model, settings)
+    calibrate_report(samples, model, settings, Validity::Refuse).map(|report| report.calibration)
+}
+
+/// What a failed validity check (coverage, thickness, offset uncertainty, field range, fit
+/// error: the limits of [`CalibrationSettings`]) does to a fit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Validity {
+    /// The fit is refused with the failure of the model that mattered (the richest one tried);
+    /// [`MagModel::Auto`] chooses among the models that pass. What [`calibrate`] does.
+    #[default]
+    Refuse,
+    /// The fit is returned with the failed checks in [`CalibrationReport::warnings`]; `Auto`
+    /// still prefers a model that passes every check. Errors that leave nothing to fit (too
+    /// few, non-finite or degenerate samples, no ellipsoid) are still errors.
+    Warn,
+}
+
+/// The fit with the measures its validity was judged by; with [`Validity::Warn`] also when a
+/// check fails, to inspect data that [`calibrate`] refuses or to accept a fit whose quality
+/// you judge yourself.
+///
+/// ```
+/// use ecompass_core::calibration::{calibrate, calibrate_report, CalibrationError};
+/// use ecompass_core::calibration::{CalibrationSettings, MagModel, Validity};
+/// use glam::Vec3;
+///
+/// // A 50 µT sphere whose field drifts by ±8 % during the calibration.
+/// let golden = core::f32::consts::PI * (3.0 - 5f32.sqrt());
+/// let samples: Vec<Vec3> = (0..400)
+///     .map(|k| {
+///         let z = 1.0 - (k as f32 + 0.5) / 200.0;
+///         let r = (1.0 - z * z).sqrt();
+///         let drift = 1.0 + 0.08 * (k as f32 * 0.05).sin();
+///         50.0 * drift * Vec3::new(r * (golden * k as f32).cos(), r * (golden * k as f32).sin(), z)
+///     })
+///     .collect();
+/// let settings = CalibrationSettings::default();
+/// let refused = calibrate(&samples, MagModel::Auto, &settings).unwrap_err();
+/// assert!(matches!(refused, CalibrationError::PoorFit { .. }));
+///
+/// let report = calibrate_report(&samples, MagModel::Auto, &settings, Validity::Warn).unwrap();
+/// assert_eq!(report.warnings.first(), Some(refused));
+/// assert!(report.calibration.fit_error > settings.max_fit_error);
+/// ```
+pub fn calibrate_report(
+    samples: &[Vec3],
+    model: MagModel,
+    settings: &CalibrationSettings,
+    validity: Validity,
+) -> Result<CalibrationReport, CalibrationError> {
+    batch::calibrate_set(samples, model, settings, validity == Validity::Refuse)
 }

@@ -27,16 +27,21 @@ impl SampleSet for [Vec3] {
     }
 }
 
-/// The samples with their third (z) component dropped, for the planar fit.
-pub(crate) struct Horizontal<'a, S: SampleSet + ?Sized>(pub &'a S);
+/// The samples in the coordinates of a turn plane (`plane`'s columns: two in-plane unit
+/// vectors and the normal), with the normal component dropped, for the planar fit.
+pub(crate) struct InPlane<'a, S: SampleSet + ?Sized> {
+    pub set: &'a S,
+    pub plane: glam::Mat3,
+}
 
-impl<S: SampleSet + ?Sized> SampleSet for Horizontal<'_, S> {
+impl<S: SampleSet + ?Sized> SampleSet for InPlane<'_, S> {
     fn count(&self) -> usize {
-        self.0.count()
+        self.set.count()
     }
     fn sample(&self, i: usize) -> Vec3 {
-        let m = self.0.sample(i);
-        Vec3::new(m.x, m.y, 0.0)
+        let m = self.set.sample(i);
+        let p = self.plane.transpose() * m;
+        Vec3::new(p.x, p.y, 0.0)
     }
 }
 
@@ -49,6 +54,9 @@ pub(crate) struct Spread {
     pub scale: f32,
     /// Principal standard deviations, largest first.
     pub principal: [f32; 3],
+    /// The principal directions in the same order (unit vectors); the last is the normal of
+    /// the plane the samples lie nearest to.
+    pub axes: [Vec3; 3],
 }
 
 impl Spread {
@@ -96,18 +104,20 @@ pub(crate) fn spread<S: SampleSet + ?Sized>(set: &S) -> Result<Spread, Calibrati
     }
     // Samples so large that their squares overflow f32 (|m| > 1e19 µT) cannot be calibrated.
     let eigen = eigen3(&cov).ok_or(CalibrationError::Singular)?;
-    let mut ev = [
-        libm::sqrtf(eigen.eigenvalues[0].max(0.0)),
-        libm::sqrtf(eigen.eigenvalues[1].max(0.0)),
-        libm::sqrtf(eigen.eigenvalues[2].max(0.0)),
-    ];
-    ev.sort_unstable_by(|a, b| b.total_cmp(a));
+    let mut order = [0usize, 1, 2];
+    order.sort_unstable_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
+    let ev = order.map(|k| libm::sqrtf(eigen.eigenvalues[k].max(0.0)));
     if ev[1] < DEGENERATE * ev[0] * 10.0 {
         return Err(CalibrationError::Degenerate { dimensions: 1 });
     }
+    let axes = order.map(|k| {
+        let c = eigen.eigenvectors.column(k);
+        Vec3::new(c[0], c[1], c[2]).normalize_or_zero()
+    });
     Ok(Spread {
         centroid,
         scale: libm::sqrtf(trace),
         principal: ev,
+        axes,
     })
 }

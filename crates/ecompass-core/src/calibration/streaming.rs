@@ -50,7 +50,9 @@ use super::batch::{calibrate_set, check_range};
 use super::eigen::eigen3;
 use super::regions::{region_of, REGION_COUNT};
 use super::samples::SampleSet;
-use super::{CalibrationError, CalibrationSettings, MagCalibration, MagModel};
+use super::{
+    CalibrationError, CalibrationReport, CalibrationSettings, MagCalibration, MagModel, Validity,
+};
 use crate::conventions::Frame;
 use core::cell::Cell;
 use glam::Vec3;
@@ -488,7 +490,7 @@ impl MagCalibrator {
         let Some((centre, radius, thickness)) = self.moments.sphere(self.len()) else {
             return;
         };
-        if thickness < self.settings.min_thickness {
+        if thickness < self.settings.min_recentre_thickness {
             return;
         }
         let s = &self.settings;
@@ -582,12 +584,22 @@ impl MagCalibrator {
 
     /// Solves for `model` on the stored samples (the batch fit, see [`super::calibrate`]).
     pub fn solve(&self, model: MagModel) -> Result<MagCalibration, CalibrationError> {
+        self.solve_report(model, Validity::Refuse)
+            .map(|report| report.calibration)
+    }
+
+    /// [`solve`](Self::solve) with the fit's quality (see [`super::calibrate_report`]).
+    pub fn solve_report(
+        &self,
+        model: MagModel,
+        validity: Validity,
+    ) -> Result<CalibrationReport, CalibrationError> {
         let first = self.occupied().next().unwrap_or(0);
         let dense = Dense {
             calibrator: self,
             last: Cell::new((0, first)),
         };
-        calibrate_set(&dense, model, &self.settings)
+        calibrate_set(&dense, model, &self.settings, validity == Validity::Refuse)
     }
 
     /// Coverage, fit error and residual RMS of `calibration` on the stored samples.

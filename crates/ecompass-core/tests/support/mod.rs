@@ -1,6 +1,8 @@
 //! Shared helpers of the calibration acceptance tests: simulated devices and the heading-error
 //! metric against the simulator's truth.
 #![allow(dead_code)]
+pub mod reference;
+
 use ecompass_core::calibration::MagCalibration;
 use ecompass_core::conventions::EarthField;
 use ecompass_core::sim::device::{orientation_sequence, Draws};

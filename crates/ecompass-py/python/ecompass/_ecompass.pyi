@@ -127,6 +127,16 @@ class MagCalibration:
     def fit_error(self) -> float: ...
     @property
     def model(self) -> str: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    @property
+    def coverage(self) -> Optional[float]: ...
+    @property
+    def thickness(self) -> Optional[float]: ...
+    @property
+    def offset_uncertainty(self) -> Optional[float]: ...
+    @property
+    def turn_axis(self) -> Optional[npt.NDArray[np.float64]]: ...
     def apply(self, mag: ArrayLike) -> npt.NDArray[np.float64]: ...
     def to_bytes(self) -> bytes: ...
     @staticmethod
@@ -137,10 +147,22 @@ def calibrate(
     mag: ArrayLike,
     model: str = "auto",
     *,
-    min_field_strength: float = 15.0,
-    max_field_strength: float = 100.0,
     known_field: Optional[Tuple[float, float]] = None,
     frame: str = "NED",
+    strict: bool = True,
+    # The thresholds (CalibrationSettings; MagCalibrator().settings lists them with their values):
+    min_field_strength: float = 15.0,
+    max_field_strength: float = 100.0,
+    min_thickness: float = 0.03,
+    max_offset_uncertainty: float = 1.0,
+    min_recentre_thickness: float = 0.2,
+    min_coverage: float = 0.1,
+    min_coverage_full: float = 0.1,
+    min_planar_coverage: float = 0.75,
+    planar_axis_tolerance: float = 30.0,
+    max_fit_error: float = 5.0,
+    max_planar_fit_error: float = 35.0,
+    outlier_scale: float = 4.0,
 ) -> MagCalibration: ...
 
 @final
@@ -148,18 +170,30 @@ class MagCalibrator:
     def __new__(
         cls,
         *,
-        min_field_strength: float = 15.0,
-        max_field_strength: float = 100.0,
         known_field: Optional[Tuple[float, float]] = None,
         frame: str = "NED",
+        min_field_strength: float = 15.0,
+        max_field_strength: float = 100.0,
+        min_thickness: float = 0.03,
+        max_offset_uncertainty: float = 1.0,
+        min_recentre_thickness: float = 0.2,
+        min_coverage: float = 0.1,
+        min_coverage_full: float = 0.1,
+        min_planar_coverage: float = 0.75,
+        planar_axis_tolerance: float = 30.0,
+        max_fit_error: float = 5.0,
+        max_planar_fit_error: float = 35.0,
+        outlier_scale: float = 4.0,
     ) -> Self: ...
+    @property
+    def settings(self) -> dict[str, float]: ...
     def add(self, mag: ArrayLike) -> None: ...
     @property
     def coverage(self) -> float: ...
     @property
     def gaps(self) -> list[str]: ...
     def __len__(self) -> int: ...
-    def solve(self, model: str = "auto") -> MagCalibration: ...
+    def solve(self, model: str = "auto", *, strict: bool = True) -> MagCalibration: ...
     def residual_rms(self, calibration: MagCalibration) -> float: ...
 
 @final
