@@ -393,6 +393,9 @@ def print_table(rows, out=sys.stdout):
         best = best_reference(r)
         proj = "refused" if r["project"] is None else f"{r['project']:.3f}"
         ratio = "—" if r["project"] is None or best is None else f"{r['project'] / best:.3f}"
+        if "planar" in r:
+            # A planar calibration leaves the axial component uncorrected: scored in its plane.
+            ratio = "planar, below"
         cells = " | ".join("—" if r["references"][k] is None else f"{r['references'][k]:.3f}" for k in refs)
         print(f"| {r['recording']} | {proj} | {r['model'] or '—'} | {cells} | {ratio} |", file=out)
     for r in rows:
