@@ -239,6 +239,10 @@ fn every_error_explains_itself() {
             coverage: 0.2,
             needed: 0.35,
         },
+        CalibrationError::IncompleteTurn {
+            coverage: 0.5,
+            needed: 0.75,
+        },
         CalibrationError::NotAnEllipsoid,
         CalibrationError::PoorFit {
             fit_error: 16.0,

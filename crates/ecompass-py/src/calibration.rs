@@ -3,8 +3,9 @@
 use crate::arrays::{finite_vec3_rows, frame, rows_out, vec3_rows};
 use crate::params::positive;
 use ecompass_core::calibration::{
-    calibrate_report, CalibrationReport, CalibrationSettings, MagCalibration as Core,
-    MagCalibrator as CoreCalibrator, MagModel, SettingError, Validity, THRESHOLDS,
+    calibrate_report, CalibrationError, CalibrationReport, CalibrationSettings,
+    MagCalibration as Core, MagCalibrator as CoreCalibrator, MagModel, SettingError, Validity,
+    THRESHOLDS,
 };
 use ecompass_core::conventions::EarthField;
 use numpy::ndarray::{Array1, Array2};
@@ -80,6 +81,16 @@ fn settings(
     };
     settings.frame = frame(frame_name)?;
     Ok(settings)
+}
+
+/// The `ValueError` of a refused fit; a failed validity check says how to get the fit anyway.
+fn refused(e: CalibrationError) -> PyErr {
+    let hint = if e.is_validity_check() {
+        " (strict=False returns the fit with this as a warning; the limit is a keyword)"
+    } else {
+        ""
+    };
+    PyValueError::new_err(format!("calibration failed: {e}{hint}"))
 }
 
 fn validity(strict: bool) -> Validity {
@@ -262,7 +273,7 @@ pub fn calibrate(
     let (samples, _) = vec3_rows(mag, "mag")?;
     py.detach(|| calibrate_report(&samples, model, &settings, validity(strict)))
         .map(PyMagCalibration::from_report)
-        .map_err(|e| PyValueError::new_err(format!("calibration failed: {e}")))
+        .map_err(refused)
 }
 
 /// The streaming calibrator of the firmware (fixed 4 KiB store with uniform coverage of the
@@ -333,7 +344,7 @@ impl PyMagCalibrator {
         let inner = &self.inner;
         py.detach(|| inner.solve_report(model, validity(strict)))
             .map(PyMagCalibration::from_report)
-            .map_err(|e| PyValueError::new_err(format!("calibration failed: {e}")))
+            .map_err(refused)
     }
 
     /// The thresholds in force, by keyword name (every one `calibrate` and the constructor

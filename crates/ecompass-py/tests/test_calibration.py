@@ -220,3 +220,11 @@ def test_a_3d_fit_reports_its_quality(tumble):
     assert 0.0 < cal.offset_uncertainty < 1.0
     back = ecompass.MagCalibration.from_bytes(cal.to_bytes())
     assert back == cal and back.coverage is None and back.warnings == []
+
+
+def test_a_half_turn_is_refused_with_the_right_advice():
+    level = ecompass.simulate("turntable", duration=8.0, sample_rate=10.0, hard_iron=HARD, mag_noise=0.3, rate=24.0)
+    with pytest.raises(ValueError, match="turn the device through a whole circle.*strict=False"):
+        ecompass.calibrate(level["mag"], "planar")
+    half = ecompass.calibrate(level["mag"], "planar", strict=False)
+    assert len(half.warnings) == 1 and "of a full circle" in half.warnings[0]

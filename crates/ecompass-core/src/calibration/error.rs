@@ -50,10 +50,16 @@ pub enum CalibrationError {
     },
     /// The samples do not cover enough of the sphere of field directions for the model.
     InsufficientCoverage {
-        /// Fraction of the equal-area sphere regions (or, for planar data, of the circle
-        /// sectors) that hold a sample, 0..1.
+        /// Fraction of the equal-area sphere regions that hold a sample, 0..1.
         coverage: f32,
         /// The fraction the model needs.
+        needed: f32,
+    },
+    /// Planar model: the turn does not go round enough of the circle.
+    IncompleteTurn {
+        /// Fraction of the twelve 30° sectors of the turn circle that hold a sample, 0..1.
+        coverage: f32,
+        /// The fraction the planar model needs.
         needed: f32,
     },
     /// The fitted quadric is not an ellipsoid (an eigenvalue of its matrix is not positive): the
@@ -129,6 +135,12 @@ impl fmt::Display for CalibrationError {
                 coverage * 100.0,
                 needed * 100.0
             ),
+            Self::IncompleteTurn { coverage, needed } => write!(
+                f,
+                "the turn covers {:.0} % of a full circle, the planar model needs {:.0} %; turn the device through a whole circle about its axis",
+                coverage * 100.0,
+                needed * 100.0
+            ),
             Self::NotAnEllipsoid => write!(
                 f,
                 "the fit is not an ellipsoid; the data is too noisy, too sparse or magnetically disturbed: move away from magnets and iron and repeat"
@@ -157,6 +169,24 @@ impl fmt::Display for CalibrationError {
                 "the fit is numerically singular; collect samples in more varied orientations"
             ),
         }
+    }
+}
+
+impl CalibrationError {
+    /// Whether this is a failed validity check (coverage, thickness, offset uncertainty, field
+    /// range, fit error), i.e. whether [`Validity::Warn`](super::Validity::Warn) would have
+    /// returned the fit with this as a warning instead.
+    pub fn is_validity_check(&self) -> bool {
+        matches!(
+            self,
+            Self::Planar { .. }
+                | Self::UndeterminedOffset { .. }
+                | Self::InsufficientCoverage { .. }
+                | Self::IncompleteTurn { .. }
+                | Self::PoorFit { .. }
+                | Self::FieldOutOfRange { .. }
+                | Self::HorizontalFieldOutOfRange { .. }
+        )
     }
 }
 

@@ -91,7 +91,7 @@ pub(crate) fn fit<S: SampleSet + ?Sized>(
     }
     let coverage = hit.count_ones() as f32 / SECTORS as f32;
     if coverage < settings.min_planar_coverage {
-        checks.check(Err(CalibrationError::InsufficientCoverage {
+        checks.check(Err(CalibrationError::IncompleteTurn {
             coverage,
             needed: settings.min_planar_coverage,
         }))?;
