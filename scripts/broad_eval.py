@@ -8,6 +8,8 @@ Usage (from the repository root):
     python3 scripts/broad_eval.py --only ecompass,ekf   # the gyro-less eCompass too (pip install . first)
     python3 scripts/broad_eval.py --ecompass-vs-raw     # the eCompass beside the raw heading, moving and at rest
     python3 scripts/broad_eval.py --ecompass-loto       # leave-one-trial-out over its tunables' grid
+    python3 scripts/broad_eval.py --fusion-table        # EKF vs VQF: movement and rest, ratios (issue 16)
+    python3 scripts/broad_eval.py --fusion-loto k=a,b [k2=c,d ...]   # leave-one-trial-out over a grid
 
 For each trial in DIR (default ../shared/data/broad relative to the repository, or
 /work/shared/data/broad) the script decompresses the gzip CSV, runs the Rust example
@@ -216,6 +218,89 @@ def ecompass_loto(data_dir):
           f" defaults: moving {ratio(default, names, 'moving'):.3f} (median {med(default):.3f}), rest {ratio(default, names, 'rest'):.3f}")
 
 
+def run_filter(trial, name, filt="ekf", params=(), tmp=None):
+    """The Rust EKF or UKF (`crates/ecompass-core/examples/broad.rs`, built) on `trial`, with
+    `params` ("key=value" FusionSettings overrides); quaternions (N, 4)."""
+    exe = os.path.join(ROOT, "target", "release", "examples", "broad")
+    with tempfile.TemporaryDirectory(dir=tmp) as d:
+        raw = os.path.join(d, name + ".f32")
+        np.column_stack([trial["gyr"], trial["acc"], trial["mag"]]).astype("<f4").tofile(raw)
+        out = os.path.join(d, name + ".out")
+        cmd = [exe, raw, str(RATE), "--filter", filt, "--out", out]
+        for p in params:
+            cmd += ["--param", p]
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        return np.fromfile(out, dtype="<f4").reshape(-1, 4).astype(np.float64)
+
+
+def fusion_table(trials, params=(), filt="ekf", vqf_cache=None):
+    """Per trial: the filter's and VQF's total / heading / inclination RMSE in movement and at
+    rest (degrees). `vqf_cache` (name → rows) avoids re-running VQF."""
+    rows = []
+    for name, trial in trials.items():
+        q = run_filter(trial, name, filt, params)
+        if vqf_cache is not None and name in vqf_cache:
+            v = vqf_cache[name]
+        else:
+            qv, _ = run_vqf(trial)
+            v = {"vqf": errors(qv, trial), "vqf_rest": errors(qv, trial, rest=True)}
+            if vqf_cache is not None:
+                vqf_cache[name] = v
+        rows.append(dict(trial=name, ours=errors(q, trial), ours_rest=errors(q, trial, rest=True), **v))
+    return rows
+
+
+def fusion_summary(rows):
+    """Mean total / heading / inclination (movement), the per-trial median ratio of the total
+    to VQF's, the trials behind VQF, and the rest means."""
+    mean = lambda k, i: float(np.mean([r[k][i] for r in rows]))
+    ratios = [r["ours"][0] / r["vqf"][0] for r in rows]
+    return {
+        "ours": [mean("ours", i) for i in range(3)], "vqf": [mean("vqf", i) for i in range(3)],
+        "ours_rest": mean("ours_rest", 0), "vqf_rest": mean("vqf_rest", 0),
+        "median_ratio": float(np.median(ratios)), "behind": sum(x > 1.0 for x in ratios),
+    }
+
+
+def print_fusion_table(rows, label="EKF"):
+    print(f"| trial | {label} moving (total / heading / incl) | VQF moving | ratio | {label} rest | VQF rest |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        f = lambda t: " / ".join(f"{x:.2f}" for x in t)
+        print(f"| {r['trial']} | {f(r['ours'])} | {f(r['vqf'])} | {r['ours'][0] / r['vqf'][0]:.3f} "
+              f"| {r['ours_rest'][0]:.2f} | {r['vqf_rest'][0]:.2f} |")
+    s = fusion_summary(rows)
+    f = lambda t: " / ".join(f"{x:.2f}" for x in t)
+    print(f"| **mean** | **{f(s['ours'])}** | **{f(s['vqf'])}** | **{s['ours'][0] / s['vqf'][0]:.3f}** "
+          f"| **{s['ours_rest']:.2f}** | **{s['vqf_rest']:.2f}** |")
+    print(f"\nper-trial median ratio {s['median_ratio']:.3f}; behind VQF on {s['behind']} of {len(rows)}; "
+          f"inclination {s['ours'][2]:.2f} vs {s['vqf'][2]:.2f}; rest {s['ours_rest']:.2f} vs {s['vqf_rest']:.2f}")
+
+
+def fusion_loto(data_dir, grid, filt="ekf"):
+    """Leave-one-trial-out over `grid` (name → values): for each trial, the grid point with the
+    lowest mean movement total on the other seven, scored on the held-out trial."""
+    import itertools
+    trials = {f.split(".")[0]: load(os.path.join(data_dir, f))
+              for f in sorted(os.listdir(data_dir)) if f.endswith(".csv.gz")}
+    cache = {}
+    tables = {}
+    for values in itertools.product(*grid.values()):
+        params = [f"{k}={v}" for k, v in zip(grid, values)]
+        tables[values] = {r["trial"]: r for r in fusion_table(trials, params, filt, cache)}
+        s = fusion_summary(list(tables[values].values()))
+        print(f"{params}: mean {s['ours'][0]:.3f} vs VQF {s['vqf'][0]:.3f}, median ratio {s['median_ratio']:.3f}, "
+              f"incl {s['ours'][2]:.3f}, rest {s['ours_rest']:.3f}, behind {s['behind']}", file=sys.stderr)
+    held = []
+    for h in trials:
+        others = [n for n in trials if n != h]
+        best = min(tables, key=lambda v: np.mean([tables[v][n]["ours"][0] for n in others]))
+        held.append(tables[best][h])
+        print(f"{h:36s} chosen {best}: {tables[best][h]['ours'][0]:.2f} vs VQF {tables[best][h]['vqf'][0]:.2f}")
+    print("held-out scores:")
+    print_fusion_table(held, "held-out")
+
+
 def run_fusion(trial):
     # x-io Fusion (imufusion 1.3.3) at the trial's rate with the settings of Fusion's own
     # examples: ENU, gain 0.5, gyroscope range 2000 °/s (the aktos-t's full scale), acceleration
@@ -266,8 +351,25 @@ def main():
                     help="only the eCompass beside the raw heading, movement and rest (issue 14's table)")
     ap.add_argument("--ecompass-loto", action="store_true",
                     help="leave-one-trial-out over the eCompass tunables' grid (LOTO_GRID)")
+    ap.add_argument("--fusion-table", action="store_true",
+                    help="only the EKF (--filter ukf: the UKF) beside VQF, movement and rest, ratios")
+    ap.add_argument("--fusion-loto", nargs="+", metavar="KEY=V1,V2",
+                    help="leave-one-trial-out of the EKF over a grid of FusionSettings overrides")
+    ap.add_argument("--filter", default="ekf", choices=["ekf", "ukf"])
     args = ap.parse_args()
     data_dir = args.data or find_data()
+    if args.fusion_table or args.fusion_loto:
+        if not args.no_build:
+            subprocess.run(["cargo", "build", "--release", "-q", "-p", "ecompass-core", "--example", "broad"],
+                           cwd=ROOT, check=True)
+        if args.fusion_loto:
+            grid = {k: v.split(",") for k, v in (a.split("=", 1) for a in args.fusion_loto)}
+            fusion_loto(data_dir, grid, args.filter)
+        else:
+            trials = {f.split(".")[0]: load(os.path.join(data_dir, f))
+                      for f in sorted(os.listdir(data_dir)) if f.endswith(".csv.gz")}
+            print_fusion_table(fusion_table(trials, args.param, args.filter), args.filter.upper())
+        return
     if args.ecompass_loto:
         ecompass_loto(data_dir)
         return
