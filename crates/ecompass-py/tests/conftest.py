@@ -33,3 +33,19 @@ def broad_dir() -> pathlib.Path:
     if "ECOMPASS_BROAD_DIR" in os.environ:
         candidates.insert(0, pathlib.Path(os.environ["ECOMPASS_BROAD_DIR"]))
     return next((d for d in candidates if d.is_dir()), candidates[0])
+
+
+def shared_data(kind: str) -> pathlib.Path:
+    """`../shared/data/<kind>` beside the repository (never copied into it)."""
+    return repo_root().parent / "shared" / "data" / kind
+
+
+def load_script(name: str):
+    """The module `scripts/<name>.py` of the repository (the evaluation scripts the real-data
+    checks run)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, repo_root() / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -3,28 +3,19 @@ repository; never copied into it), scored as issue 14 asks, beside the raw per-s
 
 Skipped, with the reason printed, when the data are not there.
 """
-import importlib.util
 import os
 
 import pytest
+from conftest import load_script, shared_data
 
-REPO = os.environ.get("ECOMPASS_REPO", os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__))))))
-DATA = os.path.join(REPO, "..", "shared", "data", "broad")
-
-
-def _broad_eval():
-    spec = importlib.util.spec_from_file_location("broad_eval", os.path.join(REPO, "scripts", "broad_eval.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+DATA = str(shared_data("broad"))
 
 
 @pytest.fixture(scope="module")
 def table():
     if not os.path.isdir(DATA):
         pytest.skip(f"real-data check skipped: no BROAD data at {os.path.abspath(DATA)}")
-    broad_eval = _broad_eval()
+    broad_eval = load_script("broad_eval")
     rows = broad_eval.ecompass_table(DATA)
     broad_eval.print_ecompass_table(rows)
     assert len(rows) == 8, [r["trial"] for r in rows]

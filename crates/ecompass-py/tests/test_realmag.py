@@ -5,28 +5,19 @@ reference fits written in `scripts/realmag_eval.py`.
 
 Skipped, with the reason printed, when the data are not there.
 """
-import importlib.util
 import os
 
 import pytest
+from conftest import load_script, shared_data
 
-REPO = os.environ.get("ECOMPASS_REPO", os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__))))))
-DATA = os.path.join(REPO, "..", "shared", "data", "realmag")
-
-
-def _realmag_eval():
-    spec = importlib.util.spec_from_file_location("realmag_eval", os.path.join(REPO, "scripts", "realmag_eval.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+DATA = str(shared_data("realmag"))
 
 
 @pytest.fixture(scope="module")
 def evaluation():
     if not os.path.isdir(DATA):
         pytest.skip(f"real-data check skipped: no realmag data at {os.path.abspath(DATA)}")
-    realmag_eval = _realmag_eval()
+    realmag_eval = load_script("realmag_eval")
     rows = realmag_eval.evaluate(DATA)
     realmag_eval.print_table(rows)
     assert len(rows) == 7, [r["recording"] for r in rows]
