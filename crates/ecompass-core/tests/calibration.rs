@@ -325,3 +325,79 @@ fn auto_picks_the_simplest_adequate_model() {
         assert!(hits >= DEVICES * 9 / 10, "{name}: {chosen:?}");
     }
 }
+
+/// `Auto` between the planar and the 3-D models on a turntable that wobbles: planar while the
+/// turn stays within about ±10° of level (the planar model absorbs the vertical field's
+/// cross-coupling, which a thin 3-D fit cannot determine), 3-D beyond. Heading error on the
+/// run's own (wobbling) poses, against the simulator's truth.
+#[test]
+fn auto_chooses_planar_for_a_near_level_turn_and_3d_for_a_wide_wobble() {
+    use ecompass_core::calibration::{calibrate_report, Validity};
+    use ecompass_core::sim::{AccErrors, MagErrors, Motion, SimConfig};
+    use ecompass_core::tilt::tilt_compensated_heading;
+    let settings = CalibrationSettings {
+        known_field: Some(field()),
+        ..CalibrationSettings::default()
+    };
+    for (wobble_deg, expected) in [(8.0f64, MagModel::Planar), (25.0, MagModel::Full)] {
+        for seed in [2026u64, 7] {
+            let config = SimConfig {
+                seed,
+                sample_rate: 25.0,
+                duration: 72.0,
+                field: field(),
+                motion: Motion::Turntable {
+                    initial_heading: 0.0,
+                    rate: 5f64.to_radians(),
+                    roll: 0.0,
+                    pitch: 0.0,
+                    wobble: wobble_deg.to_radians(),
+                },
+                // The main example's board: moderate soft iron (a strongly coupled one, e.g.
+                // 0.25 between x and z, makes a thin full fit run away: see BENCHMARKS.md).
+                mag: MagErrors {
+                    hard_iron: glam::DVec3::new(18.0, -25.0, 9.0),
+                    soft_iron: glam::DMat3::from_cols(
+                        glam::DVec3::new(1.12, 0.06, -0.03),
+                        glam::DVec3::new(0.06, 0.91, 0.08),
+                        glam::DVec3::new(-0.03, 0.08, 1.04),
+                    ),
+                    noise_sigma: 0.5,
+                    ..MagErrors::default()
+                },
+                acc: AccErrors {
+                    noise_sigma: 0.05,
+                    ..AccErrors::default()
+                },
+                ..SimConfig::default()
+            };
+            let samples = config.simulate();
+            let mags: Vec<Vec3> = samples.iter().map(|s| s.mag).collect();
+            let rms = |model: MagModel| {
+                let cal = calibrate_report(&mags, model, &settings, Validity::Warn)
+                    .unwrap()
+                    .calibration;
+                let mut sum = 0.0;
+                for s in &samples {
+                    let h = tilt_compensated_heading(s.acc, cal.apply(s.mag)).unwrap() as f64;
+                    let e = (h - s.truth.heading + std::f64::consts::PI)
+                        .rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI;
+                    sum += e * e;
+                }
+                ((sum / samples.len() as f64).sqrt().to_degrees(), cal.model)
+            };
+            let (auto, chosen) = rms(MagModel::Auto);
+            let (planar, _) = rms(MagModel::Planar);
+            let (full, _) = rms(MagModel::Full);
+            println!(
+                "wobble ±{wobble_deg}°, seed {seed}: Auto ({chosen:?}) {auto:.2}°, planar {planar:.2}°, full {full:.2}°"
+            );
+            assert_eq!(chosen, expected, "wobble ±{wobble_deg}°, seed {seed}");
+            assert!(
+                auto <= planar.min(full) + 1e-9,
+                "wobble ±{wobble_deg}°, seed {seed}"
+            );
+        }
+    }
+}

@@ -58,6 +58,13 @@ pub(crate) fn coverage_around<S: SampleSet + ?Sized>(
     regions.coverage()
 }
 
+/// Coverage of the samples around their algebraic sphere's centre, if it can be fitted.
+fn sphere_coverage<S: SampleSet + ?Sized>(set: &S) -> Option<f32> {
+    let spread = spread(set).ok()?;
+    let sphere = algebraic_fit(&scatter(set, &spread), Shape::HardIron).ok()?;
+    Some(coverage_around(set, &spread, &sphere.centre))
+}
+
 fn clipped_rss<S: SampleSet + ?Sized>(
     set: &S,
     spread: &Spread,
@@ -390,7 +397,19 @@ pub(crate) fn calibrate_set<S: SampleSet + ?Sized>(
         strict,
     )?
     else {
-        return planar::fit(set, settings, strict);
+        // Thin data: the planar fit; if it fails a check too, data that do not even cover the
+        // directions a 3-D fit needs say so, which is the more useful advice.
+        return planar::fit(set, settings, strict).map_err(|e| {
+            match (e.is_validity_check(), sphere_coverage(set)) {
+                (true, Some(coverage)) if coverage < settings.min_coverage => {
+                    CalibrationError::InsufficientCoverage {
+                        coverage,
+                        needed: settings.min_coverage,
+                    }
+                }
+                _ => e,
+            }
+        });
     };
     let (hard_iron, w, field_strength) = to_physical(&fit.ellipsoid, &fit.spread)?;
     Ok(CalibrationReport {

@@ -13,19 +13,23 @@ pub struct CalibrationSettings {
     /// Largest plausible field strength, µT (default 100: the strongest is about 67 µT).
     pub max_field_strength: f32,
     /// Thinnest sample cloud a 3-D model accepts: the ratio of the smallest to the largest
-    /// principal standard deviation of the readings (default 0.03). Only a guard against samples
-    /// in one plane whatever their number (a level turntable with ±3° wobble gives about 0.05,
-    /// an aircraft rolling ±25° at all headings 0.15, a half-sphere of directions 0.5); whether
-    /// a thin cloud determines a 3-D fit is decided by
-    /// [`max_offset_uncertainty`](Self::max_offset_uncertainty).
+    /// principal standard deviation of the readings (default 0.13). It measures how far from
+    /// level a turn goes, nearly whatever the dip: a level turntable with ±3° wobble gives
+    /// about 0.05, ±8° 0.12, ±15° 0.21, an aircraft rolling ±25° at every heading 0.15, a
+    /// half-sphere of directions 0.5. Below it `Auto` fits the planar model, which absorbs the
+    /// vertical field's cross-coupling in its centre; a 3-D fit must determine that coupling
+    /// from the tilts, and on the simulator it is the better of the two only from about ±10°
+    /// of wobble (±8°: planar 1.9° of heading error against the full model's 3.4–5.0°; ±15°:
+    /// 8.5° against 3.8–4.2°).
     pub min_thickness: f32,
     /// Largest standard error of the hard-iron offset, along its worst-determined direction,
     /// that a 3-D model accepts, % of the field strength (default 1, i.e. 0.5 µT at 50 µT, a
-    /// heading error of about 0.6° at the worst tilt). From the sphere fit's Gauss–Newton
-    /// covariance `σ² (JᵀJ)⁻¹`: it grows with the noise and shrinks with √n and with the
-    /// tilt range. Turns about one axis leave the offset along that axis undetermined (5–10 %
-    /// on a robot's turns); a cap of ±20° at every heading gives 0.03 %, a hand-held sphere
-    /// 0.2 %. Beyond it `Auto` fits the planar model.
+    /// heading error of about 0.6° at the worst tilt): the directions' Gauss–Newton dilution
+    /// (the sphere's `(JᵀJ)⁻¹`) times the best shape's residual σ, so it grows with the noise
+    /// and shrinks with √n and with the tilt range. A second guard beside
+    /// [`min_thickness`](Self::min_thickness), for thick but noisy turns about one axis (6–13 %
+    /// on a robot's turns, 2 % on a ±3° turntable); the aircraft cap gives 0.02 %, a hand-held
+    /// sphere 0.01–0.3 %. Beyond it `Auto` fits the planar model.
     pub max_offset_uncertainty: f32,
     /// Streaming calibrator only: the thinnest cloud (as [`min_thickness`](Self::min_thickness))
     /// whose sphere centre the store trusts to sort samples into direction regions (default
@@ -75,7 +79,7 @@ impl Default for CalibrationSettings {
         Self {
             min_field_strength: 15.0,
             max_field_strength: 100.0,
-            min_thickness: 0.03,
+            min_thickness: 0.13,
             max_offset_uncertainty: 1.0,
             min_recentre_thickness: 0.2,
             min_coverage: 0.1,

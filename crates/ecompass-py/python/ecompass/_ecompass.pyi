@@ -153,7 +153,7 @@ def calibrate(
     # The thresholds (CalibrationSettings; MagCalibrator().settings lists them with their values):
     min_field_strength: float = 15.0,
     max_field_strength: float = 100.0,
-    min_thickness: float = 0.03,
+    min_thickness: float = 0.13,
     max_offset_uncertainty: float = 1.0,
     min_recentre_thickness: float = 0.2,
     min_coverage: float = 0.1,
@@ -174,7 +174,7 @@ class MagCalibrator:
         frame: str = "NED",
         min_field_strength: float = 15.0,
         max_field_strength: float = 100.0,
-        min_thickness: float = 0.03,
+        min_thickness: float = 0.13,
         max_offset_uncertainty: float = 1.0,
         min_recentre_thickness: float = 0.2,
         min_coverage: float = 0.1,
