@@ -16,6 +16,10 @@ use ecompass_core::fusion::{Ekf, FusionSettings, Ukf};
 use std::time::Instant;
 
 fn set(s: &mut FusionSettings, name: &str, v: f32) {
+    if name == "onset_samples" {
+        s.mag_gate.onset_samples = v as u8;
+        return;
+    }
     let field = match name {
         "gyro_noise_density" => &mut s.gyro_noise_density,
         "gyro_scale_error" => &mut s.gyro_scale_error,

@@ -39,8 +39,11 @@
 //! // The undisturbed field passes...
 //! let ok = gate.update(dt, site.vector(Frame::Ned), down, 0.005).unwrap();
 //! assert!(!ok.disturbed && ok.weight == 1.0);
-//! // ...a magnet adding 20 µT does not.
+//! // ...a magnet adding 20 µT does not: its first sample is not used, the second (two in a
+//! // row beyond the tolerance) raises the flag.
 //! let bent = site.vector(Frame::Ned) + Vec3::new(0.0, 14.0, -14.0);
+//! let first = gate.update(dt, bent, down, 0.005).unwrap();
+//! assert!(!first.disturbed && first.weight == 0.0);
 //! let bad = gate.update(dt, bent, down, 0.005).unwrap();
 //! assert!(bad.disturbed && bad.weight == 0.0);
 //! ```
@@ -117,6 +120,13 @@ pub struct MagneticGateSettings {
     /// Time the field must agree with the reference again before the disturbance flag clears,
     /// s. Default 0.5 s.
     pub recovery_time: f32,
+    /// Samples in a row beyond a tolerance that raise the disturbance flag (default 2; at
+    /// least 1). A single sample beyond is not used (its weight is 0) but is not a
+    /// disturbance: a MEMS magnetometer at a few hundred hertz reads the dip to about 1° per
+    /// sample, so a 3° tolerance on single samples trips about once a second, and every trip
+    /// held the heading for the recovery time (a third of the time at rest on BROAD's 286 Hz).
+    /// Two in a row by noise alone are ~400 times rarer; a magnet's field stays.
+    pub onset_samples: u8,
     /// Time a disturbed but steady field must persist before it becomes the new reference, s.
     /// Default 20 s; `f32::INFINITY` never re-learns (use that with a trusted WMM reference when
     /// holding is better than following a bent field).
@@ -130,6 +140,7 @@ impl Default for MagneticGateSettings {
             dip_tolerance: 3f32.to_radians(),
             learning_time: 1.0,
             recovery_time: 0.5,
+            onset_samples: 2,
             relearn_time: 20.0,
         }
     }
@@ -198,6 +209,8 @@ pub struct MagneticGate {
     agreeing_time: f32,
     /// The steady field seen while disturbed: a candidate for a new reference.
     candidate: FieldMean,
+    /// Samples in a row beyond a tolerance so far.
+    out_count: u8,
 }
 
 impl MagneticGate {
@@ -210,6 +223,7 @@ impl MagneticGate {
             disturbed: false,
             agreeing_time: 0.0,
             candidate: FieldMean::default(),
+            out_count: 0,
         }
     }
 
@@ -335,13 +349,22 @@ impl MagneticGate {
             (deviation, dip_tolerance)
         };
 
-        if deviation > 1.0 {
+        let out = deviation > 1.0;
+        self.out_count = if out {
+            self.out_count.saturating_add(1)
+        } else {
+            0
+        };
+        if out && self.out_count >= s.onset_samples.max(1) {
             if !self.disturbed {
                 self.candidate = FieldMean::default();
             }
             self.disturbed = true;
             self.agreeing_time = 0.0;
             self.track_candidate(dt, strength, dip, dip_tolerance, dip_usable);
+        } else if out {
+            // A lone sample beyond: not used (weight 0), neither a disturbance nor, while
+            // disturbed, a restart of the recovery.
         } else if self.disturbed {
             self.agreeing_time += dt;
             if self.agreeing_time + 0.5 * dt >= s.recovery_time {
@@ -580,6 +603,9 @@ mod tests {
         assert!((r.dip - 66f32.to_radians()).abs() < 1e-4);
 
         let bent = b + Vec3::new(0.0, 14.0, -14.0);
+        // The first sample beyond is not used, the second in a row raises the flag.
+        let first = gate.update(DT, bent, down, 0.005).unwrap();
+        assert!(!first.disturbed && first.weight == 0.0);
         assert!(gate.update(DT, bent, down, 0.005).unwrap().disturbed);
         // Field back: still held until it has agreed for recovery_time (0.5 s = 25 samples).
         for i in 0..24 {
@@ -598,11 +624,14 @@ mod tests {
         // Same strength, dip 5° lower.
         let tilted = EarthField::from_degrees(50.0, 61.0, 0.0).vector(Frame::Ned);
         let down = Frame::Ned.down();
+        assert_eq!(gate.update(DT, tilted, down, 0.0).unwrap().weight, 0.0);
         assert!(gate.update(DT, tilted, down, 0.0).unwrap().disturbed);
         let mut gate = MagneticGate::with_reference(MagneticGateSettings::default(), reference);
         // While down is only known to ±3° (1σ) a 5° dip change is not evidence of a magnet.
-        let st = gate.update(DT, tilted, down, 3f32.to_radians()).unwrap();
-        assert!(!st.disturbed);
+        for _ in 0..2 {
+            let st = gate.update(DT, tilted, down, 3f32.to_radians()).unwrap();
+            assert!(!st.disturbed && st.weight > 0.0);
+        }
     }
 
     #[test]
@@ -620,16 +649,50 @@ mod tests {
             let st = gate
                 .update(DT, indoor.vector(Frame::Ned), down, 0.0)
                 .unwrap();
-            if !st.disturbed {
+            // The first sample beyond the tolerance is not yet a disturbance.
+            if i > 0 && !st.disturbed {
                 cleared_at = Some(i);
                 break;
             }
         }
         let i = cleared_at.expect("re-learned");
-        assert!((99..=101).contains(&i), "after 2 s, got sample {i}");
+        assert!((100..=102).contains(&i), "after 2 s, got sample {i}");
         let r = gate.reference().unwrap();
         assert!((r.field_strength - 42.0).abs() < 1e-3);
         assert!((r.dip - 58f32.to_radians()).abs() < 1e-4);
+    }
+
+    #[test]
+    fn a_lone_noisy_sample_neither_raises_the_flag_nor_restarts_the_recovery() {
+        let reference = MagneticReference::from_earth_field(&site());
+        let mut gate = MagneticGate::with_reference(MagneticGateSettings::default(), reference);
+        let b = site().vector(Frame::Ned);
+        let spike = b + Vec3::new(0.0, 0.0, 6.0);
+        let down = Frame::Ned.down();
+        // One spike every 0.1 s: never two in a row, never a disturbance.
+        for i in 0..100 {
+            let m = if i % 5 == 0 { spike } else { b };
+            let st = gate.update(DT, m, down, 0.0).unwrap();
+            assert!(!st.disturbed, "sample {i}");
+            assert_eq!(st.weight == 0.0, i % 5 == 0, "sample {i}");
+        }
+        // A real disturbance, then the field back with lone spikes: the recovery still ends
+        // after 0.5 s of agreeing samples (spikes neither count nor restart it).
+        for _ in 0..3 {
+            gate.update(DT, spike, down, 0.0).unwrap();
+        }
+        assert!(gate.is_disturbed());
+        let mut agreeing = 0;
+        for i in 0..60 {
+            let m = if i % 5 == 0 { spike } else { b };
+            gate.update(DT, m, down, 0.0).unwrap();
+            agreeing += usize::from(i % 5 != 0);
+            if !gate.is_disturbed() {
+                assert_eq!(agreeing, 25, "sample {i}");
+                return;
+            }
+        }
+        panic!("never recovered");
     }
 
     #[test]
