@@ -233,6 +233,23 @@ def run_filter(trial, name, filt="ekf", params=(), tmp=None):
         return np.fromfile(out, dtype="<f4").reshape(-1, 4).astype(np.float64)
 
 
+def measure_mag_delay(trial, max_lag=10, window=10):
+    """The magnetometer's latency behind the gyroscope, s, measured from the data (not from any
+    filter's error): the lag (whole samples) at which the gyro best predicts how the field turns
+    in the body frame, dm/dt = m × ω, with dm/dt over `window` samples (the readings are held)."""
+    m, w = trial["mag"], trial["gyr"]
+    dm = (m[window:] - m[:-window]) * (RATE / window)
+    mid = m[window // 2: len(m) - window // 2][: len(dm)]
+    centre = np.arange(window // 2, window // 2 + len(dm))
+    errors_by_lag = []
+    for lag in range(0, max_lag + 1):
+        idx = centre - lag
+        ok = idx >= 0
+        pred = np.cross(mid[ok], w[idx[ok]])
+        errors_by_lag.append(np.mean(np.sum((dm[ok] - pred) ** 2, axis=1)))
+    return int(np.argmin(errors_by_lag)) / RATE
+
+
 def fusion_table(trials, params=(), filt="ekf", vqf_cache=None):
     """Per trial: the filter's and VQF's total / heading / inclination RMSE in movement and at
     rest (degrees). `vqf_cache` (name → rows) avoids re-running VQF."""
@@ -356,6 +373,9 @@ def main():
     ap.add_argument("--fusion-loto", nargs="+", metavar="KEY=V1,V2",
                     help="leave-one-trial-out of the EKF over a grid of FusionSettings overrides")
     ap.add_argument("--filter", default="ekf", choices=["ekf", "ukf"])
+    ap.add_argument("--measured-mag-delay", action="store_true",
+                    help="with --fusion-table: set mag_delay to the magnetometer latency measured from the "
+                         "trials (the median over them), the one sensor property the defaults cannot know")
     args = ap.parse_args()
     data_dir = args.data or find_data()
     if args.fusion_table or args.fusion_loto:
@@ -368,7 +388,14 @@ def main():
         else:
             trials = {f.split(".")[0]: load(os.path.join(data_dir, f))
                       for f in sorted(os.listdir(data_dir)) if f.endswith(".csv.gz")}
-            print_fusion_table(fusion_table(trials, args.param, args.filter), args.filter.upper())
+            params = list(args.param)
+            if args.measured_mag_delay:
+                delays = {n: measure_mag_delay(t) for n, t in trials.items()}
+                delay = float(np.median(list(delays.values())))
+                print("magnetometer latency measured: " + ", ".join(f"{n[:2]} {1e3 * d:.1f} ms" for n, d in delays.items())
+                      + f"; median {1e3 * delay:.1f} ms")
+                params.append(f"mag_delay={delay}")
+            print_fusion_table(fusion_table(trials, params, args.filter), args.filter.upper())
         return
     if args.ecompass_loto:
         ecompass_loto(data_dir)

@@ -30,6 +30,7 @@ fn set(s: &mut FusionSettings, name: &str, v: f32) {
         "acc_rejection" => &mut s.acc_rejection,
         "acc_filter_time" => &mut s.acc_filter_time,
         "mag_noise" => &mut s.mag_noise,
+        "mag_delay" => &mut s.mag_delay,
         "mag_disturbance_allowance" => &mut s.mag_disturbance_allowance,
         "disturbance_time" => &mut s.disturbance_time,
         "field_strength_tolerance" => &mut s.mag_gate.field_strength_tolerance,

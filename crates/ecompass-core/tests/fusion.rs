@@ -589,3 +589,77 @@ fn exp_and_log_are_accurate_in_f32_from_tiny_to_large_angles() {
         }
     }
 }
+
+/// A magnetometer that lags the gyro (BROAD's sensor: 2 samples at 286 Hz) pulls the heading
+/// back during fast turns; `mag_delay` turns each reading forward by the gyro's rate over the
+/// lag. The simulator has no latency, so the readings are delayed here: a 300 °/s turntable at
+/// 250 Hz with the magnetometer 2 samples (8 ms) late.
+#[test]
+fn mag_delay_compensates_a_lagging_magnetometer_in_fast_turns() {
+    fn heading_rms<F: Filter>(config: &SimConfig, settings: FusionSettings, lag: usize) -> f32 {
+        let samples = config.simulate();
+        let mut f = F::make(settings);
+        let mut sum = 0.0;
+        let mut n = 0.0;
+        for i in 0..samples.len() {
+            let s = &samples[i];
+            let mag = samples[i.saturating_sub(lag)].mag;
+            let e = f.step(s.gyr, s.acc, Some(mag)).expect("finite sample");
+            if s.time > 5.0 {
+                let (h, _) = errors(e.quaternion, s.orientation());
+                sum += h * h;
+                n += 1.0;
+            }
+        }
+        (sum / n).sqrt().to_degrees()
+    }
+    for frame in [Frame::Ned, Frame::Enu] {
+        let config = SimConfig {
+            seed: 11,
+            sample_rate: 250.0,
+            duration: 20.0,
+            frame,
+            motion: Motion::Turntable {
+                initial_heading: 0.0,
+                rate: 300f64.to_radians(),
+                roll: 10f64.to_radians(),
+                pitch: -5f64.to_radians(),
+                wobble: 0.0,
+            },
+            mag: MagErrors {
+                noise_sigma: 0.3,
+                ..MagErrors::default()
+            },
+            acc: AccErrors {
+                noise_sigma: 0.03,
+                ..AccErrors::default()
+            },
+            gyr: GyroErrors {
+                noise_sigma: 0.002,
+                ..GyroErrors::default()
+            },
+            ..SimConfig::default()
+        };
+        let base = settings_for(&config);
+        let compensated = FusionSettings {
+            mag_delay: 2.0 / 250.0,
+            ..base
+        };
+        let synced = heading_rms::<Ekf>(&config, base, 0);
+        let lagging = heading_rms::<Ekf>(&config, base, 2);
+        let fixed = heading_rms::<Ekf>(&config, compensated, 2);
+        let ukf_fixed = heading_rms::<Ukf>(&config, compensated, 2);
+        println!(
+            "{frame:?}: heading RMS synced {synced:.2}°, magnetometer 8 ms late {lagging:.2}°, with mag_delay {fixed:.2}° (UKF {ukf_fixed:.2}°)"
+        );
+        assert!(
+            lagging > synced + 0.5,
+            "the lag must matter: {lagging} vs {synced}"
+        );
+        assert!(
+            fixed < synced + 0.1 * (lagging - synced),
+            "{fixed} vs {synced} / {lagging}"
+        );
+        assert!(ukf_fixed < synced + 0.1 * (lagging - synced) + 0.2);
+    }
+}

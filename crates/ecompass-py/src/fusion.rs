@@ -21,6 +21,7 @@ pub fn settings(
     mag_noise: Option<f64>,
     linear_acceleration_allowance: Option<f64>,
     mag_disturbance_allowance: Option<f64>,
+    mag_delay: Option<f64>,
     declination: f64,
 ) -> PyResult<FusionSettings> {
     let mut s = FusionSettings::new(positive("sample_rate", sample_rate)?, frame(frame_name)?);
@@ -52,6 +53,15 @@ pub fn settings(
         "mag_disturbance_allowance",
         mag_disturbance_allowance,
     )?;
+    if let Some(delay) = mag_delay {
+        let d = finite("mag_delay", delay)?;
+        if d < 0.0 {
+            return Err(PyValueError::new_err(format!(
+                "mag_delay must be ≥ 0 (seconds the magnetometer lags the gyro), got {delay}"
+            )));
+        }
+        s.mag_delay = d;
+    }
     s.declination = finite("declination", declination)?.to_radians();
     if !s.is_valid() {
         return Err(PyValueError::new_err("invalid fusion settings"));
@@ -156,12 +166,13 @@ macro_rules! fusion_class {
         #[pymethods]
         impl $rust_name {
             /// `sample_rate` Hz; noise densities in SI units (rad/s/√Hz, rad/s/√s, m/s², µT);
+            /// `mag_delay` s, how much older a magnetometer sample is than the gyro's;
             /// `declination` degrees east makes the output true-north.
             #[new]
             #[pyo3(signature = (
                 sample_rate, frame="NED", *, gyro_noise_density=None, gyro_bias_random_walk=None,
                 acc_noise=None, mag_noise=None, linear_acceleration_allowance=None,
-                mag_disturbance_allowance=None, declination=0.0,
+                mag_disturbance_allowance=None, mag_delay=None, declination=0.0,
             ))]
             #[allow(clippy::too_many_arguments)]
             fn new(
@@ -173,6 +184,7 @@ macro_rules! fusion_class {
                 mag_noise: Option<f64>,
                 linear_acceleration_allowance: Option<f64>,
                 mag_disturbance_allowance: Option<f64>,
+                mag_delay: Option<f64>,
                 declination: f64,
             ) -> PyResult<Self> {
                 let s = settings(
@@ -184,6 +196,7 @@ macro_rules! fusion_class {
                     mag_noise,
                     linear_acceleration_allowance,
                     mag_disturbance_allowance,
+                    mag_delay,
                     declination,
                 )?;
                 Ok(Self { inner: <$core>::new(s), last: None })

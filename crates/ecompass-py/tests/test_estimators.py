@@ -260,3 +260,23 @@ def test_fusion_bad_input(cls):
         f.update_batch(log["gyr"], log["acc"][:10])
     with pytest.raises(ValueError, match="gyro_noise_density"):
         cls(50.0, gyro_noise_density=-1.0)
+
+
+@pytest.mark.parametrize("cls", [ecompass.Ekf, ecompass.Ukf])
+def test_mag_delay_compensates_a_late_magnetometer(cls):
+    # A fast turn with the magnetometer two samples late (the simulator has none: delayed here).
+    log = ecompass.simulate("turntable", duration=20.0, sample_rate=250.0, rate=300.0, mag_noise=0.3,
+                            acc_noise=0.03, gyr_noise=0.002, seed=3)
+    late = np.vstack([log["mag"][:2], log["mag"][:-2]])
+
+    def heading_rms(mag, **kwargs):
+        q = cls(250.0, **kwargs).update_batch(log["gyr"], log["acc"], mag)
+        err = wrap(ecompass.heading(q) - log["heading"])
+        return rms(err[log["t"] > 5.0])
+
+    synced, lagging = heading_rms(log["mag"]), heading_rms(late)
+    fixed = heading_rms(late, mag_delay=2 / 250.0)
+    assert lagging > synced + 0.5, (synced, lagging)
+    assert fixed < synced + 0.1 * (lagging - synced), (synced, lagging, fixed)
+    with pytest.raises(ValueError, match="mag_delay"):
+        cls(250.0, mag_delay=-0.01)

@@ -106,6 +106,12 @@ pub struct FusionSettings {
     pub acc_rejection: f32,
     /// Magnetometer white noise, standard deviation of one sample, µT.
     pub mag_noise: f32,
+    /// How much older a magnetometer sample is than the gyroscope sample it comes with, s
+    /// (its latency: half the magnetometer's output period when it is read faster and held,
+    /// plus its internal filtering). The filters turn the reading forward by the gyro's rate
+    /// over that time; at 450 °/s, 7 ms of lag is a 3° heading error pulling against the gyro.
+    /// Default 0 (samples taken together); set it for a magnetometer slower than the gyro.
+    pub mag_delay: f32,
     /// Typical residual magnetic error after calibration (small anomalies, soft iron left over),
     /// µT (RMS): extra measurement noise of the heading, correlated over
     /// [`disturbance_time`](Self::disturbance_time). An upper bound: the filters use the recent
@@ -170,6 +176,7 @@ impl FusionSettings {
             acc_filter_time: 3.0,
             acc_rejection: 3.0,
             mag_noise: 0.5,
+            mag_delay: 0.0,
             mag_disturbance_allowance: 3.0,
             disturbance_time: 1.0,
             declination: 0.0,
@@ -208,6 +215,7 @@ impl FusionSettings {
             self.acc_filter_time,
             self.acc_rejection,
             self.mag_noise,
+            self.mag_delay,
             self.mag_disturbance_allowance,
             self.disturbance_time,
             self.mag_gate.field_strength_tolerance,

@@ -725,6 +725,9 @@ pub(crate) struct Plan {
     pub mag: Option<f32>,
     /// The heading residual at the planning state, rad (when `mag` is `Some`).
     pub heading: f32,
+    /// The magnetometer measurement: the reading turned forward over
+    /// [`FusionSettings::mag_delay`], body frame, µT (when `mag` is `Some`).
+    pub field: Vec3,
     /// Its sensitivity to the horizontal attitude error ([`heading_tilt_sensitivity`]).
     pub heading_tilt: [f32; 2],
     /// Variance to add to each attitude error component before the updates, rad²: during a
@@ -834,6 +837,9 @@ impl Policy {
         acc: Vec3,
         mag: Option<Vec3>,
     ) -> Plan {
+        // The magnetometer reading is `mag_delay` older than the gyro's: the field it saw has
+        // turned by −ω·delay in the body frame since (dm/dt = m × ω for a fixed field).
+        let mag = mag.map(|m| m + m.cross(gyr - bias) * settings.mag_delay);
         let rest = self.rest.update_with(gyr, acc, bias, &k.rest);
         let filtered = self.gravity.update_with(&k.gravity, increment, acc);
         let rest_var = rest.then_some(k.rest_var);
@@ -940,6 +946,7 @@ impl Policy {
             gravity: filtered,
             mag: mag_var,
             heading,
+            field: mag.unwrap_or(Vec3::ZERO),
             heading_tilt,
             attitude_inflation: inflation,
         }

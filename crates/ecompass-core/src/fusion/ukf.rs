@@ -222,7 +222,8 @@ impl Ukf {
                 |_, _, _| true,
             );
         }
-        if let (Some(var), Some(m)) = (plan.mag, mag) {
+        if let Some(var) = plan.mag {
+            let m = plan.field;
             let reference = self.state.policy.heading_reference;
             self.unscented_update::<1>(
                 var,

@@ -209,6 +209,7 @@ class Ekf:
         mag_noise: Optional[float] = None,
         linear_acceleration_allowance: Optional[float] = None,
         mag_disturbance_allowance: Optional[float] = None,
+        mag_delay: Optional[float] = None,
         declination: float = 0.0,
     ) -> Self: ...
     def update_batch(
@@ -250,6 +251,7 @@ class Ukf:
         mag_noise: Optional[float] = None,
         linear_acceleration_allowance: Optional[float] = None,
         mag_disturbance_allowance: Optional[float] = None,
+        mag_delay: Optional[float] = None,
         declination: float = 0.0,
     ) -> Self: ...
     def update_batch(
