@@ -269,8 +269,8 @@ fn stage_ecompass(config: &SimConfig, samples: &[Sample], calibration: &MagCalib
     println!();
     println!("Stage 3 — eCompass Kalman filter (calibrated sensors → heading, σ, flags)");
     let settings = ECompassSettings {
-        magnetometer_noise: config.mag.noise_sigma as f32,
-        accelerometer_noise: config.acc.noise_sigma as f32,
+        mag_noise: config.mag.noise_sigma as f32,
+        acc_noise: config.acc.noise_sigma as f32,
         // The compass measures magnetic heading; the site's declination makes it true heading.
         declination: config.field.declination,
         ..ECompassSettings::new(config.sample_rate as f32, config.frame)

@@ -307,15 +307,15 @@ impl PyECompass {
     /// keyword, in its SI unit (see the stubs for the list and the defaults).
     #[new]
     #[pyo3(signature = (
-        sample_rate, frame="NED", *, magnetometer_noise=0.5, accelerometer_noise=0.05,
+        sample_rate, frame="NED", *, mag_noise=0.5, acc_noise=0.05,
         declination=0.0, reference_field_strength=None, reference_dip=None, **tuning,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         sample_rate: f64,
         frame: &str,
-        magnetometer_noise: f64,
-        accelerometer_noise: f64,
+        mag_noise: f64,
+        acc_noise: f64,
         declination: f64,
         reference_field_strength: Option<f64>,
         reference_dip: Option<f64>,
@@ -341,8 +341,8 @@ impl PyECompass {
             }
         };
         let settings = ECompassSettings {
-            magnetometer_noise: positive("magnetometer_noise", magnetometer_noise)?,
-            accelerometer_noise: positive("accelerometer_noise", accelerometer_noise)?,
+            mag_noise: positive("mag_noise", mag_noise)?,
+            acc_noise: positive("acc_noise", acc_noise)?,
             tuning: tuning_of(tuning)?,
             declination: finite("declination", declination)?.to_radians(),
             magnetic_reference,

@@ -155,7 +155,7 @@ def test_a_bad_row_late_in_a_long_batch_raises_and_loses_nothing(long_walk):
 
 @pytest.mark.parametrize("kwargs, words", [
     ({"sample_rate": 0.0}, "sample_rate"),
-    ({"sample_rate": 50.0, "magnetometer_noise": -1.0}, "magnetometer_noise"),
+    ({"sample_rate": 50.0, "mag_noise": -1.0}, "mag_noise"),
     ({"sample_rate": 50.0, "frame": "XYZ"}, "frame"),
     ({"sample_rate": 50.0, "reference_field_strength": 50.0}, "both"),
 ])

@@ -72,13 +72,13 @@ impl NoiseModel {
     pub fn new(settings: &ECompassSettings) -> Self {
         let t: &Tuning = &settings.tuning;
         let g2 = t.gravity * t.gravity;
-        let acc = settings.accelerometer_noise;
+        let acc = settings.acc_noise;
         Self {
             gravity_noise: acc * acc / g2,
             gravity_floor: acc * acc / g2
                 + t.linear_acceleration_allowance * t.linear_acceleration_allowance,
             per_level: t.sideways_acceleration_ratio / g2,
-            field_noise: settings.magnetometer_noise * settings.magnetometer_noise,
+            field_noise: settings.mag_noise * settings.mag_noise,
             field_floor: t.field_direction_residual * t.field_direction_residual,
         }
     }

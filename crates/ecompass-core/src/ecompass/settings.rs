@@ -11,7 +11,7 @@ use crate::gating::MagneticReference;
 /// use ecompass_core::ecompass::{ECompassSettings, Tuning};
 ///
 /// let settings = ECompassSettings {
-///     magnetometer_noise: 0.3,
+///     mag_noise: 0.3,
 ///     tuning: Tuning { recovery_time: 1.0, ..Tuning::default() },
 ///     ..ECompassSettings::new(100.0, Frame::Enu)
 /// };
@@ -24,9 +24,9 @@ pub struct ECompassSettings {
     /// Earth and body frame of the inputs and of the output quaternion.
     pub frame: Frame,
     /// Magnetometer white noise, µT (1σ per axis, after calibration). Default 0.5 µT.
-    pub magnetometer_noise: f32,
+    pub mag_noise: f32,
     /// Accelerometer white noise, m/s² (1σ per axis). Default 0.05 m/s².
-    pub accelerometer_noise: f32,
+    pub acc_noise: f32,
     /// Declination, rad, positive east: added to the magnetic heading, so that heading and
     /// quaternion refer to true north. Default 0 (magnetic north). See `geomagnetic` (feature
     /// `wmm`).
@@ -45,8 +45,8 @@ impl ECompassSettings {
         Self {
             sample_rate,
             frame,
-            magnetometer_noise: 0.5,
-            accelerometer_noise: 0.05,
+            mag_noise: 0.5,
+            acc_noise: 0.05,
             declination: 0.0,
             magnetic_reference: None,
             tuning: Tuning::default(),
@@ -345,8 +345,8 @@ impl ECompassSettings {
                 50.0
             },
             frame: self.frame,
-            magnetometer_noise: positive(self.magnetometer_noise, 0.5),
-            accelerometer_noise: positive(self.accelerometer_noise, 0.05),
+            mag_noise: positive(self.mag_noise, 0.5),
+            acc_noise: positive(self.acc_noise, 0.05),
             declination: if self.declination.is_finite() {
                 self.declination
             } else {
