@@ -1,0 +1,195 @@
+//! Kalman arithmetic: the scalar measurement update (triangle and 4-lane column forms), the
+//! covariance hygiene, the gain masks.
+use super::*;
+
+/// A scalar measurement update with a (possibly restricted) gain, in Joseph-equivalent form so
+/// the covariance stays right for a gain that is not the optimal one.
+///
+/// `p` is the cross-covariance of the error state with the predicted measurement (`P·Hᵀ`), `s`
+/// the innovation variance, `gain_mask` which error components this measurement may change.
+/// The correction is accumulated into `dx`.
+///
+/// Where glam has 4-lane SIMD, the covariance columns are updated as vectors
+/// ([`scalar_update_columns`]), elsewhere (Cortex-M) on the upper triangle
+/// ([`scalar_update_triangle`]); both give the same result to the bit.
+#[inline(always)] // the masks are constants at every call site: inlined, their tests vanish
+pub(crate) fn scalar_update(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    p: &Vector6<f32>,
+    s: f32,
+    innovation: f32,
+    gain_mask: [bool; 6],
+) {
+    if cfg!(any(target_feature = "sse2", target_feature = "neon")) {
+        scalar_update_columns(cov, dx, p, s, innovation, gain_mask);
+    } else {
+        scalar_update_triangle(cov, dx, p, s, innovation, gain_mask);
+    }
+}
+
+/// [`scalar_update`] on the upper triangle, mirrored (21 entries, scalar arithmetic).
+#[inline(always)]
+pub(crate) fn scalar_update_triangle(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    p: &Vector6<f32>,
+    s: f32,
+    innovation: f32,
+    gain_mask: [bool; 6],
+) {
+    if s.is_nan() || s <= 0.0 {
+        return;
+    }
+    // The optimal gain p/s, kept on the allowed components only (K = M·p/s, M the mask).
+    let mut u = [0.0f32; 6];
+    for i in 0..6 {
+        u[i] = p[i] / s;
+        if gain_mask[i] {
+            dx[i] += u[i] * innovation;
+        }
+    }
+    // P − K pᵀ − p Kᵀ + s K Kᵀ. With K optimal on the allowed components, entry (a, b) changes
+    // by −p_a p_b / s if a or b is allowed (the s·K·Kᵀ term cancels one of the two others
+    // exactly) and by 0 if neither is: the masked components keep their variance and mutual
+    // covariance. On the upper triangle and mirrored (21 entries, exactly symmetric), on plain
+    // arrays (column major, `c[col][row]`): no bounds checks, no iterator constructors.
+    let c = &mut cov.data.0;
+    for a in 0..6 {
+        for b in a..6 {
+            if gain_mask[a] || gain_mask[b] {
+                let v = c[b][a] - p[a] * u[b];
+                c[b][a] = v;
+                c[a][b] = v;
+            }
+        }
+    }
+}
+
+/// [`scalar_update_triangle`] on whole columns of 4-lane vectors: rows 0–3 and 2–5 of each
+/// column (the overlap is computed twice, identically), each entry `c − p_a·u_b` exactly as
+/// there; then the upper triangle is mirrored and the entries the mask keeps are put back.
+#[inline(always)]
+pub(crate) fn scalar_update_columns(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    p: &Vector6<f32>,
+    s: f32,
+    innovation: f32,
+    gain_mask: [bool; 6],
+) {
+    if s.is_nan() || s <= 0.0 {
+        return;
+    }
+    let c = &mut cov.data.0;
+    let keep = |a: usize, b: usize| !(gain_mask[a] || gain_mask[b]);
+    let mut kept = [[0.0f32; 6]; 6];
+    for a in 0..6 {
+        for b in 0..6 {
+            if keep(a, b) {
+                kept[b][a] = c[b][a];
+            }
+        }
+    }
+    let p_lo = Vec4::new(p[0], p[1], p[2], p[3]);
+    let p_hi = Vec4::new(p[2], p[3], p[4], p[5]);
+    let u_lo = p_lo / s;
+    let u_hi = p_hi / s;
+    let u = [u_lo.x, u_lo.y, u_lo.z, u_lo.w, u_hi.z, u_hi.w];
+    for i in 0..6 {
+        if gain_mask[i] {
+            dx[i] += u[i] * innovation;
+        }
+    }
+    for (b, column) in c.iter_mut().enumerate() {
+        let ub = Vec4::splat(u[b]);
+        let lo = Vec4::from_slice(&column[..4]) - p_lo * ub;
+        let hi = Vec4::from_slice(&column[2..]) - p_hi * ub;
+        hi.write_to_slice(&mut column[2..]);
+        lo.write_to_slice(&mut column[..4]);
+    }
+    // Lower triangle from the upper: entry (row b, column a) = entry (row a, column b), a < b.
+    for b in 1..6 {
+        let (left, right) = c.split_at_mut(b);
+        for (a, column_a) in left.iter_mut().enumerate() {
+            column_a[b] = right[0][a];
+        }
+    }
+    for a in 0..6 {
+        for b in 0..6 {
+            if keep(a, b) {
+                c[b][a] = kept[b][a];
+            }
+        }
+    }
+}
+
+/// Makes the covariance exactly symmetric (after sums of outer products in f32).
+pub(crate) fn symmetrize(cov: &mut Covariance) {
+    for a in 0..6 {
+        for b in a + 1..6 {
+            let v = 0.5 * (cov[(a, b)] + cov[(b, a)]);
+            cov[(a, b)] = v;
+            cov[(b, a)] = v;
+        }
+    }
+}
+
+/// Adds `variance` (rad²) to each attitude error component, each up to `cap` (rad²) or what
+/// it already is.
+pub(crate) fn inflate_attitude(cov: &mut Covariance, variance: f32, cap: f32) {
+    if variance > 0.0 {
+        for i in 0..3 {
+            cov[(i, i)] = (cov[(i, i)] + variance).min(cov[(i, i)].max(cap));
+        }
+    }
+}
+
+/// Gain masks: the accelerometer must not turn the heading, the magnetometer must not tilt.
+pub(crate) const TILT_MASK: [bool; 6] = [true, true, false, true, true, true];
+/// See [`TILT_MASK`].
+pub(crate) const HEADING_MASK: [bool; 6] = [false, false, true, true, true, true];
+/// The rest measurement may correct everything.
+pub(crate) const FULL_MASK: [bool; 6] = [true; 6];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator of values in [−1, 1).
+    fn values(seed: u32) -> impl FnMut() -> f32 {
+        let mut x = seed;
+        move || {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (x >> 8) as f32 / (1u32 << 23) as f32 - 1.0
+        }
+    }
+
+    #[test]
+    fn the_column_and_triangle_scalar_updates_agree_to_the_bit() {
+        for seed in 0..50 {
+            let mut next = values(seed);
+            // A covariance-like matrix (positive diagonal), slightly asymmetric as one is after
+            // the f32 prediction, with the cross-covariance of one of its columns.
+            let mut cov = Covariance::from_fn(|_, _| 1e-3 * next());
+            for i in 0..6 {
+                cov[(i, i)] = 1e-2 + 1e-3 * next().abs();
+            }
+            let j = seed as usize % 6;
+            let p = Vector6::from(cov.data.0[j]);
+            let s = p[j] + 1e-3 * (1.5 + next());
+            let innovation = 0.1 * next();
+            for mask in [TILT_MASK, HEADING_MASK, FULL_MASK] {
+                let dx0 = Vector6::from_fn(|_, _| 1e-3 * next());
+                let (mut c1, mut dx1) = (cov, dx0);
+                let (mut c2, mut dx2) = (cov, dx0);
+                scalar_update_triangle(&mut c1, &mut dx1, &p, s, innovation, mask);
+                scalar_update_columns(&mut c2, &mut dx2, &p, s, innovation, mask);
+                let bits = |m: &Covariance| m.map(f32::to_bits);
+                assert_eq!(bits(&c1), bits(&c2), "seed {seed}, mask {mask:?}");
+                assert_eq!(dx1.map(f32::to_bits), dx2.map(f32::to_bits));
+                assert_ne!(bits(&c1), bits(&cov), "the update changed something");
+            }
+        }
+    }
+}
