@@ -21,81 +21,42 @@
 //! assert!(e.euler().yaw.abs() < 1e-4 || (e.euler().yaw - core::f32::consts::TAU).abs() < 1e-4);
 //! assert!(e.mag_disturbed && e.heading_sigma > 0.5);
 //! ```
+use super::filter::{Filter, Kernel, Sealed};
 use super::models::{
     self, apply_correction, condition, increment, process_noise_with, scalar_update, tilt_residual,
     Covariance, FilterState, FULL_MASK, HEADING_MASK, TILT_MASK,
 };
-use super::{Estimate, FusionError, FusionSettings};
 use glam::{Mat3A, Quat, Vec3, Vec3A, Vec4};
 use nalgebra::Vector6;
 
-/// The error-state EKF. See the [module docs](self).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Ekf {
-    state: FilterState,
-}
+/// The error-state EKF. See the [module docs](self) and [`Filter`] for its methods.
+pub type Ekf = Filter<EkfKernel>;
 
-impl Ekf {
-    /// A filter that initialises itself from its first sample.
-    pub fn new(settings: FusionSettings) -> Self {
-        Self {
-            state: FilterState::new(settings),
-        }
-    }
+/// The Ekf's prediction and correction (see [`Kernel`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EkfKernel;
 
-    /// The settings.
-    pub fn settings(&self) -> &FusionSettings {
-        &self.state.settings
-    }
+impl Sealed for EkfKernel {}
 
-    /// Forgets everything: the next sample initialises the filter again.
-    pub fn reset(&mut self) {
-        *self = Self::new(self.state.settings);
-    }
-
-    /// Whether the filter has been initialised.
-    pub fn is_initialised(&self) -> bool {
-        self.state.initialised
-    }
-
-    /// Fuses one sample: gyroscope (rad/s), accelerometer (m/s², specific force) and, for 9-D,
-    /// magnetometer (µT, calibrated), all in the body frame of the settings' frame.
-    ///
-    /// A non-finite component returns [`FusionError::NonFiniteInput`], an absurd one
-    /// [`FusionError::OutOfRange`]; either leaves the state exactly as it was.
-    pub fn update(
-        &mut self,
-        gyr: Vec3,
-        acc: Vec3,
-        mag: Option<Vec3>,
-    ) -> Result<Estimate, FusionError> {
-        if let Some(estimate) = self.state.begin(gyr, acc, mag)? {
-            return Ok(estimate);
-        }
-        let backup = self.state.backup();
-        let increment = self.predict(gyr);
-        self.correct(increment, gyr, acc, mag);
-        self.state.finish(backup)
-    }
-
-    fn predict(&mut self, gyr: Vec3) -> Quat {
-        let s = &self.state.settings;
-        let dt = self.state.constants.dt;
-        let omega = gyr - self.state.bias;
+impl Kernel for EkfKernel {
+    fn predict(state: &mut FilterState, gyr: Vec3) -> Quat {
+        let s = &state.settings;
+        let dt = state.constants.dt;
+        let omega = gyr - state.bias;
         // F = [[I, −G], [0, I]], G = R·dt; covariance blocks A (attitude), B (cross), C (bias):
         // A' = A − G Bᵀ − B Gᵀ + G C Gᵀ + Q_θ, B' = B − G C, C' = C + Q_b. On 3×3 blocks of
         // SIMD columns (`Mat3A`: every product sums k = 0, 1, 2 in order, as a scalar loop
         // would, so the result is the same to the bit). The covariance is stored column major,
         // `p[col][row]`; the lower-left block is Bᵀ.
-        let g = Mat3A::from_quat(self.state.q) * dt;
-        let p = &mut self.state.cov.data.0;
+        let g = Mat3A::from_quat(state.q) * dt;
+        let p = &mut state.cov.data.0;
         let col = |c: &[f32; 6], row: usize| Vec3A::new(c[row], c[row + 1], c[row + 2]);
         let a = Mat3A::from_cols(col(&p[0], 0), col(&p[1], 0), col(&p[2], 0));
         let b = Mat3A::from_cols(col(&p[3], 0), col(&p[4], 0), col(&p[5], 0));
         let c = Mat3A::from_cols(col(&p[3], 3), col(&p[4], 3), col(&p[5], 3));
         let gc = g * c;
         let gbt = g * b.transpose();
-        let (q_angle, q_bias) = process_noise_with(s, &self.state.constants, omega);
+        let (q_angle, q_bias) = process_noise_with(s, &state.constants, omega);
         let a_new = a - gbt - gbt.transpose()
             + gc * g.transpose()
             + Mat3A::from_diagonal(Vec3::splat(q_angle));
@@ -110,14 +71,14 @@ impl Ekf {
             p[3 + j][3..].copy_from_slice(&c_j.to_array());
         }
         let increment = increment(omega, dt);
-        self.state.q = (self.state.q * increment).normalize();
+        state.q = (state.q * increment).normalize();
         increment
     }
 
-    fn correct(&mut self, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
-        let plan = self.state.plan(increment, gyr, acc, mag);
-        let s = &self.state.settings;
-        models::inflate_attitude(&mut self.state.cov, plan.attitude_inflation, f32::INFINITY);
+    fn correct(state: &mut FilterState, increment: Quat, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) {
+        let plan = state.plan(increment, gyr, acc, mag);
+        let s = &state.settings;
+        models::inflate_attitude(&mut state.cov, plan.attitude_inflation, f32::INFINITY);
         let mut dx = Vector6::zeros();
         let update =
             |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
@@ -126,15 +87,15 @@ impl Ekf {
                 scalar_update(cov, dx, &p, sj, r - dx[j], mask);
             };
         if let Some(var) = plan.rest {
-            let r = gyr - self.state.bias;
+            let r = gyr - state.bias;
             for (i, ri) in r.to_array().into_iter().enumerate() {
-                update(&mut self.state.cov, &mut dx, 3 + i, ri, var, FULL_MASK);
+                update(&mut state.cov, &mut dx, 3 + i, ri, var, FULL_MASK);
             }
         }
         if let Some(var) = plan.acc {
-            if let Some([rx, ry]) = tilt_residual(self.state.q, plan.gravity, s.frame) {
-                update(&mut self.state.cov, &mut dx, 0, rx, var, TILT_MASK);
-                update(&mut self.state.cov, &mut dx, 1, ry, var, TILT_MASK);
+            if let Some([rx, ry]) = tilt_residual(state.q, plan.gravity, s.frame) {
+                update(&mut state.cov, &mut dx, 0, rx, var, TILT_MASK);
+                update(&mut state.cov, &mut dx, 1, ry, var, TILT_MASK);
             }
         }
         if let Some(var) = plan.mag {
@@ -143,7 +104,7 @@ impl Ekf {
             // the tilt's uncertainty and its correlation with the bias enter the update.
             let [hx, hy] = plan.heading_tilt;
             // P·Hᵀ = col 0 · h_x + col 1 · h_y + col 2, on 4-lane vectors (rows 0–3 and 2–5).
-            let c = &self.state.cov.data.0;
+            let c = &state.cov.data.0;
             let half = |row: usize| {
                 let col = |j: usize| Vec4::from_slice(&c[j][row..]);
                 col(0) * hx + col(1) * hy + col(2)
@@ -152,35 +113,13 @@ impl Ekf {
             let p = Vector6::new(lo.x, lo.y, lo.z, lo.w, hi.z, hi.w);
             let hph = hx * p[0] + hy * p[1] + p[2];
             let nu = plan.heading - (hx * dx[0] + hy * dx[1] + dx[2]);
-            if self.state.policy.accept_heading(s, nu, hph) {
-                scalar_update(
-                    &mut self.state.cov,
-                    &mut dx,
-                    &p,
-                    hph + var,
-                    nu,
-                    HEADING_MASK,
-                );
+            if state.policy.accept_heading(s, nu, hph) {
+                scalar_update(&mut state.cov, &mut dx, &p, hph + var, nu, HEADING_MASK);
             }
         }
-        condition(&mut self.state.cov);
-        let (q, bias) = apply_correction(self.state.q, self.state.bias, &dx);
-        self.state.q = q;
-        self.state.bias = bias;
-    }
-
-    /// The current estimate.
-    pub fn estimate(&self) -> Estimate {
-        self.state.estimate()
-    }
-
-    /// The current orientation (body → earth).
-    pub fn quaternion(&self) -> Quat {
-        self.state.q
-    }
-
-    /// The error covariance `[δθ (rad, earth frame), δb (rad/s)]`.
-    pub fn covariance(&self) -> &Covariance {
-        &self.state.cov
+        condition(&mut state.cov);
+        let (q, bias) = apply_correction(state.q, state.bias, &dx);
+        state.q = q;
+        state.bias = bias;
     }
 }

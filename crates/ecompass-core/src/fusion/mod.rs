@@ -61,11 +61,13 @@ use crate::gating::MagneticGateSettings;
 use glam::{Quat, Vec3};
 
 pub mod ekf;
+pub mod filter;
 pub mod models;
 pub mod rest;
 pub mod ukf;
 
 pub use ekf::Ekf;
+pub use filter::{Filter, Kernel};
 pub use ukf::Ukf;
 
 const DEG: f32 = core::f32::consts::PI / 180.0;
@@ -166,10 +168,6 @@ impl FusionSettings {
             // 1 °/s was a typical device, not the spread of the population. A prior that is too
             // tight makes the bias covariance shrink on the first seconds' (weak) evidence and
             // then learn a larger bias only slowly in motion (with no rest to measure it).
-            // Consumer MEMS gyros specify a turn-on zero-rate offset of ±1–3 °/s (some ±5):
-            // 1 °/s was a typical device, not the spread of the population. A prior that is too
-            // tight lets the bias covariance shrink on the first seconds' weak evidence, after
-            // which a larger bias is learnt only slowly in motion without rest.
             gyro_bias_sigma: 2.0 * DEG,
             acc_noise: 0.05,
             linear_acceleration_allowance: 0.5,
@@ -366,23 +364,5 @@ pub trait Fusion {
             };
         }
         Ok(rejected)
-    }
-}
-
-impl Fusion for Ekf {
-    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
-        Ekf::update(self, gyr, acc, mag)
-    }
-    fn quaternion(&self) -> Quat {
-        Ekf::quaternion(self)
-    }
-}
-
-impl Fusion for Ukf {
-    fn update(&mut self, gyr: Vec3, acc: Vec3, mag: Option<Vec3>) -> Result<Estimate, FusionError> {
-        Ukf::update(self, gyr, acc, mag)
-    }
-    fn quaternion(&self) -> Quat {
-        Ukf::quaternion(self)
     }
 }

@@ -16,7 +16,8 @@ pub(crate) fn state_finite(q: Quat, bias: Vec3, cov: &Covariance) -> bool {
 /// correct: the checks, the first sample's initialisation, the re-initialisation after a lost
 /// attitude, and the undo of a sample that breaks the state.
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct FilterState {
+#[doc(hidden)]
+pub struct FilterState {
     pub(crate) settings: FusionSettings,
     pub(crate) q: Quat,
     pub(crate) bias: Vec3,
