@@ -233,21 +233,12 @@ def run_filter(trial, name, filt="ekf", params=(), tmp=None):
         return np.fromfile(out, dtype="<f4").reshape(-1, 4).astype(np.float64)
 
 
-def measure_mag_delay(trial, max_lag=10, window=10):
-    """The magnetometer's latency behind the gyroscope, s, measured from the data (not from any
-    filter's error): the lag (whole samples) at which the gyro best predicts how the field turns
-    in the body frame, dm/dt = m × ω, with dm/dt over `window` samples (the readings are held)."""
-    m, w = trial["mag"], trial["gyr"]
-    dm = (m[window:] - m[:-window]) * (RATE / window)
-    mid = m[window // 2: len(m) - window // 2][: len(dm)]
-    centre = np.arange(window // 2, window // 2 + len(dm))
-    errors_by_lag = []
-    for lag in range(0, max_lag + 1):
-        idx = centre - lag
-        ok = idx >= 0
-        pred = np.cross(mid[ok], w[idx[ok]])
-        errors_by_lag.append(np.mean(np.sum((dm[ok] - pred) ** 2, axis=1)))
-    return int(np.argmin(errors_by_lag)) / RATE
+def measure_mag_delay(trial, max_lag=10):
+    """The magnetometer's latency behind the gyroscope, s, measured from the data alone (not from
+    any filter's error) by the installed package's `estimate_mag_delay`: the lag at which the gyro
+    best predicts how the field turns in the body frame, dm/dt = m × ω."""
+    import ecompass
+    return ecompass.estimate_mag_delay(trial["gyr"], trial["mag"], RATE, max_lag)
 
 
 def fusion_table(trials, params=(), filt="ekf", vqf_cache=None):

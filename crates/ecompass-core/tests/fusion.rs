@@ -663,3 +663,58 @@ fn mag_delay_compensates_a_lagging_magnetometer_in_fast_turns() {
         assert!(ukf_fixed < synced + 0.1 * (lagging - synced) + 0.2);
     }
 }
+
+/// The latency measured from a log is the one put in: a simulated tumble with the magnetometer
+/// 0, 1 and 3 samples late; and what cannot be measured is a typed error.
+#[test]
+fn the_magnetometer_latency_is_measured_from_a_log() {
+    use ecompass_core::fusion::latency::estimate_mag_delay;
+    let config = SimConfig {
+        seed: 5,
+        sample_rate: 200.0,
+        duration: 20.0,
+        motion: Motion::tumble(),
+        mag: MagErrors {
+            noise_sigma: 0.3,
+            ..MagErrors::default()
+        },
+        gyr: GyroErrors {
+            noise_sigma: 0.002,
+            ..GyroErrors::default()
+        },
+        ..SimConfig::default()
+    };
+    let samples = config.simulate();
+    let gyr: Vec<Vec3> = samples.iter().map(|s| s.gyr).collect();
+    for lag in [0usize, 1, 3] {
+        let mag: Vec<Vec3> = (0..samples.len())
+            .map(|i| samples[i.saturating_sub(lag)].mag)
+            .collect();
+        let delay = estimate_mag_delay(&gyr, &mag, 200.0, 8).unwrap();
+        assert_eq!(
+            (delay * 200.0).round() as usize,
+            lag,
+            "lag {lag}: {delay} s"
+        );
+    }
+    let mag: Vec<Vec3> = samples.iter().map(|s| s.mag).collect();
+    assert_eq!(
+        estimate_mag_delay(&gyr[..10], &mag[..10], 200.0, 8),
+        Err(FusionError::InsufficientMotion)
+    );
+    let still = vec![Vec3::ZERO; gyr.len()];
+    assert_eq!(
+        estimate_mag_delay(&still, &mag, 200.0, 8),
+        Err(FusionError::InsufficientMotion)
+    );
+    assert_eq!(
+        estimate_mag_delay(&gyr[1..], &mag, 200.0, 8),
+        Err(FusionError::LengthMismatch)
+    );
+    let mut bad = mag.clone();
+    bad[7].x = f32::NAN;
+    assert_eq!(
+        estimate_mag_delay(&gyr, &bad, 200.0, 8),
+        Err(FusionError::NonFiniteInput)
+    );
+}

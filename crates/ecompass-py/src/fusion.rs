@@ -315,3 +315,32 @@ fusion_class!(
     Ukf,
     "USQUE-style UKF with sigma points on the attitude error; the same models as the Ekf."
 );
+
+/// The magnetometer's latency behind the gyroscope, s, measured from a log (`gyr` rad/s and
+/// `mag` µT, both `(N, 3)`, at `sample_rate` Hz): the whole number of samples, up to
+/// `max_lag`, by which the gyro best predicts how the field turns. Pass it to
+/// `Ekf(..., mag_delay=...)`. Raises ValueError for a log that is too short, never turns, or
+/// holds a non-finite row.
+#[pyfunction]
+#[pyo3(signature = (gyr, mag, sample_rate, max_lag=10))]
+pub fn estimate_mag_delay(
+    py: Python<'_>,
+    gyr: &Bound<'_, PyAny>,
+    mag: &Bound<'_, PyAny>,
+    sample_rate: f64,
+    max_lag: usize,
+) -> PyResult<f64> {
+    let rate = positive("sample_rate", sample_rate)?;
+    let (gyr, _) = vec3_rows(gyr, "gyr")?;
+    let (mag, _) = vec3_rows(mag, "mag")?;
+    if gyr.len() != mag.len() {
+        return Err(PyValueError::new_err(format!(
+            "gyr and mag must have the same number of rows, got {} and {}",
+            gyr.len(),
+            mag.len()
+        )));
+    }
+    py.detach(|| ecompass_core::fusion::latency::estimate_mag_delay(&gyr, &mag, rate, max_lag))
+        .map(f64::from)
+        .map_err(|e| PyValueError::new_err(format!("cannot measure the magnetometer latency: {e}")))
+}

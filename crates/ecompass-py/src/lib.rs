@@ -23,6 +23,7 @@ fn _ecompass(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(orientation::tilt_heading, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(calibration::calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(fusion::estimate_mag_delay, m)?)?;
     m.add_class::<calibration::PyMagCalibration>()?;
     m.add_class::<calibration::PyMagCalibrator>()?;
     m.add_class::<compass::PyECompass>()?;

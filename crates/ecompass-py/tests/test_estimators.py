@@ -280,3 +280,18 @@ def test_mag_delay_compensates_a_late_magnetometer(cls):
     assert fixed < synced + 0.1 * (lagging - synced), (synced, lagging, fixed)
     with pytest.raises(ValueError, match="mag_delay"):
         cls(250.0, mag_delay=-0.01)
+    # The latency is measured from a log itself (one whose rate varies: a tumble).
+    tumble = ecompass.simulate("tumble", duration=20.0, sample_rate=250.0, mag_noise=0.3, gyr_noise=0.002, seed=4)
+    late_tumble = np.vstack([tumble["mag"][:2], tumble["mag"][:-2]])
+    assert ecompass.estimate_mag_delay(tumble["gyr"], late_tumble, 250.0) == pytest.approx(2 / 250.0)
+    assert ecompass.estimate_mag_delay(tumble["gyr"], tumble["mag"], 250.0) == 0.0
+
+
+def test_estimate_mag_delay_says_what_it_cannot_measure():
+    still = ecompass.simulate("static", duration=5.0, sample_rate=100.0, mag_noise=0.3, seed=1)
+    with pytest.raises(ValueError, match="never turns"):
+        ecompass.estimate_mag_delay(still["gyr"] * 0.0, still["mag"], 100.0)
+    with pytest.raises(ValueError, match="same number of rows"):
+        ecompass.estimate_mag_delay(still["gyr"][1:], still["mag"], 100.0)
+    with pytest.raises(ValueError, match="sample_rate"):
+        ecompass.estimate_mag_delay(still["gyr"], still["mag"], 0.0)

@@ -62,6 +62,7 @@ use glam::{Quat, Vec3};
 
 pub mod ekf;
 pub mod filter;
+pub mod latency;
 pub mod models;
 pub mod rest;
 pub mod ukf;
@@ -258,6 +259,9 @@ pub enum FusionError {
     /// The filter is not yet initialised and this accelerometer sample (near zero, free fall)
     /// cannot give the gravity direction. Nothing changed.
     CannotInitialise,
+    /// [`latency::estimate_mag_delay`] got a log too short for its window and lags, or one in
+    /// which the device never turns (without rotation a latency cannot be seen).
+    InsufficientMotion,
 }
 
 impl core::fmt::Display for FusionError {
@@ -272,6 +276,9 @@ impl core::fmt::Display for FusionError {
             FusionError::NumericalFailure => {
                 f.write_str("non-finite arithmetic, sample undone (state unchanged)")
             }
+            FusionError::InsufficientMotion => f.write_str(
+                "the log is too short or never turns: the magnetometer's latency cannot be measured",
+            ),
             FusionError::InvalidSettings => f.write_str("invalid fusion settings"),
             FusionError::LengthMismatch => f.write_str("batch slices of different lengths"),
             FusionError::CannotInitialise => {

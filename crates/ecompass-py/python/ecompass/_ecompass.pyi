@@ -165,6 +165,8 @@ def calibrate(
     outlier_scale: float = 4.0,
 ) -> MagCalibration: ...
 
+def estimate_mag_delay(gyr: ArrayLike, mag: ArrayLike, sample_rate: float, max_lag: int = 10) -> float: ...
+
 @final
 class MagCalibrator:
     def __new__(
