@@ -702,6 +702,10 @@ fn the_magnetometer_latency_is_measured_from_a_log() {
         estimate_mag_delay(&gyr[..10], &mag[..10], 200.0, 8),
         Err(FusionError::InsufficientMotion)
     );
+    assert_eq!(
+        estimate_mag_delay(&gyr, &mag, 200.0, usize::MAX),
+        Err(FusionError::InsufficientMotion)
+    );
     let still = vec![Vec3::ZERO; gyr.len()];
     assert_eq!(
         estimate_mag_delay(&still, &mag, 200.0, 8),

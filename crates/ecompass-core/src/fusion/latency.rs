@@ -61,7 +61,7 @@ pub fn estimate_mag_delay(
     }
     let n = gyr.len();
     let half = WINDOW / 2;
-    if n < WINDOW + max_lag + 1 {
+    if max_lag.saturating_add(WINDOW + 1) > n {
         return Err(FusionError::InsufficientMotion);
     }
     let scale = sample_rate / WINDOW as f32;
