@@ -290,3 +290,45 @@ fn absurdly_large_samples_are_refused_without_hanging() {
         }
     }
 }
+
+#[test]
+fn a_fit_that_fails_every_check_keeps_every_warning() {
+    // A noisy half sphere judged by limits it cannot meet: thickness, offset uncertainty,
+    // coverage, field range and fit error all fail, and the lenient report lists all five in
+    // order.
+    let samples: Vec<Vec3> = fib_sphere(600, 50.0, Vec3::new(5.0, -3.0, 2.0))
+        .into_iter()
+        .filter(|m| m.z > 2.0)
+        .enumerate()
+        .map(|(i, m)| m * (1.0 + 0.01 * ((i as f32) * 0.7).sin()))
+        .collect();
+    let strict_limits = CalibrationSettings {
+        min_thickness: 0.99,
+        max_offset_uncertainty: 1e-6,
+        min_coverage_full: 1.0,
+        max_field_strength: 40.0,
+        min_field_strength: 10.0,
+        max_fit_error: 1e-6,
+        ..settings()
+    };
+    let report =
+        calibrate_report(&samples, MagModel::Full, &strict_limits, Validity::Warn).unwrap();
+    let kinds: Vec<&str> = report
+        .warnings
+        .iter()
+        .map(|w| match w {
+            CalibrationError::Planar { .. } => "thickness",
+            CalibrationError::UndeterminedOffset { .. } => "offset",
+            CalibrationError::InsufficientCoverage { .. } => "coverage",
+            CalibrationError::FieldOutOfRange { .. } => "range",
+            CalibrationError::PoorFit { .. } => "fit",
+            _ => "other",
+        })
+        .collect();
+    assert_eq!(kinds, ["thickness", "offset", "coverage", "range", "fit"]);
+    // Strictly, the first of them is the error.
+    assert!(matches!(
+        calibrate(&samples, MagModel::Full, &strict_limits),
+        Err(CalibrationError::Planar { .. })
+    ));
+}

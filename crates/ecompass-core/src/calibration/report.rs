@@ -2,9 +2,9 @@
 use super::{CalibrationError, MagCalibration};
 use glam::Vec3;
 
-/// How many failed validity checks a report keeps (a fit can fail at most coverage, thickness
-/// or offset uncertainty, field range and fit error).
-pub const MAX_WARNINGS: usize = 4;
+/// How many failed validity checks a report keeps: every check a 3-D fit can fail at once
+/// (thickness, offset uncertainty, coverage, field range, fit error).
+pub const MAX_WARNINGS: usize = 5;
 
 /// The validity checks a returned fit failed, in the order they were checked.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
