@@ -349,27 +349,26 @@ impl MagneticGate {
             (deviation, dip_tolerance)
         };
 
-        let out = deviation > 1.0;
-        self.out_count = if out {
-            self.out_count.saturating_add(1)
-        } else {
-            0
-        };
-        if out && self.out_count >= s.onset_samples.max(1) {
-            if !self.disturbed {
-                self.candidate = FieldMean::default();
+        if deviation > 1.0 {
+            self.out_count = self.out_count.saturating_add(1);
+            // A lone sample beyond is not used (weight 0 below) but is neither a disturbance
+            // nor, while disturbed, a restart of the recovery.
+            if self.out_count >= s.onset_samples.max(1) {
+                if !self.disturbed {
+                    self.candidate = FieldMean::default();
+                }
+                self.disturbed = true;
+                self.agreeing_time = 0.0;
+                self.track_candidate(dt, strength, dip, dip_tolerance, dip_usable);
             }
-            self.disturbed = true;
-            self.agreeing_time = 0.0;
-            self.track_candidate(dt, strength, dip, dip_tolerance, dip_usable);
-        } else if out {
-            // A lone sample beyond: not used (weight 0), neither a disturbance nor, while
-            // disturbed, a restart of the recovery.
-        } else if self.disturbed {
-            self.agreeing_time += dt;
-            if self.agreeing_time + 0.5 * dt >= s.recovery_time {
-                self.disturbed = false;
-                self.candidate = FieldMean::default();
+        } else {
+            self.out_count = 0;
+            if self.disturbed {
+                self.agreeing_time += dt;
+                if self.agreeing_time + 0.5 * dt >= s.recovery_time {
+                    self.disturbed = false;
+                    self.candidate = FieldMean::default();
+                }
             }
         }
 

@@ -256,7 +256,26 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
     if !(uncertainty <= settings.max_offset_uncertainty) && shape.is_none() {
         return Ok(None);
     }
-    // Phase 2: the checks of each wanted shape.
+    // Phase 2: the checks of each wanted shape, after those that hold for every shape.
+    let mut common = Warnings::default();
+    if thickness < settings.min_thickness {
+        common.push(CalibrationError::Planar {
+            thickness,
+            min: settings.min_thickness,
+        });
+    }
+    if !(uncertainty <= settings.max_offset_uncertainty) {
+        let undetermined = CalibrationError::UndeterminedOffset {
+            uncertainty,
+            max: settings.max_offset_uncertainty,
+            axis: weakest.to_array(),
+        };
+        // Refused whatever else holds: the data cannot determine a 3-D offset.
+        if strict {
+            return Err(undetermined);
+        }
+        common.push(undetermined);
+    }
     let mut fitted: [Option<Candidate>; 3] = [None, None, None];
     for ((slot, &s), fit) in fitted.iter_mut().zip(shapes.iter()).zip(refined) {
         let Some(fit) = fit else { continue };
@@ -267,28 +286,7 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
             error = Some(CalibrationError::NotAnEllipsoid);
             continue;
         };
-        let mut warnings = Warnings::default();
-        if thickness < settings.min_thickness {
-            warnings.push(CalibrationError::Planar {
-                thickness,
-                min: settings.min_thickness,
-            });
-        }
-        if !(uncertainty <= settings.max_offset_uncertainty) && strict {
-            // Refused whatever else holds: the data cannot determine a 3-D offset.
-            return Err(CalibrationError::UndeterminedOffset {
-                uncertainty,
-                max: settings.max_offset_uncertainty,
-                axis: weakest.to_array(),
-            });
-        }
-        if !(uncertainty <= settings.max_offset_uncertainty) {
-            warnings.push(CalibrationError::UndeterminedOffset {
-                uncertainty,
-                max: settings.max_offset_uncertainty,
-                axis: weakest.to_array(),
-            });
-        }
+        let mut warnings = common;
         let needed_coverage = coverage_needed(s, settings);
         if coverage < needed_coverage {
             warnings.push(CalibrationError::InsufficientCoverage {

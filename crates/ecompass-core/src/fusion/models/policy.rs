@@ -196,7 +196,12 @@ impl Policy {
     ) -> Plan {
         // The magnetometer reading is `mag_delay` older than the gyro's: the field it saw has
         // turned by −ω·delay in the body frame since (dm/dt = m × ω for a fixed field).
-        let mag = mag.map(|m| m + m.cross(gyr - bias) * settings.mag_delay);
+        let mag = match mag {
+            Some(m) if settings.mag_delay > 0.0 => {
+                Some(m + m.cross(gyr - bias) * settings.mag_delay)
+            }
+            other => other,
+        };
         let rest = self.rest.update_with(gyr, acc, bias, &k.rest);
         let filtered = self.gravity.update_with(&k.gravity, increment, acc);
         let rest_var = rest.then_some(k.rest_var);
