@@ -185,7 +185,20 @@ pub fn specific_force_at_rest(q: Quat, frame: Frame) -> Vec3 {
 }
 
 /// `x mod m` in `[0, m]` (`f32::rem_euclid` needs std).
+///
+/// Angles are almost always within one period of the range: there `fmodf` (a loop in
+/// software on a Cortex-M) returns `x` or `x − m`, and both are computed exactly here (`x − m`
+/// is exact for `m ≤ x ≤ 2m`), so the result is the same bit for bit.
 fn rem_euclid(x: f32, m: f32) -> f32 {
+    if (0.0..m).contains(&x) {
+        return x + 0.0;
+    }
+    if (m..2.0 * m).contains(&x) {
+        return x - m;
+    }
+    if (-m..0.0).contains(&x) {
+        return x + m;
+    }
     let r = libm::fmodf(x, m);
     if r < 0.0 {
         r + m
@@ -445,5 +458,35 @@ mod tests {
         assert!(wrap_2pi(-0.0).is_sign_positive());
         assert!(wrap_2pi(-1e-9) < TAU);
         assert!((wrap_pi(3.0 * PI) + PI).abs() < 1e-5);
+    }
+
+    #[test]
+    fn rem_euclid_fast_path_is_fmodf_bit_for_bit() {
+        let reference = |x: f32, m: f32| {
+            let r = libm::fmodf(x, m);
+            if r < 0.0 {
+                r + m
+            } else {
+                r + 0.0
+            }
+        };
+        for m in [TAU, 360.0] {
+            let edges = [0.0, -0.0, m, -m, 2.0 * m, -2.0 * m, 1e-30, -1e-30, f32::NAN];
+            let sweep = (-40_000..40_000).map(|k| k as f32 * m * 7.3e-5 + 1e-7 * k as f32);
+            for x in edges.into_iter().chain(sweep) {
+                let (got, want) = (rem_euclid(x, m), reference(x, m));
+                assert!(
+                    got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                    "{x} mod {m}: {got} vs {want}"
+                );
+                for y in [
+                    f32::from_bits(x.to_bits().wrapping_add(1)),
+                    f32::from_bits(x.to_bits().wrapping_sub(1)),
+                ] {
+                    let (got, want) = (rem_euclid(y, m), reference(y, m));
+                    assert!(got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()));
+                }
+            }
+        }
     }
 }

@@ -452,7 +452,7 @@ const BUDGETS: [Budget; 8] = [
     Budget {
         what: "ecompass.update",
         goal: 1_200.0,
-        guard: 2_050.0,
+        guard: 1_830.0,
     },
     Budget {
         what: "ekf.update_9d",

@@ -40,24 +40,54 @@ impl AnchorCoefficients {
     }
 }
 
-/// An orientation and rate, and the unit specific force (body) they were taken with.
+/// An orientation and rate, and the unit specific force (body) they were taken with; `taken`
+/// says whether the slot holds one. (A flag rather than an `Option`: the compiler copies an
+/// `Option` of this 16-byte-aligned struct with its padding, byte-misaligned, which cost the
+/// Cortex-M4 more than the rest of the anchor.)
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Snapshot {
     orientation: Quat,
     rate: Vec3,
     acc: Vec3,
+    taken: bool,
+}
+
+impl Snapshot {
+    const NONE: Self = Self {
+        orientation: Quat::IDENTITY,
+        rate: Vec3::ZERO,
+        acc: Vec3::ZERO,
+        taken: false,
+    };
+
+    /// Taken, and the device has kept within the still tilt of it.
+    #[inline]
+    fn still(&self, c: &AnchorCoefficients, s: &Stillness) -> bool {
+        self.taken && !s.accelerating && self.acc.dot(s.acc) >= c.cos_still
+    }
 }
 
 /// The two snapshots and the candidate's age.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct RestAnchor {
-    anchor: Option<Snapshot>,
-    candidate: Option<Snapshot>,
+    anchor: Snapshot,
+    candidate: Snapshot,
     /// Seconds since the candidate was taken.
     age: f32,
-    /// After a restore: the unit specific force (body) of the still device, while the
-    /// disturbance lasts.
-    pinned: Option<Vec3>,
+    /// After a restore, while the disturbance lasts: the unit specific force (body) of the
+    /// still device (`taken` set).
+    pinned: Snapshot,
+}
+
+impl Default for RestAnchor {
+    fn default() -> Self {
+        Self {
+            anchor: Snapshot::NONE,
+            candidate: Snapshot::NONE,
+            age: 0.0,
+            pinned: Snapshot::NONE,
+        }
+    }
 }
 
 /// What the sample was like, for the anchor.
@@ -76,8 +106,7 @@ impl RestAnchor {
     /// the disturbance has not cleared (`disturbed`) and the device has kept still since.
     #[inline]
     pub fn is_pinned(&self, c: &AnchorCoefficients, s: &Stillness, disturbed: bool) -> bool {
-        self.pinned
-            .is_some_and(|acc| disturbed && !s.accelerating && acc.dot(s.acc) >= c.cos_still)
+        disturbed && self.pinned.still(c, s)
     }
 
     /// Follows one accepted sample that restored nothing, with `attitude` the filter's attitude
@@ -91,37 +120,30 @@ impl RestAnchor {
         pinned: bool,
     ) {
         if !pinned {
-            self.pinned = None;
+            self.pinned.taken = false;
         }
-        let still = |snap: &Option<Snapshot>| {
-            snap.is_some_and(|p| !s.accelerating && p.acc.dot(s.acc) >= c.cos_still)
-        };
-        if !still(&self.anchor) {
-            self.anchor = None;
+        if !self.anchor.still(c, &s) {
+            self.anchor.taken = false;
         }
-        if !still(&self.candidate) {
-            self.candidate = None;
+        if !self.candidate.still(c, &s) {
+            self.candidate.taken = false;
         }
         self.age += c.dt;
         if !s.field_agrees || s.accelerating {
             return;
         }
-        let snapshot = Snapshot {
-            orientation: attitude.orientation,
-            rate: attitude.rate,
-            acc: s.acc,
-        };
-        match self.candidate {
-            None => {
-                self.candidate = Some(snapshot);
-                self.age = 0.0;
-            }
-            Some(candidate) if self.age >= c.promote_after => {
-                self.anchor = Some(candidate);
-                self.candidate = Some(snapshot);
-                self.age = 0.0;
-            }
-            Some(_) => {}
+        let promote = self.candidate.taken && self.age >= c.promote_after;
+        if promote {
+            self.anchor = self.candidate;
+        }
+        if promote || !self.candidate.taken {
+            self.candidate = Snapshot {
+                orientation: attitude.orientation,
+                rate: attitude.rate,
+                acc: s.acc,
+                taken: true,
+            };
+            self.age = 0.0;
         }
     }
 
@@ -135,16 +157,14 @@ impl RestAnchor {
         s: &Stillness,
         attitude: &mut Attitude,
     ) -> bool {
-        let Some(anchor) = self
-            .anchor
-            .filter(|p| !s.accelerating && p.acc.dot(s.acc) >= c.cos_still)
-        else {
+        if !self.anchor.still(c, s) {
             return false;
-        };
+        }
+        attitude.orientation = self.anchor.orientation;
+        attitude.rate = self.anchor.rate;
         *self = Self::default();
-        attitude.orientation = anchor.orientation;
-        attitude.rate = anchor.rate;
-        self.pinned = Some(s.acc);
+        self.pinned.acc = s.acc;
+        self.pinned.taken = true;
         true
     }
 }

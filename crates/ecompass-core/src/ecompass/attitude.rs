@@ -158,12 +158,15 @@ impl Attitude {
             ],
             heading: heading_residual * inv_sqrt(heading_var),
         };
-        let finite = self.orientation.is_finite()
-            && self.rate.is_finite()
-            && self.east.is_finite()
-            && self.north_up.is_finite()
-            && innovations.heading.is_finite()
-            && innovations.tilt.iter().all(|v| v.is_finite());
-        finite.then_some(innovations)
+        // One sum of everything the step produced is finite exactly when each value is (see
+        // `Covariance::upper_sum`).
+        let q = self.orientation;
+        let [t0, t1, t2] = innovations.tilt;
+        let sum = (q.x + q.y + q.z + q.w)
+            + (self.rate.x + self.rate.y + self.rate.z)
+            + self.east.upper_sum()
+            + self.north_up.upper_sum()
+            + (innovations.heading + t0 + t1 + t2);
+        sum.is_finite().then_some(innovations)
     }
 }

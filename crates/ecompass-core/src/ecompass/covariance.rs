@@ -115,9 +115,19 @@ impl<const S: usize> Covariance<S> {
         Some(s)
     }
 
-    /// Whether every entry is finite.
-    pub fn is_finite(&self) -> bool {
-        self.p.iter().flatten().all(|v| v.is_finite())
+    /// The sum of the upper triangle: finite exactly when every entry is (the matrix is kept
+    /// symmetric; a non-finite entry makes the sum NaN or infinite), short of a sum beyond
+    /// `f32::MAX`, which no covariance of angles reaches. One addition per entry instead of a
+    /// test and a branch.
+    #[inline]
+    pub fn upper_sum(&self) -> f32 {
+        let mut sum = 0.0;
+        for (i, row) in self.p.iter().enumerate() {
+            for v in &row[i..] {
+                sum += v;
+            }
+        }
+        sum
     }
 }
 
