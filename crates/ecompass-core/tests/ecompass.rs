@@ -762,3 +762,41 @@ fn static_noise_on_the_realistic_preset() {
         assert!(!r.mag_flag.iter().any(|&f| f), "false magnetic alarm");
     }
 }
+
+/// A magnetometer read faster than it converts returns its last reading again: one bad reading
+/// held for two samples is one bad reading, not two in a row, and raises no flag; two different
+/// bad readings in a row do.
+#[test]
+fn a_held_magnetometer_reading_counts_once() {
+    let frame = Frame::Ned;
+    let q = Pose::deg(3.0, -4.0, 30.0).to_ned().as_quat();
+    let acc = q.inverse() * frame.gravity_specific_force();
+    let field = q.inverse() * EarthField::default().vector(frame);
+    // Small deterministic noise, so that no two undisturbed readings are equal.
+    let noisy = |k: usize| {
+        let k = k as f32;
+        field + 0.3 * Vec3::new((1.3 * k).sin(), (1.7 * k).cos(), (2.3 * k).sin())
+    };
+    // |B| 30 % high for one reading: far beyond any tolerance.
+    let bad = |k: usize| noisy(k) * 1.3;
+    for held in [true, false] {
+        let mut ec = ECompass::new(ECompassSettings::new(50.0, frame));
+        for k in 0..250 {
+            let out = ec.update(acc, noisy(k)).unwrap();
+            assert!(!out.magnetic_disturbance);
+        }
+        let first = bad(250);
+        ec.update(acc, first).unwrap();
+        let second = if held { first } else { bad(251) };
+        let flagged = ec.update(acc, second).unwrap().magnetic_disturbance;
+        println!(
+            "one bad reading {}: flagged {flagged}",
+            if held {
+                "held for two samples"
+            } else {
+                "then another"
+            }
+        );
+        assert_eq!(flagged, !held);
+    }
+}

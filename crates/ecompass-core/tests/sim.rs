@@ -601,3 +601,41 @@ fn poses_are_held_still_between_transitions() {
         }
     }
 }
+
+/// A magnetometer with an output rate below the sample rate holds its reading: a new value at
+/// each of its output periods, the last one repeated in between, and the new value is the field
+/// at that sample (not a stale one).
+#[test]
+fn a_slower_magnetometer_repeats_its_last_reading() {
+    let (sample_rate, output_rate) = (100.0, 75.0);
+    let config = SimConfig {
+        seed: 3,
+        sample_rate,
+        duration: 20.0,
+        motion: Motion::turntable(30.0),
+        mag: MagErrors {
+            noise_sigma: 0.5,
+            output_rate,
+            ..MagErrors::IDEAL
+        },
+        ..SimConfig::default()
+    };
+    let samples = config.simulate();
+    let mut repeats = 0;
+    for (k, pair) in samples.windows(2).enumerate() {
+        let (before, now) = (&pair[0], &pair[1]);
+        let new_period = (now.time * output_rate).floor() != (before.time * output_rate).floor();
+        if new_period {
+            // A fresh reading: the field at this sample, within the noise.
+            let truth = now.truth.field_body.as_vec3();
+            assert!((now.mag - truth).length() < 5.0 * 0.5, "sample {k}");
+            assert_ne!(now.mag, before.mag);
+        } else {
+            assert_eq!(now.mag, before.mag, "sample {k}");
+            repeats += 1;
+        }
+    }
+    let fraction = repeats as f64 / (samples.len() - 1) as f64;
+    println!("repeated readings: {:.1} %", 100.0 * fraction);
+    assert!((fraction - (1.0 - output_rate / sample_rate)).abs() < 0.01);
+}

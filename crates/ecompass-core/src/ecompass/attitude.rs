@@ -103,7 +103,8 @@ impl Attitude {
     }
 
     /// One sample: predict over `dt` s, then correct with the sample's gravity and field
-    /// directions (`field_extra`: rad² added to the field's variance for a suspect field).
+    /// directions (`field_extra`: rad² added to the field's variance for a suspect field;
+    /// infinite: no field information in this sample).
     /// Returns the normalised innovations, or `None` if an update was ill-conditioned (the
     /// caller then discards this attitude).
     #[inline]
@@ -136,16 +137,26 @@ impl Attitude {
             .north_up
             .update_component(&mut north_up_x, 0, 1.0, acc.x, r_acc)?;
         let r_mag = var.field + field_extra;
-        // The field's component perpendicular to it in the north–up plane reads the tilt about
-        // east; its east component reads heading and tilt about north together.
-        let elevation_residual = -s * mag.y + c * mag.z;
-        let s3 = self
-            .east
-            .update_component(&mut east_x, 0, 1.0, elevation_residual, r_mag)?;
-        let heading_residual = mag.x - s * acc.x;
-        let heading_var = self.north_up.p[1][1] * c * c + r_mag + s * s * r_acc;
-        self.north_up
-            .update(&mut north_up_x, &[s, -c, 0.0, 0.0], mag.x, r_mag)?;
+        // A field of infinite variance (a held reading, see `Filter::step`) tells nothing: the
+        // accelerometer alone corrects the attitude, and no field innovation is evidence.
+        let (elevation_innovation, heading_innovation) = if r_mag < f32::INFINITY {
+            // The field's component perpendicular to it in the north–up plane reads the tilt
+            // about east; its east component reads heading and tilt about north together.
+            let elevation_residual = -s * mag.y + c * mag.z;
+            let s3 = self
+                .east
+                .update_component(&mut east_x, 0, 1.0, elevation_residual, r_mag)?;
+            let heading_residual = mag.x - s * acc.x;
+            let heading_var = self.north_up.p[1][1] * c * c + r_mag + s * s * r_acc;
+            self.north_up
+                .update(&mut north_up_x, &[s, -c, 0.0, 0.0], mag.x, r_mag)?;
+            (
+                elevation_residual * inv_sqrt(s3),
+                heading_residual * inv_sqrt(heading_var),
+            )
+        } else {
+            (0.0, 0.0)
+        };
 
         let angle = Vec3::new(east_x[0], north_up_x[0], north_up_x[1]);
         self.orientation = normalize(small_rotation(-angle) * self.orientation);
@@ -154,9 +165,9 @@ impl Attitude {
             tilt: [
                 acc.y * inv_sqrt(s1),
                 acc.x * inv_sqrt(s2),
-                elevation_residual * inv_sqrt(s3),
+                elevation_innovation,
             ],
-            heading: heading_residual * inv_sqrt(heading_var),
+            heading: heading_innovation,
         };
         // One sum of everything the step produced is finite exactly when each value is (see
         // `Covariance::upper_sum`).

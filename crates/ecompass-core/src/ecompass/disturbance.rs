@@ -163,6 +163,9 @@ impl Disturbance {
 
     /// Assesses sample `m` against the reference, with `sin_elevation` the sine of the field's
     /// elevation measured against the filter's up and `down_var` (rad²) that up's uncertainty.
+    /// A `repeated` reading (the magnetometer's last one again) is assessed but is no new
+    /// evidence: it neither makes a second sample in a row out of tolerance nor counts again in
+    /// the learned spreads.
     #[inline]
     pub fn assess(
         &mut self,
@@ -171,6 +174,7 @@ impl Disturbance {
         m: &Measurement,
         sin_elevation: f32,
         down_var: f32,
+        repeated: bool,
     ) -> Assessment {
         let Some(r) = self.reference else {
             self.sum_strength += m.mag_length;
@@ -216,7 +220,7 @@ impl Disturbance {
         // The flag needs two samples in a row out of tolerance: a single one is a 4σ noise
         // excursion once in every ~10⁴ samples, a magnet stays.
         if out {
-            self.disturbed |= self.was_out;
+            self.disturbed |= self.was_out && !repeated;
             self.agreeing_for = 0.0;
         } else {
             if self.disturbed {
@@ -229,12 +233,14 @@ impl Disturbance {
             let spread_strength =
                 self.spread_strength + a * (strength_dev * strength_dev - self.spread_strength);
             let spread_dip = self.spread_dip + a * (dip_dev * dip_dev - self.spread_dip);
-            if spread_strength.is_finite() && spread_dip.is_finite() {
+            if spread_strength.is_finite() && spread_dip.is_finite() && !repeated {
                 self.spread_strength = spread_strength;
                 self.spread_dip = spread_dip;
             }
         }
-        self.was_out = out;
+        if !repeated {
+            self.was_out = out;
+        }
         Assessment {
             field_extra: c.gain_squared
                 * (strength_excess * strength_excess + dip_excess * dip_excess),

@@ -145,6 +145,14 @@ fn advance(
     m: &Measurement,
 ) -> Option<(Filtered, Variances, f32)> {
     disturbance.accelerate(&c.disturbance, m.acc_length);
+    // A magnetometer slower than the accelerometer, read at the accelerometer's rate, returns
+    // its last reading again (29 % of BROAD's samples): that is no new information about the
+    // field, and counting it again would overweight a reading that is also older. Only a
+    // bit-identical vector counts; independent noisy readings practically never are.
+    let repeated = history
+        .last(1)
+        .and_then(|mut previous| previous.next())
+        .is_some_and(|previous| previous.measurement.mag == m.mag);
     let was_disturbed = disturbance.is_disturbed();
     let before = &history.peek_next().before;
     let sin_elevation = m.mag.dot(before.up_in_body());
@@ -154,6 +162,7 @@ fn advance(
         m,
         sin_elevation,
         before.tilt_variance(),
+        repeated,
     );
     let reference = disturbance.current_reference()?;
     let field = FieldDirection {
@@ -177,11 +186,12 @@ fn advance(
         assessment.field_extra
     };
     let held = field_extra > 0.0;
+    let sample_extra = if repeated { f32::INFINITY } else { field_extra };
     let take = |a: &mut Attitude, m: &Measurement, v: Variances, extra: f32, modes: Modes| {
         a.step(c.dt, &modes.models(&c.motion), m, v, extra, field)
     };
     let modes = running.motion.modes(held);
-    let innovations = take(&mut running.attitude, m, variances, field_extra, modes)?;
+    let innovations = take(&mut running.attitude, m, variances, sample_extra, modes)?;
     let onset = running
         .motion
         .update(&c.motion, &innovations, running.attitude.rate, held);
@@ -208,7 +218,7 @@ fn advance(
                 let extra = e.field_extra.max(field_extra);
                 take(&mut attitude, &e.measurement, e.variances, extra, modes)?;
             }
-            take(&mut attitude, m, variances, field_extra, modes)?;
+            take(&mut attitude, m, variances, sample_extra, modes)?;
             running.attitude = attitude;
         }
     }
@@ -222,5 +232,5 @@ fn advance(
         disturbance.is_disturbed(),
         disturbance.accelerating,
     );
-    Some((out, variances, field_extra))
+    Some((out, variances, sample_extra))
 }

@@ -49,6 +49,11 @@
 //! filter's own down and its tolerance includes that down's uncertainty, so a dip that swings
 //! with an accelerating hand does not read as a magnet.
 //!
+//! A magnetometer slower than the accelerometer, read at the accelerometer's rate, returns its
+//! last reading again; a bit-identical reading is taken as that and carries no field
+//! information (the accelerometer alone corrects the attitude, and the disturbance logic does
+//! not count it twice).
+//!
 //! A magnet that reaches a device at rest bends the heading before |B| or the dip leave their
 //! tolerance; when they do, the orientation goes back to a rest anchor (`anchor.rs`) taken
 //! [`Tuning::anchor_time`] to twice that before, if the accelerometer shows that the device

@@ -173,6 +173,9 @@ pub struct Simulator<'a> {
     index: usize,
     count: usize,
     gyro_bias: DVec3,
+    /// The magnetometer's last new reading and the index of its output period
+    /// ([`MagErrors::output_rate`]).
+    held_mag: Option<(i64, DVec3)>,
     /// Disturbance vectors converted to NED once.
     disturbances_ned: Vec<Disturbance>,
 }
@@ -219,6 +222,7 @@ impl<'a> Simulator<'a> {
             index: 0,
             count: config.sample_count(),
             gyro_bias: config.gyr.bias,
+            held_mag: None,
             disturbances_ned,
         }
     }
@@ -304,6 +308,19 @@ impl<'a> Simulator<'a> {
             cfg.mag.resolution,
             cfg.mag.full_scale,
         );
+        // A slower magnetometer repeats its reading until its next output period.
+        let mag = if cfg.mag.output_rate.is_finite() && cfg.mag.output_rate > 0.0 {
+            let period = (t * cfg.mag.output_rate).floor() as i64;
+            match self.held_mag {
+                Some((held_period, held)) if held_period == period => held,
+                _ => {
+                    self.held_mag = Some((period, mag));
+                    mag
+                }
+            }
+        } else {
+            mag
+        };
         let acc = digitise3(
             cfg.acc.scale * specific_force + cfg.acc.bias + acc_noise,
             cfg.acc.resolution,

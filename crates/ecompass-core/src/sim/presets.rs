@@ -28,7 +28,9 @@ use glam::{DMat3, DVec3};
 /// * a residual hard iron of ~1.5 µT,
 /// * the magnetometer rotated 2° against the accelerometer (their chips and their
 ///   calibrations are separate),
-/// * an accelerometer bias of ~0.06 m/s² and scale errors of 0.5 %.
+/// * an accelerometer bias of ~0.06 m/s² and scale errors of 0.5 %,
+/// * a magnetometer slower than the accelerometer (75 Hz, an HMC5883L's fastest output rate,
+///   read at 100 Hz): a quarter of its samples repeat the last reading (BROAD's: 29 %).
 ///
 /// With a `motion` that accelerates (e.g. [`Motion::hand_held_walk`]) the dip measured against
 /// the accelerometer swings as on a real device. 100 Hz; the errors are given in FRD body axes
@@ -68,6 +70,7 @@ pub fn realistic(frame: Frame, motion: Motion, duration: f64, seed: u64) -> SimC
             hard_iron,
             soft_iron,
             noise_sigma: 0.7,
+            output_rate: 75.0,
             ..MagErrors::IDEAL
         },
         acc: AccErrors {

@@ -26,6 +26,11 @@ pub struct MagErrors {
     pub resolution: f64,
     /// Full scale per axis, µT; `f64::INFINITY` for none.
     pub full_scale: f64,
+    /// Rate of new readings, Hz; `f64::INFINITY` for a new reading with every sample. A
+    /// magnetometer slower than the sample rate is read anyway and returns its last reading
+    /// again (sample and hold), as the BROAD recordings show: 29 % of their magnetometer
+    /// samples repeat the one before.
+    pub output_rate: f64,
 }
 
 /// Accelerometer errors. Units m/s².
@@ -68,6 +73,7 @@ impl MagErrors {
         noise_sigma: 0.0,
         resolution: 0.0,
         full_scale: f64::INFINITY,
+        output_rate: f64::INFINITY,
     };
 }
 
