@@ -233,7 +233,13 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
         };
         match start {
             Ok(start) => {
-                refined[index] = Some(refine(set, &spread, &start, s, settings.outlier_scale))
+                refined[index] = Some(refine(
+                    set,
+                    &spread,
+                    &start,
+                    s,
+                    (settings.outlier_scale, settings.length_tolerance),
+                ))
             }
             Err(e) => {
                 error = Some(e);

@@ -80,6 +80,7 @@ mod record;
 mod refine;
 mod regions;
 mod report;
+mod residual;
 mod samples;
 mod settings;
 mod store;
