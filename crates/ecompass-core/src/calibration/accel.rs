@@ -128,8 +128,6 @@ pub fn calibrate_accel(
         // Static poses fit to ~0.01 %; 2 % means a moving or disturbed pose.
         max_fit_error: 2.0,
         outlier_scale: settings.outlier_scale,
-        // Static poses fit to ~0.01 %: no misfit for the length stage to trade.
-        length_tolerance: 0.0,
         ..CalibrationSettings::default()
     };
     let Some(fit) = fit_3d(poses, shape, &fit_settings, 1, true)? else {

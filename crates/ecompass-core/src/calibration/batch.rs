@@ -233,13 +233,7 @@ pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
         };
         match start {
             Ok(start) => {
-                refined[index] = Some(refine(
-                    set,
-                    &spread,
-                    &start,
-                    s,
-                    (settings.outlier_scale, settings.length_tolerance),
-                ))
+                refined[index] = Some(refine(set, &spread, &start, s, settings.outlier_scale))
             }
             Err(e) => {
                 error = Some(e);

@@ -80,7 +80,6 @@ mod record;
 mod refine;
 mod regions;
 mod report;
-mod residual;
 mod samples;
 mod settings;
 mod store;

@@ -101,7 +101,7 @@ pub(crate) fn fit<S: SampleSet + ?Sized>(
         &sp,
         &start,
         Shape::Planar,
-        (settings.outlier_scale, 0.0),
+        settings.outlier_scale,
     );
     checks.check(check_fit(
         refined.sigma_fraction,

@@ -18,7 +18,6 @@
 //! must stay fast in unoptimised test builds too); nalgebra solves the 9×9 system.
 use super::convert::{mat_from_na, mat_to_na, vec_from_na, vec_to_na};
 use super::quadric::{Ellipsoid, Shape};
-use super::residual::{mean_radius, Residual, Surface};
 use super::samples::{SampleSet, Spread};
 use glam::{Mat3, Vec3};
 use nalgebra::{SMatrix, SVector};
@@ -43,6 +42,9 @@ const DAMPING_TRIES: usize = 6;
 /// bias of ~1e-4 in `W`, ≈ 0.005° of heading), while along an undetermined direction it
 /// decides.
 const PRIOR_PER_SAMPLE: f32 = 1e-4;
+
+/// (row, column) of the symmetric parameters w00, w11, w22, w01, w02, w12.
+const SYMMETRIC_ENTRY: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
 
 /// Parameters: centre (3) and the six entries of the symmetric `W`
 /// (order w00, w11, w22, w01, w02, w12).
@@ -75,10 +77,6 @@ impl Params {
             Vec3::new(w[3], w[1], w[5]),
             Vec3::new(w[4], w[5], w[2]),
         )
-    }
-
-    fn surface(&self, shape: Shape, kind: Residual) -> Option<Surface> {
-        Surface::new(self.matrix(), self.v, shape, kind)
     }
 
     fn ellipsoid(&self) -> Ellipsoid {
@@ -147,15 +145,83 @@ fn project(shape: Shape, j: &mut [f32; 9]) {
     }
 }
 
+/// Geometric-mean radius of the ellipsoid `|W d| = 1` (1/∛det W; 1/√det for the planar shape,
+/// whose pinned `w22 = 1`), or `None` if the determinant is not positive.
+fn mean_radius(w: &Mat3, shape: Shape) -> Option<f32> {
+    let det = w.determinant();
+    if !(det > 0.0) || !det.is_finite() {
+        return None;
+    }
+    Some(match shape {
+        Shape::Planar => 1.0 / crate::fpu::sqrt(det),
+        _ => 1.0 / libm::cbrtf(det),
+    })
+}
+
+/// Residual of one normalised sample `x` (normalised units: times the data scale for µT), and,
+/// if `jacobian` is given, its exact Jacobian row in the full parameter slots. `None` for a
+/// sample at the centre.
+///
+/// The residual is the first-order geometric distance to the ellipsoid,
+/// `(|W d| − 1) / |W n|` with `d = x − v` and `n = W d / |W d|` (`W n` is the gradient of
+/// `|W d|`). The plain radial residual `|W d| − 1` would measure distance in the stretched
+/// space of `W`: a fit could then hide noise by shrinking `W` along a direction the data does
+/// not constrain (a needle-shaped ellipsoid on hemisphere data). For a sphere both agree. It is
+/// an absolute distance: dividing by the fitted radius would reward ever larger ellipsoids.
+/// The Jacobian is exact (an approximate one stalls far from the optimum).
+fn residual(w: &Mat3, v: Vec3, x: Vec3, jacobian: Option<&mut [f32; 9]>) -> Option<f32> {
+    let d = x - v;
+    let u = *w * d;
+    let len = crate::fastmath::length(u);
+    if !(len > 1e-12) {
+        return None;
+    }
+    let n = u / len;
+    let a = *w * n;
+    let g = crate::fastmath::length(a);
+    if !(g > 1e-12) {
+        return None;
+    }
+    let f = len - 1.0;
+    let Some(j) = jacobian else {
+        return Some(f / g);
+    };
+    // For each parameter θ: with ∂u = ∂W d − W ∂v, ∂f = nᵀ∂u, ∂n = (∂u − n ∂f) / |u|,
+    // ∂a = ∂W n + W ∂n, ∂g = aᵀ∂a / g, and ∂r = ∂f / g − f ∂g / g². W is symmetric, so with
+    // wa = W a (wa·n = g²) aᵀ∂a = aᵀ∂W n + (waᵀ∂u − g² ∂f) / |u|: a few products per parameter
+    // of vectors formed once per sample.
+    let wa = *w * a;
+    let (g2, inv_len, inv_g) = (g * g, 1.0 / len, 1.0 / g);
+    let curvature = f * inv_g * inv_g * inv_g; // f / g³
+    let slope = |df: f32, a_da: f32| df * inv_g - curvature * a_da;
+    // Centre: ∂u = −W e_k, so ∂f = −a_k and waᵀ∂u = −(W wa)_k.
+    let b = *w * wa;
+    for k in 0..3 {
+        j[k] = slope(-a[k], (g2 * a[k] - b[k]) * inv_len);
+    }
+    // Entry (r, c) of W: ∂W = e_r e_cᵀ + e_c e_rᵀ (once on the diagonal).
+    for (jk, &(r, c)) in j[3..].iter_mut().zip(SYMMETRIC_ENTRY.iter()) {
+        let (df, a_dwn, wa_du) = if r == c {
+            (n[r] * d[r], a[r] * n[r], wa[r] * d[r])
+        } else {
+            (
+                n[r] * d[c] + n[c] * d[r],
+                a[r] * n[c] + a[c] * n[r],
+                wa[r] * d[c] + wa[c] * d[r],
+            )
+        };
+        *jk = slope(df, a_dwn + (wa_du - g2 * df) * inv_len);
+    }
+    Some(f / g)
+}
+
 /// Median of `|rᵢ|` without a buffer: by Markov's inequality it lies below `√2 · RMS`; three
 /// passes of a 32-bin histogram then narrow it to 3e-5 of that bound.
-fn median_abs_residual<S: SampleSet + ?Sized>(set: &S, spread: &Spread, surface: &Surface) -> f32 {
+fn median_abs_residual<S: SampleSet + ?Sized>(set: &S, spread: &Spread, w: &Mat3, v: Vec3) -> f32 {
     const BINS: usize = 32;
     let n = set.count();
     let abs_residual = |i: usize| {
-        surface
-            .residual(spread.normalise(set.sample(i)), None)
-            .map_or(f32::INFINITY, libm::fabsf)
+        residual(w, v, spread.normalise(set.sample(i)), None).map_or(f32::INFINITY, libm::fabsf)
     };
     let mut sum = 0.0f32;
     for i in 0..n {
@@ -197,20 +263,12 @@ fn median_abs_residual<S: SampleSet + ?Sized>(set: &S, spread: &Spread, surface:
     hi
 }
 
-/// Robust scale σ = 1.4826 · median |r| of residual `kind` (normalised units).
-fn robust_sigma<S: SampleSet + ?Sized>(
-    set: &S,
-    spread: &Spread,
-    p: &Params,
-    shape: Shape,
-    kind: Residual,
-) -> f32 {
-    p.surface(shape, kind).map_or(f32::INFINITY, |s| {
-        1.4826 * median_abs_residual(set, spread, &s)
-    })
+/// Robust residual scale σ = 1.4826 · median |r| (normalised units).
+fn robust_sigma<S: SampleSet + ?Sized>(set: &S, spread: &Spread, p: &Params) -> f32 {
+    1.4826 * median_abs_residual(set, spread, &p.matrix(), p.v)
 }
 
-/// Distance of one raw sample from a normalised ellipsoid (see [`Residual`]), normalised units;
+/// Residual of one raw sample on a normalised ellipsoid (see [`residual`]), normalised units;
 /// `None` if the ellipsoid is degenerate or the sample at its centre.
 pub(crate) fn sample_residual(
     e: &Ellipsoid,
@@ -218,13 +276,9 @@ pub(crate) fn sample_residual(
     spread: &Spread,
     m: Vec3,
 ) -> Option<f32> {
-    Surface::new(
-        mat_from_na(&e.w),
-        vec_from_na(&e.centre),
-        shape,
-        Residual::Distance,
-    )?
-    .residual(spread.normalise(m), None)
+    let w = mat_from_na(&e.w);
+    mean_radius(&w, shape)?;
+    residual(&w, vec_from_na(&e.centre), spread.normalise(m), None)
 }
 
 /// The prior's residuals (see [`PRIOR_PER_SAMPLE`]) and their Jacobian rows in the full
@@ -254,20 +308,19 @@ fn cauchy_loss<S: SampleSet + ?Sized>(
     set: &S,
     spread: &Spread,
     p: &Params,
-    (shape, kind): (Shape, Residual),
+    shape: Shape,
     c: f32,
 ) -> f32 {
-    let Some(surface) = p.surface(shape, kind) else {
+    let w = p.matrix();
+    if mean_radius(&w, shape).is_none() {
         return f32::INFINITY;
-    };
+    }
     let c2 = c * c;
     let weight = PRIOR_PER_SAMPLE * set.count() as f32;
     let mut loss = 0.5 * weight * prior(p, shape).0.iter().map(|r| r * r).sum::<f32>();
     for i in 0..set.count() {
         // A sample at the centre counts as an outlier at distance c.
-        let r = surface
-            .residual(spread.normalise(set.sample(i)), None)
-            .unwrap_or(c);
+        let r = residual(&w, p.v, spread.normalise(set.sample(i)), None).unwrap_or(c);
         loss += 0.5 * c2 * libm::log1pf(r * r / c2);
     }
     loss
@@ -281,13 +334,7 @@ pub(crate) fn loss_of<S: SampleSet + ?Sized>(
     shape: Shape,
     c: f32,
 ) -> f32 {
-    cauchy_loss(
-        set,
-        spread,
-        &Params::from_ellipsoid(e),
-        (shape, Residual::Distance),
-        c,
-    )
+    cauchy_loss(set, spread, &Params::from_ellipsoid(e), shape, c)
 }
 
 /// Adds `weight · j jᵀ` and `weight · r · j` to the normal equations (upper triangle) over
@@ -341,112 +388,13 @@ pub(crate) struct Refined {
     pub sigma_fraction: f32,
 }
 
-/// A bound on the distance's Cauchy loss (scale `c`) that every accepted step must keep.
-#[derive(Clone, Copy, Debug)]
-struct Bound {
-    c: f32,
-    loss: f32,
-}
-
-/// Levenberg–Marquardt on the Cauchy loss (scale `c`) of residual `kind` plus the prior, from
-/// `p`; with `bound`, a step is kept only if it also keeps the distance's loss within it.
-fn descend<S: SampleSet + ?Sized>(
-    set: &S,
-    spread: &Spread,
-    mut p: Params,
-    (shape, kind): (Shape, Residual),
-    c: f32,
-    bound: Option<Bound>,
-) -> Params {
-    let n = set.count();
-    let prior_weight = PRIOR_PER_SAMPLE * n as f32;
-    let c2 = c * c;
-    let mut loss = cauchy_loss(set, spread, &p, (shape, kind), c);
-    let mut lambda = 1e-3f32;
-    for _ in 0..ITERATIONS {
-        let Some(surface) = p.surface(shape, kind) else {
-            break;
-        };
-        let mut h = [[0.0f32; 9]; 9];
-        let mut g = [0.0f32; 9];
-        let mut j = [0.0f32; 9];
-        for i in 0..n {
-            let Some(r) = surface.residual(spread.normalise(set.sample(i)), Some(&mut j)) else {
-                continue;
-            };
-            project(shape, &mut j);
-            accumulate(&mut h, &mut g, &j, r, 1.0 / (1.0 + r * r / c2), shape);
-        }
-        let (pr, pj) = prior(&p, shape);
-        for (r, j) in pr.iter().zip(pj.iter()) {
-            let mut j = *j;
-            project(shape, &mut j);
-            accumulate(&mut h, &mut g, &j, *r, prior_weight, shape);
-        }
-        let mut hm = SMatrix::<f32, 9, 9>::zeros();
-        let mut gv = SVector::<f32, 9>::zeros();
-        for a in 0..9 {
-            gv[a] = g[a];
-            for b in a..9 {
-                hm[(a, b)] = h[a][b];
-                hm[(b, a)] = h[a][b];
-            }
-            if !used(shape, a) {
-                hm[(a, a)] = 1.0;
-                gv[a] = 0.0;
-            }
-        }
-        let mut improved = false;
-        let mut converged = false;
-        for _ in 0..DAMPING_TRIES {
-            let mut damped = hm;
-            for k in 0..9 {
-                damped[(k, k)] += lambda * hm[(k, k)].max(1e-9);
-            }
-            let Some(chol) = damped.cholesky() else {
-                lambda *= 10.0;
-                continue;
-            };
-            let delta = -chol.solve(&gv);
-            if !delta.iter().all(|d| d.is_finite()) {
-                lambda *= 10.0;
-                continue;
-            }
-            let candidate = p.step(shape, &delta);
-            let candidate_loss = cauchy_loss(set, spread, &candidate, (shape, kind), c);
-            let within = |b: Bound| {
-                cauchy_loss(set, spread, &candidate, (shape, Residual::Distance), b.c) <= b.loss
-            };
-            if candidate_loss < loss && bound.is_none_or(within) {
-                // Converged when the step or the gain is at the level of f32 rounding.
-                converged = delta.norm() < 1e-5 || loss - candidate_loss < 1e-6 * loss;
-                p = candidate;
-                loss = candidate_loss;
-                lambda = (lambda / 3.0).max(1e-7);
-                improved = true;
-                break;
-            }
-            lambda *= 4.0;
-        }
-        if !improved || converged {
-            break;
-        }
-    }
-    p
-}
-
-/// Robust LM refinement of `start`, `outlier_scale` the Cauchy `c` in units of σ; then, if
-/// `length_tolerance` > 0 (see [`CalibrationSettings::length_tolerance`]), the corrected
-/// field's length residual lowered while the distance's loss stays within that fraction above
-/// its minimum.
-///
-/// [`CalibrationSettings::length_tolerance`]: super::CalibrationSettings::length_tolerance
+/// Robust LM refinement of `start`, `outlier_scale` the Cauchy `c` in units of σ.
 pub(crate) fn refine<S: SampleSet + ?Sized>(
     set: &S,
     spread: &Spread,
     start: &Ellipsoid,
     shape: Shape,
-    (outlier_scale, length_tolerance): (f32, f32),
+    outlier_scale: f32,
 ) -> Refined {
     let mut p = Params::from_ellipsoid(start);
     match shape {
@@ -464,11 +412,12 @@ pub(crate) fn refine<S: SampleSet + ?Sized>(
         Shape::AxisAligned => p.w[3..].fill(0.0),
         Shape::Full => {}
     }
-    let distance = (shape, Residual::Distance);
+    let n = set.count();
+    let prior_weight = PRIOR_PER_SAMPLE * n as f32;
     let mut sigma = f32::INFINITY;
     for round in 0..ROUNDS {
         if round > 0 {
-            let new_sigma = robust_sigma(set, spread, &p, shape, Residual::Distance).max(MIN_SIGMA);
+            let new_sigma = robust_sigma(set, spread, &p).max(MIN_SIGMA);
             // The scale has settled: another round would repeat the last one.
             let settled = round > 1 && libm::fabsf(new_sigma - sigma) < 0.05 * sigma;
             sigma = new_sigma;
@@ -484,27 +433,77 @@ pub(crate) fn refine<S: SampleSet + ?Sized>(
         } else {
             outlier_scale * sigma
         };
-        p = descend(set, spread, p, distance, c, None);
-    }
-    if length_tolerance > 0.0 && shape != Shape::Planar && sigma.is_finite() {
-        let c = outlier_scale * sigma;
-        let bound = Bound {
-            c,
-            loss: cauchy_loss(set, spread, &p, distance, c) * (1.0 + length_tolerance),
-        };
-        let length = (shape, Residual::Length);
-        let length_sigma = robust_sigma(set, spread, &p, shape, Residual::Length).max(MIN_SIGMA);
-        p = descend(
-            set,
-            spread,
-            p,
-            length,
-            outlier_scale * length_sigma,
-            Some(bound),
-        );
+        let c2 = c * c;
+        let mut loss = cauchy_loss(set, spread, &p, shape, c);
+        let mut lambda = 1e-3f32;
+        for _ in 0..ITERATIONS {
+            let w = p.matrix();
+            let mut h = [[0.0f32; 9]; 9];
+            let mut g = [0.0f32; 9];
+            let mut j = [0.0f32; 9];
+            for i in 0..n {
+                let Some(r) = residual(&w, p.v, spread.normalise(set.sample(i)), Some(&mut j))
+                else {
+                    continue;
+                };
+                project(shape, &mut j);
+                accumulate(&mut h, &mut g, &j, r, 1.0 / (1.0 + r * r / c2), shape);
+            }
+            let (pr, pj) = prior(&p, shape);
+            for (r, j) in pr.iter().zip(pj.iter()) {
+                let mut j = *j;
+                project(shape, &mut j);
+                accumulate(&mut h, &mut g, &j, *r, prior_weight, shape);
+            }
+            let mut hm = SMatrix::<f32, 9, 9>::zeros();
+            let mut gv = SVector::<f32, 9>::zeros();
+            for a in 0..9 {
+                gv[a] = g[a];
+                for b in a..9 {
+                    hm[(a, b)] = h[a][b];
+                    hm[(b, a)] = h[a][b];
+                }
+                if !used(shape, a) {
+                    hm[(a, a)] = 1.0;
+                    gv[a] = 0.0;
+                }
+            }
+            let mut improved = false;
+            let mut converged = false;
+            for _ in 0..DAMPING_TRIES {
+                let mut damped = hm;
+                for k in 0..9 {
+                    damped[(k, k)] += lambda * hm[(k, k)].max(1e-9);
+                }
+                let Some(chol) = damped.cholesky() else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let delta = -chol.solve(&gv);
+                if !delta.iter().all(|d| d.is_finite()) {
+                    lambda *= 10.0;
+                    continue;
+                }
+                let candidate = p.step(shape, &delta);
+                let candidate_loss = cauchy_loss(set, spread, &candidate, shape, c);
+                if candidate_loss < loss {
+                    // Converged when the step or the gain is at the level of f32 rounding.
+                    converged = delta.norm() < 1e-5 || loss - candidate_loss < 1e-6 * loss;
+                    p = candidate;
+                    loss = candidate_loss;
+                    lambda = (lambda / 3.0).max(1e-7);
+                    improved = true;
+                    break;
+                }
+                lambda *= 4.0;
+            }
+            if !improved || converged {
+                break;
+            }
+        }
     }
     let rho = mean_radius(&p.matrix(), shape).unwrap_or(f32::INFINITY);
-    let sigma = robust_sigma(set, spread, &p, shape, Residual::Distance);
+    let sigma = robust_sigma(set, spread, &p);
     Refined {
         ellipsoid: p.ellipsoid(),
         sigma,
@@ -516,8 +515,6 @@ pub(crate) fn refine<S: SampleSet + ?Sized>(
 mod tests {
     use super::*;
 
-    /// Both residuals' Jacobians (every slot, incl. the length residual's `∂ρ` through the
-    /// determinant) against central differences.
     #[test]
     fn jacobian_matches_finite_differences() {
         let p = Params {
@@ -525,25 +522,22 @@ mod tests {
             w: [1.1, 0.9, 1.05, 0.08, -0.05, 0.03],
         };
         let x = Vec3::new(0.7, 0.5, -0.6);
-        for kind in [Residual::Distance, Residual::Length] {
-            let mut j = [0.0f32; 9];
-            let surface = |p: &Params| p.surface(Shape::Full, kind).unwrap();
-            let r0 = surface(&p).residual(x, Some(&mut j)).unwrap();
-            let h = 1e-3f32;
-            for k in 0..9 {
-                let mut delta = SVector::<f32, 9>::zeros();
-                delta[k] = h;
-                let plus = p.step(Shape::Full, &delta);
-                let minus = p.step(Shape::Full, &(-delta));
-                let rp = surface(&plus).residual(x, None).unwrap();
-                let rm = surface(&minus).residual(x, None).unwrap();
-                let numeric = (rp - rm) / (2.0 * h);
-                assert!(
-                    (numeric - j[k]).abs() < 2e-3,
-                    "{kind:?} slot {k}: {numeric} vs {} (r {r0})",
-                    j[k]
-                );
-            }
+        let mut j = [0.0f32; 9];
+        let r0 = residual(&p.matrix(), p.v, x, Some(&mut j)).unwrap();
+        let h = 1e-3f32;
+        for k in 0..9 {
+            let mut delta = SVector::<f32, 9>::zeros();
+            delta[k] = h;
+            let plus = p.step(Shape::Full, &delta);
+            let minus = p.step(Shape::Full, &(-delta));
+            let rp = residual(&plus.matrix(), plus.v, x, None).unwrap();
+            let rm = residual(&minus.matrix(), minus.v, x, None).unwrap();
+            let numeric = (rp - rm) / (2.0 * h);
+            assert!(
+                (numeric - j[k]).abs() < 2e-3,
+                "slot {k}: {numeric} vs {} (r {r0})",
+                j[k]
+            );
         }
     }
 }

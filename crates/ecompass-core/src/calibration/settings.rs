@@ -66,17 +66,6 @@ pub struct CalibrationSettings {
     /// on Gaussian noise; a sample 10 σ off the ellipsoid keeps 14 % of the weight of a good
     /// one, 30 σ off 2 %).
     pub outlier_scale: f32,
-    /// How far, as a fraction, the final stage of the 3-D fits may raise the robust loss of the
-    /// samples' distances from the ellipsoid above its minimum to make the corrected field's
-    /// length more constant (default 0: the stage is skipped; see BENCHMARKS.md for why). The distance fit treats noise
-    /// alike in every direction; the length is what a user checks (the spread of `|B|`). The
-    /// two differ where the data hardly fix the fit: on a cap of directions, along its axis
-    /// (the aircraft's: 7 µT of offset, the held-out spread of `|B|` 8 % worse after the
-    /// distance fit, 2 % after this stage). Unbounded, the length fit hides noise by shrinking
-    /// the correction's gain along the samples' directions (on simulated hand-held data it
-    /// runs away to 250–450 µT); the bound keeps it among fits that are nearly as good in
-    /// distance.
-    pub length_tolerance: f32,
     /// The Earth's field at the site, if known (e.g. from the WMM): used by the planar model to
     /// resolve the vertical offset and the field strength. Default `None`.
     pub known_field: Option<EarthField>,
@@ -100,7 +89,6 @@ impl Default for CalibrationSettings {
             max_fit_error: 5.0,
             max_planar_fit_error: 35.0,
             outlier_scale: 4.0,
-            length_tolerance: 0.0,
             known_field: None,
             frame: Frame::Ned,
         }
@@ -158,7 +146,7 @@ macro_rules! thresholds {
 }
 
 /// Every real-valued field of [`CalibrationSettings`] (all but `known_field` and `frame`).
-pub const THRESHOLDS: [Threshold; 13] = thresholds![
+pub const THRESHOLDS: [Threshold; 12] = thresholds![
     min_field_strength: Positive,
     max_field_strength: Positive,
     min_thickness: Fraction,
@@ -171,7 +159,6 @@ pub const THRESHOLDS: [Threshold; 13] = thresholds![
     max_fit_error: Positive,
     max_planar_fit_error: Positive,
     outlier_scale: Positive,
-    length_tolerance: Fraction,
 ];
 
 /// Why [`CalibrationSettings::set`] refused a value.
