@@ -46,6 +46,14 @@ RECORDINGS = {
 }
 PLANAR = {"lsm303dlhc_ubot_planar_turns"}
 
+# Field strength known independently of the magnetometer, µT: for the aircraft, the flight
+# line's mean of IGRF + anomaly map + diurnal correction as its source computed it
+# (sunqinxuan/Magnetometer-Calibration, `ellipsoid_fitting/Flt1002_1002.02_info.txt`:
+# mag_earth_intensity = 54085.19 nT). On a cap the held-out spread of |B| hardly sees the
+# offset along the cap's axis, which trades against the fitted field strength: this shows
+# which fit is nearer the real field (the fluxgate's scale taken as right).
+KNOWN_FIELD = {"fluxgate_magnav_flt1002_cap": 54.085}
+
 
 def load(data, name):
     with gzip.open(os.path.join(data, name + ".csv.gz"), "rt") as f:
@@ -362,8 +370,20 @@ def evaluate(data=DEFAULT_DATA, keywords=None):
             row["model"], row["fit_error"], row["message"] = None, None, str(e)
         if name in PLANAR:
             row["planar"] = project_planar(ecompass, kw, m, row)
+        if name in KNOWN_FIELD:
+            row["field"] = fitted_fields(ecompass, kw, m)
         rows.append(row)
     return rows
+
+
+def fitted_fields(ecompass, kw, m):
+    """Field strength (µT, mean |B| after a fit on the whole log) of the project and of each
+    reference."""
+    out = {"project": float(ecompass.calibrate(m, **kw).field_strength)}
+    for ref, fit in REFERENCES.items():
+        cal = fit(m)
+        out[ref] = None if cal is None else float(np.mean(np.linalg.norm(cal.apply(m), axis=1)))
+    return out
 
 
 def project_planar(ecompass, kw, m, row):
@@ -399,6 +419,10 @@ def print_table(rows, out=sys.stdout):
         cells = " | ".join("—" if r["references"][k] is None else f"{r['references'][k]:.3f}" for k in refs)
         print(f"| {r['recording']} | {proj} | {r['model'] or '—'} | {cells} | {ratio} |", file=out)
     for r in rows:
+        if "field" in r:
+            fields = ", ".join(f"{k} {v:.2f}" for k, v in r["field"].items() if v is not None)
+            print(f"- {r['recording']}: fitted field strength, µT (whole log): {fields}; known: "
+                  f"{KNOWN_FIELD[r['recording']]:.2f}", file=out)
         if r["refusal"]:
             print(f"- {r['recording']}: refused: {r['refusal']}", file=out)
         if "planar" in r:

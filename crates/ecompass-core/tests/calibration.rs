@@ -333,59 +333,19 @@ fn auto_picks_the_simplest_adequate_model() {
 #[test]
 fn auto_chooses_planar_for_a_near_level_turn_and_3d_for_a_wide_wobble() {
     use ecompass_core::calibration::{calibrate_report, Validity};
-    use ecompass_core::sim::{AccErrors, MagErrors, Motion, SimConfig};
-    use ecompass_core::tilt::tilt_compensated_heading;
     let settings = CalibrationSettings {
         known_field: Some(field()),
         ..CalibrationSettings::default()
     };
     for (wobble_deg, expected) in [(8.0f64, MagModel::Planar), (25.0, MagModel::Full)] {
         for seed in [2026u64, 7] {
-            let config = SimConfig {
-                seed,
-                sample_rate: 25.0,
-                duration: 72.0,
-                field: field(),
-                motion: Motion::Turntable {
-                    initial_heading: 0.0,
-                    rate: 5f64.to_radians(),
-                    roll: 0.0,
-                    pitch: 0.0,
-                    wobble: wobble_deg.to_radians(),
-                },
-                // The main example's board: moderate soft iron (a strongly coupled one, e.g.
-                // 0.25 between x and z, makes a thin full fit run away: see BENCHMARKS.md).
-                mag: MagErrors {
-                    hard_iron: glam::DVec3::new(18.0, -25.0, 9.0),
-                    soft_iron: glam::DMat3::from_cols(
-                        glam::DVec3::new(1.12, 0.06, -0.03),
-                        glam::DVec3::new(0.06, 0.91, 0.08),
-                        glam::DVec3::new(-0.03, 0.08, 1.04),
-                    ),
-                    noise_sigma: 0.5,
-                    ..MagErrors::default()
-                },
-                acc: AccErrors {
-                    noise_sigma: 0.05,
-                    ..AccErrors::default()
-                },
-                ..SimConfig::default()
-            };
-            let samples = config.simulate();
+            let samples = wobbling_turntable(seed, wobble_deg).simulate();
             let mags: Vec<Vec3> = samples.iter().map(|s| s.mag).collect();
             let rms = |model: MagModel| {
                 let cal = calibrate_report(&mags, model, &settings, Validity::Warn)
                     .unwrap()
                     .calibration;
-                let mut sum = 0.0;
-                for s in &samples {
-                    let h = tilt_compensated_heading(s.acc, cal.apply(s.mag)).unwrap() as f64;
-                    let e = (h - s.truth.heading + std::f64::consts::PI)
-                        .rem_euclid(std::f64::consts::TAU)
-                        - std::f64::consts::PI;
-                    sum += e * e;
-                }
-                ((sum / samples.len() as f64).sqrt().to_degrees(), cal.model)
+                (turn_heading_error(&samples, &cal), cal.model)
             };
             let (auto, chosen) = rms(MagModel::Auto);
             let (planar, _) = rms(MagModel::Planar);
@@ -399,5 +359,123 @@ fn auto_chooses_planar_for_a_near_level_turn_and_3d_for_a_wide_wobble() {
                 "wobble ±{wobble_deg}°, seed {seed}"
             );
         }
+    }
+}
+
+/// The main example's board (moderate soft iron; a strongly coupled one, e.g. 0.25 between x
+/// and z, makes a thin full fit run away: see BENCHMARKS.md) on a turntable at 5°/s for 72 s at
+/// 25 Hz, wobbling ±`wobble_deg`: a cap of field directions.
+fn wobbling_turntable(seed: u64, wobble_deg: f64) -> ecompass_core::sim::SimConfig {
+    use ecompass_core::sim::{AccErrors, MagErrors, Motion, SimConfig};
+    SimConfig {
+        seed,
+        sample_rate: 25.0,
+        duration: 72.0,
+        field: field(),
+        motion: Motion::Turntable {
+            initial_heading: 0.0,
+            rate: 5f64.to_radians(),
+            roll: 0.0,
+            pitch: 0.0,
+            wobble: wobble_deg.to_radians(),
+        },
+        mag: MagErrors {
+            hard_iron: glam::DVec3::new(18.0, -25.0, 9.0),
+            soft_iron: glam::DMat3::from_cols(
+                glam::DVec3::new(1.12, 0.06, -0.03),
+                glam::DVec3::new(0.06, 0.91, 0.08),
+                glam::DVec3::new(-0.03, 0.08, 1.04),
+            ),
+            noise_sigma: 0.5,
+            ..MagErrors::default()
+        },
+        acc: AccErrors {
+            noise_sigma: 0.05,
+            ..AccErrors::default()
+        },
+        ..SimConfig::default()
+    }
+}
+
+/// RMS heading error (degrees) of `cal` on a simulated run's own poses, tilt-compensated with
+/// its accelerometer, against the simulator's truth.
+fn turn_heading_error(
+    samples: &[ecompass_core::sim::Sample],
+    cal: &ecompass_core::calibration::MagCalibration,
+) -> f64 {
+    use ecompass_core::tilt::tilt_compensated_heading;
+    let mut sum = 0.0;
+    for s in samples {
+        let h = tilt_compensated_heading(s.acc, cal.apply(s.mag)).unwrap() as f64;
+        let e = (h - s.truth.heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        sum += e * e;
+    }
+    (sum / samples.len() as f64).sqrt().to_degrees()
+}
+
+/// Held-out |B| spread, % (as `scripts/realmag_eval.py` scores the real recordings): 5-fold
+/// cross-validation over time-contiguous blocks, RMS over the folds of `100 · std / mean` of
+/// |B| on the held-out block after `fit` on the other four.
+fn held_out_field_spread(
+    mags: &[Vec3],
+    fit: impl Fn(&[Vec3]) -> ecompass_core::calibration::MagCalibration,
+) -> f64 {
+    let n = mags.len();
+    let mut sum = 0.0;
+    for k in 0..5 {
+        let (a, b) = (n * k / 5, n * (k + 1) / 5);
+        let train: Vec<Vec3> = mags[..a].iter().chain(&mags[b..]).copied().collect();
+        let cal = fit(&train);
+        let lengths: Vec<f64> = mags[a..b]
+            .iter()
+            .map(|m| cal.apply(*m).length() as f64)
+            .collect();
+        let mean = lengths.iter().sum::<f64>() / lengths.len() as f64;
+        let var = lengths.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / lengths.len() as f64;
+        let spread = 100.0 * var.sqrt() / mean;
+        sum += spread * spread;
+    }
+    (sum / 5.0).sqrt()
+}
+
+/// On a cap of field directions the spread of |B| on held-out samples (issue 15's score of the
+/// real recordings) cannot judge the offset along the cap's axis: a fit on the corrected
+/// field's length (the real-recordings script's robust reference) scores a lower spread than
+/// the library's distance fit, below the sensor's noise (0.5 µT at 50 µT: 1 %), by shrinking
+/// the correction's gain along the samples' directions, with several times its heading error.
+#[test]
+fn on_a_cap_a_lower_field_spread_is_not_a_better_calibration() {
+    use ecompass_core::calibration::{calibrate_report, Validity};
+    let settings = CalibrationSettings::default();
+    for seed in [2026u64, 7] {
+        let samples = wobbling_turntable(seed, 25.0).simulate();
+        let mags: Vec<Vec3> = samples.iter().map(|s| s.mag).collect();
+        let ours = |m: &[Vec3]| {
+            calibrate_report(m, MagModel::Full, &settings, Validity::Warn)
+                .unwrap()
+                .calibration
+        };
+        let length = |m: &[Vec3]| {
+            let start = reference::li_griffiths(m).expect("an algebraic ellipsoid");
+            reference::length_fit(m, &start).expect("an ellipsoid")
+        };
+        let (ours_cal, length_cal) = (ours(&mags), length(&mags));
+        let (ours_heading, length_heading) = (
+            turn_heading_error(&samples, &ours_cal),
+            turn_heading_error(&samples, &length_cal),
+        );
+        let (ours_spread, length_spread) = (
+            held_out_field_spread(&mags, ours),
+            held_out_field_spread(&mags, length),
+        );
+        println!(
+            "cap (wobble ±25°), seed {seed}: held-out |B| spread: ecompass {ours_spread:.3} %, \
+             length fit {length_spread:.3} %; heading error {ours_heading:.2}° vs \
+             {length_heading:.2}°; field strength {:.1} vs {:.1} µT (true 50.0)",
+            ours_cal.field_strength, length_cal.field_strength
+        );
+        assert!(length_spread < ours_spread, "seed {seed}");
+        assert!(length_heading > 2.0 * ours_heading, "seed {seed}");
     }
 }

@@ -26,6 +26,8 @@ def evaluation():
 
 # The acceptance line is 1.05x; the aircraft cap is missed (1.08x of the robust radial-residual
 # reference, see BENCHMARKS.md) and guarded at its measured level so that it cannot get worse.
+# The reference's lower spread there comes with a field strength 13 % above the known one
+# (test_on_the_cap_the_fit_is_nearer_the_known_field_than_the_best_scoring_reference).
 LIMITS = {"fluxgate_magnav_flt1002_cap": 1.09}
 
 
@@ -60,6 +62,22 @@ def test_the_planar_recording_is_fitted_in_its_own_plane(evaluation):
     assert planar["project"] <= 1.1 * best, planar
     assert planar["monotonic"], planar
     assert planar["turned_deg"] > 2000.0, planar
+
+
+def test_on_the_cap_the_fit_is_nearer_the_known_field_than_the_best_scoring_reference(evaluation):
+    # The cap hardly fixes the offset along its axis; the held-out spread of |B| rewards moving
+    # it so as to shrink the correction's gain along the samples' directions, which inflates
+    # the fitted field (on the simulator: tests/calibration.rs,
+    # on_a_cap_a_lower_field_spread_is_not_a_better_calibration).
+    realmag_eval, rows = evaluation
+    name = "fluxgate_magnav_flt1002_cap"
+    row = rows[name]
+    known = realmag_eval.KNOWN_FIELD[name]
+    scores = {k: v for k, v in row["references"].items() if v is not None}
+    best_scoring = min(scores, key=scores.get)
+    project_error = abs(row["field"]["project"] - known)
+    assert project_error < abs(row["field"][best_scoring] - known), row["field"]
+    assert project_error < 0.05 * known, row["field"]  # measured 4.2 %
 
 
 def test_the_cap_is_a_3d_fit(evaluation):

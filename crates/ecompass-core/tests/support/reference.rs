@@ -4,7 +4,10 @@
 //! - [`quadric10`]: the 10-parameter general quadric of Freescale AN4246, the unit-norm
 //!   coefficient vector minimising `|D c|` (the eigenvector of the smallest eigenvalue of DᵀD);
 //! - [`li_griffiths`]: the ellipsoid-specific fit of Li & Griffiths (2004) with k = 4, solved as
-//!   a symmetric eigenproblem through the Cholesky factor of the reduced scatter matrix.
+//!   a symmetric eigenproblem through the Cholesky factor of the reduced scatter matrix;
+//! - [`length_fit`]: least squares on the corrected field's length, `|W (m − v)| − 1`
+//!   (Levenberg–Marquardt from an algebraic fit), the residual of the real-recordings script's
+//!   robust reference and of the spread of |B| that scores it.
 use ecompass_core::calibration::{MagCalibration, MagModel};
 use glam::{DVec3, Vec3};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3};
@@ -119,4 +122,103 @@ pub fn li_griffiths(samples: &[Vec3]) -> Option<MagCalibration> {
     let v2 = -(s22_inv_s21 * v1);
     let coef = SVector::<f64, 10>::from_iterator(v1.iter().chain(v2.iter()).copied());
     calibration(&coef, centroid, scale)
+}
+
+/// Least squares on the relative length residual `|W (x − v)| − 1` (normalised coordinates, W
+/// symmetric: 9 parameters), Levenberg–Marquardt with a central-difference Jacobian, started
+/// from `start`. `None` if the result is not an ellipsoid.
+pub fn length_fit(samples: &[Vec3], start: &MagCalibration) -> Option<MagCalibration> {
+    const ENTRY: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
+    let (x, centroid, scale) = normalised(samples);
+    let unpack = |p: &SVector<f64, 9>| {
+        let mut w = Matrix3::<f64>::zeros();
+        for (k, &(i, j)) in ENTRY.iter().enumerate() {
+            w[(i, j)] = p[3 + k];
+            w[(j, i)] = p[3 + k];
+        }
+        (Vector3::new(p[0], p[1], p[2]), w)
+    };
+    let residuals = |p: &SVector<f64, 9>| -> Vec<f64> {
+        let (v, w) = unpack(p);
+        x.iter()
+            .map(|m| (w * (Vector3::new(m.x, m.y, m.z) - v)).norm() - 1.0)
+            .collect()
+    };
+    let cost = |p: &SVector<f64, 9>| residuals(p).iter().map(|r| r * r).sum::<f64>();
+    // |soft (m − h)| ≈ F with m − h = scale (x − v): W = soft · scale / F.
+    let soft = start.soft_iron.as_dmat3();
+    let v0 = (start.hard_iron.as_dvec3() - centroid) / scale;
+    let gain = scale / start.field_strength as f64;
+    let mut p = SVector::<f64, 9>::zeros();
+    p[0] = v0.x;
+    p[1] = v0.y;
+    p[2] = v0.z;
+    for (k, &(i, j)) in ENTRY.iter().enumerate() {
+        p[3 + k] = soft.col(j)[i] * gain;
+    }
+    let mut lambda = 1e-3;
+    let mut current = cost(&p);
+    for _ in 0..100 {
+        let r = residuals(&p);
+        let columns: Vec<Vec<f64>> = (0..9)
+            .map(|k| {
+                let mut step = SVector::<f64, 9>::zeros();
+                step[k] = 1e-6;
+                let (plus, minus) = (residuals(&(p + step)), residuals(&(p - step)));
+                plus.iter()
+                    .zip(&minus)
+                    .map(|(a, b)| (a - b) / 2e-6)
+                    .collect()
+            })
+            .collect();
+        let mut h = SMatrix::<f64, 9, 9>::zeros();
+        let mut g = SVector::<f64, 9>::zeros();
+        for (i, ri) in r.iter().enumerate() {
+            let row = SVector::<f64, 9>::from_fn(|k, _| columns[k][i]);
+            h += row * row.transpose();
+            g += row * *ri;
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let damped = h + SMatrix::<f64, 9, 9>::from_diagonal(&h.diagonal()) * lambda;
+            let step = -(damped.cholesky()?.solve(&g));
+            let next = cost(&(p + step));
+            if next < current {
+                improved = current - next > 1e-12 * current;
+                p += step;
+                current = next;
+                lambda = (lambda / 3.0).max(1e-12);
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let (v, w) = unpack(&p);
+    let eigen = w.symmetric_eigen();
+    if !eigen.eigenvalues.iter().all(|&e| e > 0.0) {
+        return None;
+    }
+    let cube_root = eigen.eigenvalues.product().cbrt();
+    let w = w / cube_root;
+    Some(MagCalibration {
+        hard_iron: (centroid + DVec3::new(v.x, v.y, v.z) * scale).as_vec3(),
+        soft_iron: glam::DMat3::from_cols_array(&[
+            w[(0, 0)],
+            w[(1, 0)],
+            w[(2, 0)],
+            w[(0, 1)],
+            w[(1, 1)],
+            w[(2, 1)],
+            w[(0, 2)],
+            w[(1, 2)],
+            w[(2, 2)],
+        ])
+        .as_mat3(),
+        field_strength: (scale / cube_root) as f32,
+        fit_error: 0.0,
+        model: MagModel::Full,
+    })
 }
