@@ -125,26 +125,27 @@ pub fn li_griffiths(samples: &[Vec3]) -> Option<MagCalibration> {
 }
 
 /// Least squares on the relative length residual `|W (x − v)| − 1` (normalised coordinates, W
-/// symmetric: 9 parameters), Levenberg–Marquardt with a central-difference Jacobian, started
+/// symmetric: 9 parameters), Levenberg–Marquardt with the exact Jacobian, started
 /// from `start`. `None` if the result is not an ellipsoid.
 pub fn length_fit(samples: &[Vec3], start: &MagCalibration) -> Option<MagCalibration> {
     const ENTRY: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
     let (x, centroid, scale) = normalised(samples);
+    // glam and plain arrays in the per-sample loops: nalgebra's generic code is slow in the
+    // unoptimised test build.
     let unpack = |p: &SVector<f64, 9>| {
-        let mut w = Matrix3::<f64>::zeros();
-        for (k, &(i, j)) in ENTRY.iter().enumerate() {
-            w[(i, j)] = p[3 + k];
-            w[(j, i)] = p[3 + k];
-        }
-        (Vector3::new(p[0], p[1], p[2]), w)
+        let w = glam::DMat3::from_cols(
+            DVec3::new(p[3], p[6], p[7]),
+            DVec3::new(p[6], p[4], p[8]),
+            DVec3::new(p[7], p[8], p[5]),
+        );
+        (DVec3::new(p[0], p[1], p[2]), w)
     };
-    let residuals = |p: &SVector<f64, 9>| -> Vec<f64> {
+    let cost = |p: &SVector<f64, 9>| {
         let (v, w) = unpack(p);
         x.iter()
-            .map(|m| (w * (Vector3::new(m.x, m.y, m.z) - v)).norm() - 1.0)
-            .collect()
+            .map(|m| ((w * (*m - v)).length() - 1.0).powi(2))
+            .sum::<f64>()
     };
-    let cost = |p: &SVector<f64, 9>| residuals(p).iter().map(|r| r * r).sum::<f64>();
     // |soft (m − h)| ≈ F with m − h = scale (x − v): W = soft · scale / F.
     let soft = start.soft_iron.as_dmat3();
     let v0 = (start.hard_iron.as_dvec3() - centroid) / scale;
@@ -159,25 +160,37 @@ pub fn length_fit(samples: &[Vec3], start: &MagCalibration) -> Option<MagCalibra
     let mut lambda = 1e-3;
     let mut current = cost(&p);
     for _ in 0..100 {
-        let r = residuals(&p);
-        let columns: Vec<Vec<f64>> = (0..9)
-            .map(|k| {
-                let mut step = SVector::<f64, 9>::zeros();
-                step[k] = 1e-6;
-                let (plus, minus) = (residuals(&(p + step)), residuals(&(p - step)));
-                plus.iter()
-                    .zip(&minus)
-                    .map(|(a, b)| (a - b) / 2e-6)
-                    .collect()
-            })
-            .collect();
-        let mut h = SMatrix::<f64, 9, 9>::zeros();
-        let mut g = SVector::<f64, 9>::zeros();
-        for (i, ri) in r.iter().enumerate() {
-            let row = SVector::<f64, 9>::from_fn(|k, _| columns[k][i]);
-            h += row * row.transpose();
-            g += row * *ri;
+        // Exact Jacobian: with d = x − v, u = W d and n = u / |u|, ∂r/∂v = −W n and
+        // ∂r/∂w_ij = n_i d_j + n_j d_i (once on the diagonal).
+        let (v, w) = unpack(&p);
+        let mut ha = [[0.0f64; 9]; 9];
+        let mut ga = [0.0f64; 9];
+        for m in &x {
+            let d = *m - v;
+            let u = w * d;
+            let len = u.length();
+            let n = u / len;
+            let wn = w * n;
+            let mut row = [0.0f64; 9];
+            for k in 0..3 {
+                row[k] = -wn[k];
+            }
+            for (k, &(i, j)) in ENTRY.iter().enumerate() {
+                row[3 + k] = if i == j {
+                    n[i] * d[i]
+                } else {
+                    n[i] * d[j] + n[j] * d[i]
+                };
+            }
+            for a in 0..9 {
+                ga[a] += row[a] * (len - 1.0);
+                for b in a..9 {
+                    ha[a][b] += row[a] * row[b];
+                }
+            }
         }
+        let h = SMatrix::<f64, 9, 9>::from_fn(|a, b| ha[a.min(b)][a.max(b)]);
+        let g = SVector::<f64, 9>::from(ga);
         let mut improved = false;
         for _ in 0..10 {
             let damped = h + SMatrix::<f64, 9, 9>::from_diagonal(&h.diagonal()) * lambda;
@@ -197,6 +210,7 @@ pub fn length_fit(samples: &[Vec3], start: &MagCalibration) -> Option<MagCalibra
         }
     }
     let (v, w) = unpack(&p);
+    let w = Matrix3::from_fn(|i, j| w.col(j)[i]);
     let eigen = w.symmetric_eigen();
     if !eigen.eigenvalues.iter().all(|&e| e > 0.0) {
         return None;
