@@ -66,6 +66,37 @@ pub(crate) fn inv_sqrt(x: f32) -> f32 {
     y * (1.5 - 0.5 * x * y * y)
 }
 
+/// `(sin x, cos x)` in f32 arithmetic: `x` reduced by the nearest multiple of π/2 (π/2 in
+/// three parts, Cody and Waite) to `|r| ≤ π/4`, then the minimax polynomials of Cephes' `sinf`
+/// and `cosf` on that range; within 2 ulp of 1 of `libm::sinf`/`cosf` for `|x| ≤ 10⁴` (checked
+/// in a unit test). libm's versions reduce and evaluate in f64, which a Cortex-M4F does in
+/// software: about 1,200 instructions each there, against some 40 here. Beyond 10⁴ (and for
+/// NaN or infinity) libm's, so its conventions hold there.
+#[inline]
+pub(crate) fn sin_cos(x: f32) -> (f32, f32) {
+    // π/2 = P1 + P2 + P3, P1 and P2 with few significant bits: k·P1 and k·P2 are exact.
+    const P1: f32 = 1.570_312_5;
+    const P2: f32 = 4.837_513e-4;
+    const P3: f32 = 7.549_79e-8;
+    if !(x.abs() <= 1e4) {
+        return (libm::sinf(x), libm::cosf(x));
+    }
+    let t = x * core::f32::consts::FRAC_2_PI;
+    // Round to nearest by truncation of t ± ½ (one conversion instruction on the FPU).
+    let k = (t + 0.5f32.copysign(t)) as i32;
+    let kf = k as f32;
+    let r = ((x - kf * P1) - kf * P2) - kf * P3;
+    let z = r * r;
+    let sin = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
+    let cos = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
+    match k & 3 {
+        0 => (sin, cos),
+        1 => (cos, -sin),
+        2 => (-sin, -cos),
+        _ => (-cos, sin),
+    }
+}
+
 /// `|v|`, the same bits as glam's `Vec3::length` (the same sum, a correctly rounded square
 /// root) through [`crate::fpu::sqrt`]: glam's own calls libm's software `sqrtf`.
 #[inline(always)]
@@ -131,6 +162,27 @@ mod tests {
                 "{y} {x}: {fast} vs {exact}"
             );
         }
+    }
+
+    /// The f32 `sin_cos` agrees with libm's `sinf`/`cosf` within 2·10⁻⁷ (2 ulp of 1) up to
+    /// 10⁴ rad, exactly at 0, and is libm's beyond.
+    #[test]
+    fn fast_sin_cos_matches_libm() {
+        let mut worst = 0.0f32;
+        let mut state = 7u32;
+        for k in 0..200_000 {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let unit = (state >> 8) as f32 / (1u32 << 23) as f32 - 1.0;
+            let x = unit * if k % 2 == 0 { 4.0 } else { 1e4 };
+            let (s, c) = sin_cos(x);
+            worst = worst
+                .max((s - libm::sinf(x)).abs())
+                .max((c - libm::cosf(x)).abs());
+        }
+        assert!(worst <= 2e-7, "{worst}");
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        assert_eq!(sin_cos(3e4), (libm::sinf(3e4), libm::cosf(3e4)));
+        assert!(sin_cos(f32::NAN).0.is_nan());
     }
 
     #[test]

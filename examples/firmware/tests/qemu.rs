@@ -462,7 +462,7 @@ const BUDGETS: [Budget; 8] = [
     Budget {
         what: "ukf.update_9d",
         goal: 15_000.0,
-        guard: 17_000.0,
+        guard: 15_000.0,
     },
     Budget {
         what: "tilt_compensated_heading",

@@ -24,13 +24,13 @@
 use super::filter::{Filter, Kernel, Sealed};
 use super::models::{
     self, apply_correction, condition, exp, heading_residual_to, increment, integrate, log,
-    process_noise, symmetrize, tilt_residual_unit, Covariance, FilterState, Policy, FULL_MASK,
+    process_noise, scalar_update, tilt_residual_unit, Covariance, FilterState, Policy, FULL_MASK,
     HEADING_MASK, TILT_MASK,
 };
 use crate::conventions::wrap_pi;
 use crate::fastmath::{normalize, try_normalize};
 use glam::{Quat, Vec3};
-use nalgebra::{SMatrix, SVector, Vector6};
+use nalgebra::Vector6;
 
 const N: usize = 6;
 const POINTS: usize = 2 * N;
@@ -108,8 +108,8 @@ impl Kernel for UkfKernel {
         let centre = normalize(state.q * increment);
         let centre_inv = centre.conjugate();
         let columns = sigma_columns(&state.cov);
-        let mut propagated = [Vector6::zeros(); POINTS];
-        let mut mean = Vector6::zeros();
+        let mut propagated = [[0.0f32; N]; POINTS];
+        let mut mean = [0.0f32; N];
         for (i, out) in propagated.iter_mut().enumerate() {
             let (dtheta, db) = offset(&columns, i);
             let start = if keeps_attitude(i) {
@@ -119,14 +119,16 @@ impl Kernel for UkfKernel {
             };
             let qi = integrate(start, gyr - state.bias - db, dt);
             let e = log(qi * centre_inv);
-            *out = Vector6::new(e.x, e.y, e.z, db.x, db.y, db.z);
-            mean += *out * WEIGHT;
+            *out = [e.x, e.y, e.z, db.x, db.y, db.z];
+            for (m, o) in mean.iter_mut().zip(out.iter()) {
+                *m += *o * WEIGHT;
+            }
         }
         // Σ W·c·cᵀ on the upper triangle, mirrored: each entry's products are the same in
         // either order, so the full sum was exactly symmetric and this is it to the bit.
         let mut p = [[0.0f32; N]; N];
         for d in &propagated {
-            let c = d - mean;
+            let c: [f32; N] = core::array::from_fn(|k| d[k] - mean[k]);
             for (b, column) in p.iter_mut().enumerate() {
                 for (a, entry) in column[..=b].iter_mut().enumerate() {
                     *entry += c[a] * c[b] * WEIGHT;
@@ -147,7 +149,7 @@ impl Kernel for UkfKernel {
         }
         condition(&mut cov);
         state.cov = cov;
-        let (q, bias) = apply_correction(centre, state.bias, &mean);
+        let (q, bias) = apply_correction(centre, state.bias, &Vector6::from(mean));
         state.q = q;
         state.bias = bias;
         increment
@@ -164,10 +166,7 @@ impl Kernel for UkfKernel {
                 var,
                 FULL_MASK,
                 Sees::Bias,
-                |_, b| {
-                    let r = gyr - b;
-                    Some(SVector::<f32, 3>::new(r.x, r.y, r.z))
-                },
+                |_, b| Some((gyr - b).to_array()),
                 false,
                 |_, _, _| true,
             );
@@ -178,7 +177,7 @@ impl Kernel for UkfKernel {
                 var,
                 TILT_MASK,
                 Sees::Attitude,
-                |q, _| Some(SVector::<f32, 2>::from(tilt_residual_unit(q, up, s.frame))),
+                |q, _| Some(tilt_residual_unit(q, up, s.frame)),
                 false,
                 |_, _, _| true,
             );
@@ -191,12 +190,9 @@ impl Kernel for UkfKernel {
                 var,
                 HEADING_MASK,
                 Sees::Attitude,
-                |q, _| {
-                    heading_residual_to(q, m, s.frame, reference)
-                        .map(|(r, _)| SVector::<f32, 1>::new(r))
-                },
+                |q, _| heading_residual_to(q, m, s.frame, reference).map(|(r, _)| [r]),
                 true,
-                |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[(0, 0)] - var),
+                |policy, nu, pzz| policy.accept_heading(&s, nu[0], pzz[0][0] - var),
             );
         }
     }
@@ -213,25 +209,33 @@ enum Sees {
 
 /// One unscented update of an `M`-dimensional residual `r(q, b)` (with `r(x̂) ≈ δx` on the
 /// observed components) of per-component variance `var`. Returns `false` (no change) if the
-/// residual is undefined at a sigma point or the innovation gate `accept` says no.
+/// residual is undefined at a sigma point, the innovation gate `accept` says no (given the
+/// innovation and its covariance) or that covariance is not positive definite.
+///
+/// The update itself is the EKF's: the innovation covariance factored as `L·D·Lᵀ` (`L` unit
+/// lower triangular) makes the measurement's components uncorrelated (`L⁻¹·z`), and the joint
+/// update with the gain mask is then exactly the sum of one [`scalar_update`] per component,
+/// each with the cross-covariance `Pxz·L⁻ᵀ`'s column, the variance `D_j` and the innovation
+/// `(L⁻¹·ν)_j` (all computed before the first is applied): `P − G` on the entries the mask
+/// lets change, `G = Pxz·Pzz⁻¹·Pxzᵀ`, as the Joseph form of the masked gain is.
 fn unscented_update<const M: usize>(
     state: &mut FilterState,
     var: f32,
     mask: [bool; 6],
     sees: Sees,
-    residual: impl Fn(Quat, Vec3) -> Option<SVector<f32, M>>,
+    residual: impl Fn(Quat, Vec3) -> Option<[f32; M]>,
     wrap: bool,
-    accept: impl FnOnce(&mut Policy, &SVector<f32, M>, &SMatrix<f32, M, M>) -> bool,
+    accept: impl FnOnce(&mut Policy, &[f32; M], &[[f32; M]; M]) -> bool,
 ) -> bool {
     let Some(r0) = residual(state.q, state.bias) else {
         return false;
     };
     let columns = sigma_columns(&state.cov);
-    let mut h = [SVector::<f32, M>::zeros(); POINTS];
-    let mut mean = SVector::<f32, M>::zeros();
+    let mut h = [[0.0f32; M]; POINTS];
+    let mut mean = [0.0f32; M];
     for (i, hi) in h.iter_mut().enumerate() {
         let (dtheta, db) = offset(&columns, i);
-        let mut ri = if sees == Sees::Attitude && keeps_attitude(i) {
+        let ri = if sees == Sees::Attitude && keeps_attitude(i) {
             r0
         } else {
             let q = match sees {
@@ -243,40 +247,75 @@ fn unscented_update<const M: usize>(
             };
             ri
         };
-        if wrap {
+        for m in 0..M {
             // Angles: keep every sigma point on the centre's branch.
-            ri = ri.zip_map(&r0, |a, b| b + wrap_pi(a - b));
+            let r = if wrap {
+                r0[m] + wrap_pi(ri[m] - r0[m])
+            } else {
+                ri[m]
+            };
+            hi[m] = -r;
+            mean[m] += hi[m] * WEIGHT;
         }
-        *hi = -ri;
-        mean += *hi * WEIGHT;
     }
-    let mut pzz = SMatrix::<f32, M, M>::identity() * var;
-    let mut pxz = SMatrix::<f32, 6, M>::zeros();
+    // Innovation covariance (lower triangle, `pzz[row][col]`) and the state's cross-covariance
+    // with each component (`pxz[component]`).
+    let mut pzz = [[0.0f32; M]; M];
+    let mut pxz = [[0.0f32; N]; M];
     for (i, hi) in h.iter().enumerate() {
         let (dtheta, db) = offset(&columns, i);
-        let d = Vector6::new(dtheta.x, dtheta.y, dtheta.z, db.x, db.y, db.z);
-        let c = hi - mean;
-        pzz += c * c.transpose() * WEIGHT;
-        pxz += d * c.transpose() * WEIGHT;
-    }
-    let nu = -mean;
-    if !accept(&mut state.policy, &nu, &pzz) {
-        return false;
-    }
-    let Some(pzz_inv) = pzz.try_inverse() else {
-        return false;
-    };
-    let mut k = pxz * pzz_inv;
-    for (i, allowed) in mask.iter().enumerate() {
-        if !allowed {
-            k.row_mut(i).fill(0.0);
+        let d = [dtheta.x, dtheta.y, dtheta.z, db.x, db.y, db.z];
+        let c: [f32; M] = core::array::from_fn(|m| hi[m] - mean[m]);
+        for a in 0..M {
+            for b in 0..=a {
+                pzz[a][b] += c[a] * c[b] * WEIGHT;
+            }
+            for (p, di) in pxz[a].iter_mut().zip(d) {
+                *p += di * c[a] * WEIGHT;
+            }
         }
     }
-    let kp = k * pxz.transpose();
-    state.cov += -kp - kp.transpose() + k * pzz * k.transpose();
-    symmetrize(&mut state.cov);
+    for (a, row) in pzz.iter_mut().enumerate() {
+        row[a] += var;
+        for b in a + 1..M {
+            row[b] = 0.0; // the upper triangle is not used; mirrored for the gate
+        }
+    }
+    let mut full = pzz;
+    for a in 0..M {
+        for b in a + 1..M {
+            full[a][b] = pzz[b][a];
+        }
+    }
+    let mut nu: [f32; M] = core::array::from_fn(|m| -mean[m]);
+    if !accept(&mut state.policy, &nu, &full) {
+        return false;
+    }
+    // L·D·Lᵀ by elimination: component j's variance is what is left of it after the earlier
+    // ones; its cross-covariance and innovation likewise.
+    for j in 0..M {
+        let d = pzz[j][j];
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        for i in j + 1..M {
+            let l = pzz[i][j] / d;
+            for k in j + 1..=i {
+                pzz[i][k] -= l * pzz[k][j];
+            }
+            let (earlier, later) = pxz.split_at_mut(i);
+            for (p, q) in later[0].iter_mut().zip(&earlier[j]) {
+                *p -= l * q;
+            }
+            nu[i] -= l * nu[j];
+        }
+    }
+    let mut dx = Vector6::zeros();
+    for j in 0..M {
+        let p = Vector6::from(pxz[j]);
+        scalar_update(&mut state.cov, &mut dx, &p, pzz[j][j], nu[j], mask);
+    }
     condition(&mut state.cov);
-    let dx = k * nu;
     let (q, bias) = apply_correction(state.q, state.bias, &dx);
     state.q = q;
     state.bias = bias;

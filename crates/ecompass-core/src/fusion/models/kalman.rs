@@ -124,17 +124,6 @@ pub(crate) fn scalar_update_columns(
     }
 }
 
-/// Makes the covariance exactly symmetric (after sums of outer products in f32).
-pub(crate) fn symmetrize(cov: &mut Covariance) {
-    for a in 0..6 {
-        for b in a + 1..6 {
-            let v = 0.5 * (cov[(a, b)] + cov[(b, a)]);
-            cov[(a, b)] = v;
-            cov[(b, a)] = v;
-        }
-    }
-}
-
 /// Adds `variance` (rad²) to each attitude error component, each up to `cap` (rad²) or what
 /// it already is.
 pub(crate) fn inflate_attitude(cov: &mut Covariance, variance: f32, cap: f32) {

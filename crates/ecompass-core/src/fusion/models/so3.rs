@@ -13,8 +13,13 @@ pub fn exp(v: Vec3) -> Quat {
         let s = 0.5 * (1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0 - h2 / 5040.0)));
         return normalize(Quat::from_xyzw(s * v.x, s * v.y, s * v.z, c));
     }
+    // Larger rotations (the UKF's sigma points while the heading is uncertain): glam's
+    // `from_axis_angle` with the f32 sine and cosine (libm's work in f64, in software on a
+    // Cortex-M4F).
     let angle = crate::fpu::sqrt(angle2);
-    Quat::from_axis_angle(v / angle, angle)
+    let axis = v / angle;
+    let (s, c) = crate::fastmath::sin_cos(0.5 * angle);
+    Quat::from_xyzw(axis.x * s, axis.y * s, axis.z * s, c)
 }
 
 /// `log` of a unit quaternion as a rotation vector (rad, angle in `[0, π]`). Uses `atan2`, not
