@@ -78,7 +78,7 @@ pub(crate) fn sin_cos(x: f32) -> (f32, f32) {
     const P1: f32 = 1.570_312_5;
     const P2: f32 = 4.837_513e-4;
     const P3: f32 = 7.549_79e-8;
-    if !(x.abs() <= 1e4) {
+    if x.is_nan() || x.abs() > 1e4 {
         return (libm::sinf(x), libm::cosf(x));
     }
     let t = x * core::f32::consts::FRAC_2_PI;

@@ -277,9 +277,7 @@ fn unscented_update<const M: usize>(
     }
     for (a, row) in pzz.iter_mut().enumerate() {
         row[a] += var;
-        for b in a + 1..M {
-            row[b] = 0.0; // the upper triangle is not used; mirrored for the gate
-        }
+        row[a + 1..].fill(0.0); // the upper triangle is not used; mirrored for the gate
     }
     let mut full = pzz;
     for a in 0..M {
@@ -300,9 +298,11 @@ fn unscented_update<const M: usize>(
         }
         for i in j + 1..M {
             let l = pzz[i][j] / d;
-            for k in j + 1..=i {
-                pzz[i][k] -= l * pzz[k][j];
+            let (upper, lower) = pzz.split_at_mut(i);
+            for (k, row_k) in upper.iter().enumerate().skip(j + 1) {
+                lower[0][k] -= l * row_k[j];
             }
+            lower[0][i] -= l * lower[0][j];
             let (earlier, later) = pxz.split_at_mut(i);
             for (p, q) in later[0].iter_mut().zip(&earlier[j]) {
                 *p -= l * q;
