@@ -106,6 +106,10 @@ pub struct FusionSettings {
     pub linear_acceleration_allowance: f32,
     /// Time constant of the low-pass filter of the specific force in a quasi-inertial frame, s
     /// (see [`models::GravityFilter`]): linear accelerations shorter than this average out.
+    /// Shorter while the gyro bias is still unknown (start-up without a rest): the frame is
+    /// carried by the bias-corrected gyro, so the filter averages over no longer than the bias's
+    /// σ keeps the lag within the tilt of [`linear_acceleration_allowance`](Self::linear_acceleration_allowance)
+    /// (allowance / g).
     pub acc_filter_time: f32,
     /// Deviation of the filtered `|a|` from g, m/s², above which the accelerometer sample is not used at all.
     pub acc_rejection: f32,

@@ -25,11 +25,19 @@ impl GravityFilter {
     /// Feeds one sample (the body rotation over the sample, [`increment`]; specific force,
     /// m/s²); returns the filtered specific force in the current body frame, m/s².
     pub fn update(&mut self, settings: &FusionSettings, increment: Quat, acc: Vec3) -> Vec3 {
-        self.update_with(&GravityConstants::new(settings), increment, acc)
+        let k = GravityConstants::new(settings);
+        self.update_with(&k, k.alpha, increment, acc)
     }
 
-    /// [`GravityFilter::update`] with the gains of the settings computed once.
-    pub(crate) fn update_with(&mut self, k: &GravityConstants, increment: Quat, acc: Vec3) -> Vec3 {
+    /// [`GravityFilter::update`] with the gains of the settings computed once and the stages'
+    /// gain `alpha` of this sample ([`GravityConstants::gain`]).
+    pub(crate) fn update_with(
+        &mut self,
+        k: &GravityConstants,
+        alpha: f32,
+        increment: Quat,
+        acc: Vec3,
+    ) -> Vec3 {
         if !self.primed {
             self.q_inertial = Quat::IDENTITY;
             self.stage1 = acc;
@@ -40,8 +48,8 @@ impl GravityFilter {
         self.q_inertial = normalize(self.q_inertial * increment);
         let a_inertial = self.q_inertial * acc;
         // Two first-order stages of τ/2 each: a critically damped second-order low-pass.
-        self.stage1 += (a_inertial - self.stage1) * k.alpha;
-        self.stage2 += (self.stage1 - self.stage2) * k.alpha;
+        self.stage1 += (a_inertial - self.stage1) * alpha;
+        self.stage2 += (self.stage1 - self.stage2) * alpha;
         // Oscillating accelerations (steps, vibration) average out over the disturbance time and
         // leave nothing behind the low-pass; an acceleration that keeps its direction does not.
         self.sustained += (a_inertial - self.stage2 - self.sustained) * k.beta;
@@ -59,8 +67,10 @@ impl GravityFilter {
 /// The gains of [`GravityFilter::update`] from the settings, computed once per filter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct GravityConstants {
-    /// Gain of each low-pass stage per sample.
-    alpha: f32,
+    /// Gain of each low-pass stage per sample at the settings' filter time.
+    pub(crate) alpha: f32,
+    /// Sample period, s.
+    dt: f32,
     /// Gain of the sustained-acceleration mean per sample.
     beta: f32,
     /// Decay of the held level per sample.
@@ -72,8 +82,14 @@ impl GravityConstants {
         let dt = settings.dt();
         Self {
             alpha: (2.0 * dt / settings.acc_filter_time.max(dt)).min(1.0),
+            dt,
             beta: (dt / settings.disturbance_time.max(dt)).min(1.0),
             decay: (dt / settings.acc_filter_time.max(dt)).min(1.0),
         }
+    }
+
+    /// The stages' gain per sample for a filter time `time` (s): `alpha`'s expression.
+    pub(crate) fn gain(&self, time: f32) -> f32 {
+        (2.0 * self.dt / time.max(self.dt)).min(1.0)
     }
 }

@@ -29,6 +29,9 @@ pub(crate) struct SampleConstants {
     pub mag_noise2: f32,
     /// Decay of the magnetic error level per sample.
     pub mag_decay: f32,
+    /// Tilt the linear-acceleration allowance stands for (allowance / g), rad: the largest lag
+    /// of the gravity filter's output that an unknown gyro bias may cause.
+    pub gravity_lag_tolerance: f32,
     gravity: GravityConstants,
 }
 
@@ -47,6 +50,7 @@ impl SampleConstants {
             acc_noise2: s.acc_noise * s.acc_noise,
             mag_noise2: s.mag_noise * s.mag_noise,
             mag_decay: (s.dt() / s.disturbance_time.max(s.dt())).min(1.0),
+            gravity_lag_tolerance: s.linear_acceleration_allowance / STANDARD_GRAVITY,
             gravity: GravityConstants::new(s),
         }
     }
@@ -181,7 +185,8 @@ impl Policy {
     }
 
     /// Decides which measurements this sample gives (state `q`, `bias` after the prediction,
-    /// `tilt_variance` the per-axis variance of its tilt, rad²; `increment` the gyro rotation
+    /// `tilt_variance` the per-axis variance of its tilt, rad², `bias_variance` the largest
+    /// per-axis variance of its bias, (rad/s)²; `increment` the gyro rotation
     /// of this sample, [`increment`]; `k` the [`SampleConstants`] of `settings`).
     #[allow(clippy::too_many_arguments)]
     pub fn plan(
@@ -191,6 +196,7 @@ impl Policy {
         q: Quat,
         bias: Vec3,
         tilt_variance: f32,
+        bias_variance: f32,
         increment: Quat,
         gyr: Vec3,
         acc: Vec3,
@@ -207,7 +213,21 @@ impl Policy {
         let rest = self
             .rest
             .update_unchecked(gyr, acc, bias, k.dt, k.rest_smoothing);
-        let filtered = self.gravity.update_with(&k.gravity, increment, acc);
+        // The low-pass averages in a frame carried by the bias-corrected gyro: with the bias
+        // known to σ_b, its output lags the true gravity by up to σ_b·τ. While the bias is
+        // unknown (start-up without a rest) the filter time is shortened so that this stays
+        // within the tilt the linear-acceleration allowance stands for; once the bias is
+        // known (σ_b·τ within it: nearly always) the settings' time and gain. `shortening` is
+        // the ratio of the two.
+        let time = settings.acc_filter_time;
+        let tolerance = k.gravity_lag_tolerance;
+        let (alpha, shortening) = if bias_variance * time * time <= tolerance * tolerance {
+            (k.gravity.alpha, 1.0)
+        } else {
+            let short = tolerance / crate::fpu::sqrt(bias_variance);
+            (k.gravity.gain(short), short / time)
+        };
+        let filtered = self.gravity.update_with(&k.gravity, alpha, increment, acc);
         let rest_var = rest.then_some(k.rest_var);
         self.field_accepted = false;
         let acc_deviation = libm::fabsf(length(acc) - STANDARD_GRAVITY);
@@ -234,13 +254,16 @@ impl Policy {
         let deviation = libm::fabsf(filtered_length - STANDARD_GRAVITY);
         let acc_var = (deviation <= settings.acc_rejection && filtered_length > 0.0).then(|| {
             // The filtered vector's errors are correlated over the filter time.
-            let inflation = k.acc_inflation;
+            // (A shortened low-pass: its errors are correlated over the shorter time, and it
+            // leaves the larger linear acceleration `Δv / τ` behind.)
+            let inflation = (k.acc_inflation * shortening).max(1.0);
             // The allowance bounds the linear acceleration left after the low-pass; how much
             // is left shows in the acceleration that kept its direction recently.
             let allowance = self
                 .gravity
                 .linear_acceleration_level()
                 .min(settings.linear_acceleration_allowance);
+            let allowance = allowance / shortening;
             let sigma2 = (k.acc_noise2 + allowance * allowance + deviation * deviation) * inflation;
             sigma2 / (STANDARD_GRAVITY * STANDARD_GRAVITY)
         });

@@ -98,12 +98,14 @@ impl FilterState {
         mag: Option<Vec3>,
     ) -> Plan {
         let tilt_variance = 0.5 * (self.cov[(0, 0)] + self.cov[(1, 1)]);
+        let bias_variance = self.cov[(3, 3)].max(self.cov[(4, 4)]).max(self.cov[(5, 5)]);
         self.policy.plan(
             &self.settings,
             &self.constants,
             self.q,
             self.bias,
             tilt_variance,
+            bias_variance,
             increment,
             gyr,
             acc,
