@@ -151,8 +151,8 @@ fn worst_after(f: &Figures, skip: usize) -> f32 {
 }
 
 // Goal: a 1 °/s-per-axis bias within ~0.1 °/s in 30 s, heading within ~3° after the first
-// seconds. Met on the walk (bound 0.11 °/s: measured 0.074–0.097); NOT met on the tumble, whose
-// bound sits just above what the filters achieve (measured 0.155–0.176 °/s at 30 s).
+// seconds. Met on the walk (bound 0.11 °/s: measured 0.027–0.032); NOT met on the tumble, whose
+// bound sits just above what the filters achieve (measured 0.163–0.195 °/s at 30 s).
 
 fn check(f: &Figures, bias_30s: f32, heading_after_5s: f32) {
     assert_eq!(f.windows.len(), 8);
