@@ -205,3 +205,33 @@ fn small_bias_while_walking() {
         check(&walk::<Ukf>(frame, [0.3, -0.2, 0.15]), 0.05, 1.0);
     }
 }
+
+/// A slow turn on a wobbling table from the first sample, no rest (the main example's stage 4
+/// without its magnet): with the bias unknown at start-up the heading must not wander while it
+/// is learnt. Worst 5-s heading RMSE after the first window: 2.1–2.2° NED, 3.5–3.6° ENU
+/// (5.0–5.5° before the gravity filter's time was limited by the bias's σ).
+fn turn<F: Filter>(frame: Frame) -> Figures {
+    let motion = Motion::Turntable {
+        initial_heading: 0.0,
+        rate: 5f64.to_radians(),
+        roll: 0.0,
+        pitch: 0.0,
+        wobble: 8f64.to_radians(),
+    };
+    let c = config(motion, frame, body_bias([0.6, -0.4, 0.9], frame));
+    report::<F>("turn", &c)
+}
+
+#[test]
+fn the_heading_holds_while_the_bias_is_learnt_on_a_slow_turn() {
+    for frame in [Frame::Ned, Frame::Enu] {
+        let figures = [turn::<Ekf>(frame), turn::<Ukf>(frame)];
+        for f in &figures {
+            let worst = worst_after(f, 1);
+            assert!(
+                worst < 4.0,
+                "heading RMSE {worst}° in a 5-s window after the first"
+            );
+        }
+    }
+}
