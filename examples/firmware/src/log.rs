@@ -155,14 +155,28 @@ pub enum LogError {
     BadFrame(u32),
 }
 
+impl LogError {
+    /// Writes what `Display` shows, through `write_str` alone (no `core::fmt` machinery in the
+    /// firmware: see [`crate::report`]).
+    pub fn write_to<W: core::fmt::Write + ?Sized>(&self, w: &mut W) -> core::fmt::Result {
+        match *self {
+            LogError::Truncated => w.write_str("truncated"),
+            LogError::BadMagic => w.write_str("not an ECLG log"),
+            LogError::UnsupportedVersion(v) => {
+                w.write_str("unsupported format version ")?;
+                crate::report::write_u32(w, v)
+            }
+            LogError::BadFrame(code) => {
+                w.write_str("unknown frame code ")?;
+                crate::report::write_u32(w, code)
+            }
+        }
+    }
+}
+
 impl core::fmt::Display for LogError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            LogError::Truncated => f.write_str("truncated"),
-            LogError::BadMagic => f.write_str("not an ECLG log"),
-            LogError::UnsupportedVersion(v) => write!(f, "unsupported format version {v}"),
-            LogError::BadFrame(code) => write!(f, "unknown frame code {code}"),
-        }
+        self.write_to(f)
     }
 }
 

@@ -51,14 +51,25 @@ pub enum PipelineError {
     Unsolvable,
 }
 
+impl PipelineError {
+    /// Writes what `Display` shows, through `write_str` alone (no `core::fmt` machinery in the
+    /// firmware: see [`crate::report`]).
+    pub fn write_to<W: core::fmt::Write + ?Sized>(&self, w: &mut W) -> core::fmt::Result {
+        match *self {
+            PipelineError::Rejected { stage, index } => {
+                w.write_str("stage ")?;
+                w.write_str(stage)?;
+                w.write_str(" rejected sample ")?;
+                crate::report::write_u32(w, index)
+            }
+            PipelineError::Unsolvable => w.write_str("the magnetometer calibration did not solve"),
+        }
+    }
+}
+
 impl core::fmt::Display for PipelineError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            PipelineError::Rejected { stage, index } => {
-                write!(f, "stage {stage} rejected sample {index}")
-            }
-            PipelineError::Unsolvable => f.write_str("the magnetometer calibration did not solve"),
-        }
+        self.write_to(f)
     }
 }
 

@@ -8,6 +8,8 @@ mod stack;
 use core::fmt::Write;
 use core::panic::PanicInfo;
 
+use ecompass_firmware::report::{write_hex, write_u32};
+
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hio};
 use ecompass_firmware::{log::Log, pipeline, report};
@@ -35,27 +37,32 @@ fn main() -> ! {
 
 fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
     let Some(peripherals) = cortex_m::Peripherals::take() else {
-        let _ = writeln!(out, "# FAIL: core peripherals already taken");
+        let _ = out.write_str("# FAIL: core peripherals already taken\n");
         return debug::EXIT_FAILURE;
     };
     let log = match Log::embedded() {
         Ok(log) => log,
         Err(e) => {
-            let _ = writeln!(out, "# FAIL: the embedded log is unreadable: {e}");
+            let _ = out.write_str("# FAIL: the embedded log is unreadable: ");
+            let _ = e.write_to(out);
+            let _ = out.write_str("\n");
             return debug::EXIT_FAILURE;
         }
     };
-    let _ = writeln!(
-        out,
-        "# ecompass firmware {} on a Cortex-M4F (thumbv7em-none-eabihf), log checksum 0x{:08x}",
+    // Printed piece by piece without `write!`: see `ecompass_firmware::report`.
+    let _ = out.write_str(concat!(
+        "# ecompass firmware ",
         env!("CARGO_PKG_VERSION"),
-        log.checksum()
-    );
-    let _ = writeln!(
-        out,
-        "# log: {} calibration + {} run samples at {} Hz",
-        log.header.calibration_samples, log.header.run_samples, log.header.sample_rate as u32
-    );
+        " on a Cortex-M4F (thumbv7em-none-eabihf), log checksum "
+    ));
+    let _ = write_hex(out, log.checksum());
+    let _ = out.write_str("\n# log: ");
+    let _ = write_u32(out, log.header.calibration_samples);
+    let _ = out.write_str(" calibration + ");
+    let _ = write_u32(out, log.header.run_samples);
+    let _ = out.write_str(" run samples at ");
+    let _ = write_u32(out, log.header.sample_rate as u32);
+    let _ = out.write_str(" Hz\n");
 
     // The results, with the stack painted: this pass is the firmware proper (each stage's state
     // on the stack while it runs, results printed as they come), so its high-water mark, from
@@ -67,9 +74,13 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
         run_pipeline(&log, out)
     };
     let pipeline_stack = stack::high_water();
-    let _ = writeln!(out, "@ stack peak {pipeline_stack}");
+    let _ = out.write_str("@ stack peak ");
+    let _ = write_u32(out, pipeline_stack as u32);
+    let _ = out.write_str("\n");
     if let Err(e) = result {
-        let _ = writeln!(out, "# FAIL: {e}");
+        let _ = out.write_str("# FAIL: ");
+        let _ = e.write_to(out);
+        let _ = out.write_str("\n");
         return debug::EXIT_FAILURE;
     }
 
@@ -79,7 +90,7 @@ fn run(out: &mut hio::HostStream) -> debug::ExitStatus {
     }
     #[cfg(not(feature = "measure"))]
     let _ = peripherals;
-    let _ = writeln!(out, "# done");
+    let _ = out.write_str("# done\n");
     debug::EXIT_SUCCESS
 }
 
@@ -114,16 +125,20 @@ fn run_pipeline(log: &Log<'_>, out: &mut hio::HostStream) -> Result<(), pipeline
 }
 
 /// Reports where the panic happened, not its message: formatting arbitrary messages would link
-/// `core::fmt`'s `Debug` machinery (escaping, Unicode tables: several KiB of flash) that nothing
-/// else needs. The library never panics on input; a panic here is a bug, and its location is
-/// enough to find it.
+/// `core::fmt` (its machinery, `Debug`'s escaping and Unicode tables: several KiB of flash) that
+/// nothing else needs. The library never panics on input; a panic here is a bug, and its
+/// location is enough to find it.
 #[panic_handler]
 fn panic(info: &PanicInfo) -> ! {
     if let Ok(mut out) = hio::hstdout() {
-        let _ = match info.location() {
-            Some(at) => writeln!(out, "# FAIL: panic at {}:{}", at.file(), at.line()),
-            None => writeln!(out, "# FAIL: panic"),
-        };
+        let _ = out.write_str("# FAIL: panic");
+        if let Some(at) = info.location() {
+            let _ = out.write_str(" at ");
+            let _ = out.write_str(at.file());
+            let _ = out.write_str(":");
+            let _ = write_u32(&mut out, at.line());
+        }
+        let _ = out.write_str("\n");
     }
     debug::exit(debug::EXIT_FAILURE);
     #[allow(clippy::empty_loop)]
@@ -133,7 +148,9 @@ fn panic(info: &PanicInfo) -> ! {
 #[exception]
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
     if let Ok(mut out) = hio::hstdout() {
-        let _ = writeln!(out, "# FAIL: hard fault at pc 0x{:08x}", frame.pc());
+        let _ = out.write_str("# FAIL: hard fault at pc ");
+        let _ = write_hex(&mut out, frame.pc());
+        let _ = out.write_str("\n");
     }
     debug::exit(debug::EXIT_FAILURE);
     #[allow(clippy::empty_loop)]
