@@ -272,15 +272,15 @@ impl EarthField {
 
     /// Horizontal intensity, µT.
     pub fn horizontal_intensity(&self) -> f32 {
-        self.intensity * libm::cosf(self.inclination)
+        self.intensity * crate::fastmath::cos(self.inclination)
     }
 
     /// The field vector in the earth frame `frame` (true-north axes), µT.
     pub fn vector(&self, frame: Frame) -> Vec3 {
         let h = self.horizontal_intensity();
-        let north = h * libm::cosf(self.declination);
-        let east = h * libm::sinf(self.declination);
-        let down = self.intensity * libm::sinf(self.inclination);
+        let (east, north) = libm::sincosf(self.declination);
+        let (east, north) = (h * east, h * north);
+        let down = self.intensity * crate::fastmath::sin(self.inclination);
         frame.north() * north + frame.east() * east + frame.down() * down
     }
 }

@@ -93,6 +93,21 @@ pub(crate) fn normalize(q: Quat) -> Quat {
     }
 }
 
+/// `sin x` through `libm::sincosf`: the same bits as `libm::sinf` (the same reduction and
+/// kernels; checked in a unit test), so that an image links one copy of the f64 trig kernels and
+/// argument reduction instead of three (`sinf`, `cosf` and glam's `sincosf`: 3.3 KB of flash on
+/// a Cortex-M4F).
+#[inline]
+pub(crate) fn sin(x: f32) -> f32 {
+    libm::sincosf(x).0
+}
+
+/// `cos x`: the same bits as `libm::cosf`, through `libm::sincosf` (see [`sin`]).
+#[inline]
+pub(crate) fn cos(x: f32) -> f32 {
+    libm::sincosf(x).1
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -159,6 +174,40 @@ mod tests {
             assert_eq!(normalize(q), q.normalize());
         }
         assert_eq!(try_normalize(Vec3::ZERO), None);
+    }
+
+    /// `sin`/`cos` through `sincosf` are libm's `sinf`/`cosf` to the bit: every 997th positive
+    /// f32 and its negative, from subnormals to the huge arguments of the large-argument
+    /// reduction, and the special values (all 2³² inputs agreed when checked once, release build).
+    #[test]
+    fn sin_and_cos_are_libms() {
+        let same = |x: f32| {
+            let (s, c) = (sin(x), cos(x));
+            let (es, ec) = (libm::sinf(x), libm::cosf(x));
+            assert!(
+                s.to_bits() == es.to_bits() || (s.is_nan() && es.is_nan()),
+                "sin {x:e}: {s:e} vs {es:e}"
+            );
+            assert!(
+                c.to_bits() == ec.to_bits() || (c.is_nan() && ec.is_nan()),
+                "cos {x:e}: {c:e} vs {ec:e}"
+            );
+        };
+        for bits in (0..0x7f80_0000u32).step_by(997) {
+            same(f32::from_bits(bits));
+            same(-f32::from_bits(bits));
+        }
+        for x in [
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MAX,
+            f32::MIN,
+        ] {
+            same(x);
+        }
     }
 
     #[test]

@@ -102,7 +102,8 @@ pub fn region_centre(index: usize) -> Vec3 {
             let azimuth = ((index - first) as f32 + 0.5) / count as f32 * core::f32::consts::TAU
                 - core::f32::consts::PI;
             let r = crate::fpu::sqrt((1.0 - z * z).max(0.0));
-            return Vec3::new(r * libm::cosf(azimuth), r * libm::sinf(azimuth), z);
+            let (sin, cos) = libm::sincosf(azimuth);
+            return Vec3::new(r * cos, r * sin, z);
         }
         first += count;
         bottom = top;
