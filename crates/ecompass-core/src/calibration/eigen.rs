@@ -1,8 +1,8 @@
 //! Symmetric eigen-decompositions that cannot hang: a non-finite matrix (e.g. from samples of
 //! 1e30 µT whose squares overflow f32) is refused and the iterations are capped.
 //!
-//! [`eigen`] is cyclic Jacobi. [`eigen3`] and [`eigen9`] wrap nalgebra's `SymmetricEigen`,
-//! which by itself iterates until convergence with no limit.
+//! [`eigen`] is cyclic Jacobi; [`eigen3`] gives its result in nalgebra's types. [`eigen9`] wraps
+//! nalgebra's `SymmetricEigen`, which by itself iterates until convergence with no limit.
 
 /// Sweep cap: cyclic Jacobi converges quadratically, in 5–8 sweeps for these sizes.
 const MAX_SWEEPS: usize = 50;
@@ -112,21 +112,40 @@ pub(crate) fn eigen<const N: usize>(m: &[[f32; N]; N]) -> Option<Eigen<N>> {
     None
 }
 
-use nalgebra::{Matrix3, SMatrix, SymmetricEigen};
+use nalgebra::{Const, Matrix3, SMatrix, SVector, SymmetricEigen};
+
+/// [`eigen`] in nalgebra's types, for the fits written with them. The lower triangle of `m` is
+/// read, as nalgebra's `SymmetricEigen` reads it: the scatter matrix is built with `syger`,
+/// which fills only that triangle, and the algebraic fit's normal matrix inherits it. The
+/// columns of `eigenvectors` are the unit eigenvectors (not sorted). One algorithm for every
+/// size where the results allow it: an image links one small routine, not nalgebra's QR
+/// decomposition as well (4 KB for the 3×3 on a Cortex-M4F).
+fn jacobi<const N: usize>(m: &SMatrix<f32, N, N>) -> Option<SymmetricEigen<f32, Const<N>>> {
+    let lower = |i: usize, j: usize| m[(i.max(j), i.min(j))];
+    let e = eigen::<N>(&core::array::from_fn(|i| {
+        core::array::from_fn(|j| lower(i, j))
+    }))?;
+    Some(SymmetricEigen {
+        eigenvectors: SMatrix::from_fn(|i, k| e.vectors[k][i]),
+        eigenvalues: SVector::from(e.values),
+    })
+}
+
+/// Eigen-decomposition of a symmetric 3×3 matrix (its lower triangle is read), `None` if not
+/// finite or not converged.
+pub(crate) fn eigen3(m: &Matrix3<f32>) -> Option<SymmetricEigen<f32, nalgebra::U3>> {
+    jacobi(m)
+}
 
 /// Iteration cap of nalgebra's QR sweeps: they converge in a few dozen for these sizes.
 const MAX_ITERATIONS: usize = 500;
 
-/// Eigen-decomposition of a symmetric 3×3 matrix, `None` if not finite or not converged.
-pub(crate) fn eigen3(m: &Matrix3<f32>) -> Option<SymmetricEigen<f32, nalgebra::U3>> {
-    if !m.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    SymmetricEigen::try_new(*m, f32::EPSILON, MAX_ITERATIONS)
-}
-
-/// Eigen-decomposition of a symmetric 9×9 matrix, `None` if not finite or not converged.
-pub(crate) fn eigen9(m: &SMatrix<f32, 9, 9>) -> Option<SymmetricEigen<f32, nalgebra::Const<9>>> {
+/// Eigen-decomposition of a symmetric 9×9 matrix (its lower triangle is read), `None` if not
+/// finite or not converged: nalgebra's QR algorithm. [`jacobi`] here would save 4 KB more of
+/// flash, but the algebraic fit of barely three-dimensional data (the forced full model on a
+/// ±8° wobble) is ill-conditioned enough that the refinement then ends elsewhere (heading error
+/// 4.34° → 4.66°), so the 9×9 keeps the algorithm its figures were measured with.
+pub(crate) fn eigen9(m: &SMatrix<f32, 9, 9>) -> Option<SymmetricEigen<f32, Const<9>>> {
     if !m.iter().all(|v| v.is_finite()) {
         return None;
     }
@@ -198,13 +217,27 @@ mod tests {
         }
         for seed in 0..20 {
             check::<3>(seed, |a| {
-                let e = eigen3(&Matrix3::from_fn(|i, j| a[i][j])).unwrap();
+                let e = SymmetricEigen::new(Matrix3::from_fn(|i, j| a[i][j]));
                 core::array::from_fn(|k| e.eigenvalues[k])
             });
             check::<9>(seed, |a| {
-                let e = eigen9(&SMatrix::from_fn(|i, j| a[i][j])).unwrap();
+                let e = SymmetricEigen::new(SMatrix::<f32, 9, 9>::from_fn(|i, j| a[i][j]));
                 core::array::from_fn(|k| e.eigenvalues[k])
             });
+        }
+    }
+
+    /// The nalgebra-typed wrappers: `M = V Λ Vᵀ` with `V`'s columns the eigenvectors.
+    #[test]
+    fn wrappers_put_eigenvectors_in_columns() {
+        let m = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, -0.25, 0.5, -0.25, 2.0);
+        let e = eigen3(&m).unwrap();
+        let back =
+            e.eigenvectors * Matrix3::from_diagonal(&e.eigenvalues) * e.eigenvectors.transpose();
+        assert!((back - m).abs().max() < 1e-5, "{back}");
+        for k in 0..3 {
+            let v = e.eigenvectors.column(k);
+            assert!((m * v - v * e.eigenvalues[k]).abs().max() < 1e-5);
         }
     }
 }
