@@ -121,6 +121,10 @@ use nalgebra::{Const, Matrix3, SMatrix, SVector, SymmetricEigen};
 /// size where the results allow it: an image links one small routine, not nalgebra's QR
 /// decomposition as well (4 KB for the 3×3 on a Cortex-M4F).
 fn jacobi<const N: usize>(m: &SMatrix<f32, N, N>) -> Option<SymmetricEigen<f32, Const<N>>> {
+    // Every entry is checked, not only the triangle read, as nalgebra's wrapper did.
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
     let lower = |i: usize, j: usize| m[(i.max(j), i.min(j))];
     let e = eigen::<N>(&core::array::from_fn(|i| {
         core::array::from_fn(|j| lower(i, j))
