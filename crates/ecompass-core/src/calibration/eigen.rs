@@ -120,6 +120,7 @@ use nalgebra::{Const, Matrix3, SMatrix, SVector, SymmetricEigen};
 /// columns of `eigenvectors` are the unit eigenvectors (not sorted). One algorithm for every
 /// size where the results allow it: an image links one small routine, not nalgebra's QR
 /// decomposition as well (4 KB for the 3×3 on a Cortex-M4F).
+#[inline(never)] // one copy per size, not one per caller
 fn jacobi<const N: usize>(m: &SMatrix<f32, N, N>) -> Option<SymmetricEigen<f32, Const<N>>> {
     // Every entry is checked, not only the triangle read, as nalgebra's wrapper did.
     if !m.iter().all(|v| v.is_finite()) {
