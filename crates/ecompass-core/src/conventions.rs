@@ -186,7 +186,7 @@ pub fn specific_force_at_rest(q: Quat, frame: Frame) -> Vec3 {
 
 /// `x mod m` in `[0, m]` (`f32::rem_euclid` needs std).
 fn rem_euclid(x: f32, m: f32) -> f32 {
-    let r = libm::fmodf(x, m);
+    let r = crate::fastmath::fmod(x, m);
     if r < 0.0 {
         r + m
     } else {
@@ -272,15 +272,15 @@ impl EarthField {
 
     /// Horizontal intensity, µT.
     pub fn horizontal_intensity(&self) -> f32 {
-        self.intensity * crate::fastmath::cos(self.inclination)
+        self.intensity * crate::sincos::cos(self.inclination)
     }
 
     /// The field vector in the earth frame `frame` (true-north axes), µT.
     pub fn vector(&self, frame: Frame) -> Vec3 {
         let h = self.horizontal_intensity();
-        let (east, north) = libm::sincosf(self.declination);
+        let (east, north) = crate::sincos::sin_cos(self.declination);
         let (east, north) = (h * east, h * north);
-        let down = self.intensity * crate::fastmath::sin(self.inclination);
+        let down = self.intensity * crate::sincos::sin(self.inclination);
         frame.north() * north + frame.east() * east + frame.down() * down
     }
 }

@@ -93,19 +93,76 @@ pub(crate) fn normalize(q: Quat) -> Quat {
     }
 }
 
-/// `sin x` through `libm::sincosf`: the same bits as `libm::sinf` (the same reduction and
-/// kernels; checked in a unit test), so that an image links one copy of the f64 trig kernels and
-/// argument reduction instead of three (`sinf`, `cosf` and glam's `sincosf`: 3.3 KB of flash on
-/// a Cortex-M4F).
+/// `x mod m` with the sign of `x`, exact: `libm::fmodf`'s result to the bit (the remainder is
+/// exactly representable, so there is one right answer; NaN for a zero, infinite-`x` or NaN
+/// argument, as there). Shift-and-subtract on the 24-bit significands in `u32` with
+/// `leading_zeros` to renormalise: libm's version divides in `u64`, which links a software
+/// 64-bit divide (1.3 KB of flash on a Cortex-M4F with fmodf itself). For the angle wraps the
+/// quotient is small and the loop runs a few times at most.
 #[inline]
-pub(crate) fn sin(x: f32) -> f32 {
-    libm::sincosf(x).0
+pub(crate) fn fmod(x: f32, m: f32) -> f32 {
+    // The wraps' usual case inline, in two comparisons: |x| < |m| ≤ ∞ makes x finite and m
+    // neither zero nor NaN. The rest out of line, so that it does not weigh on the callers'
+    // register allocation (inlined whole it cost the UKF's update 40 instructions).
+    let (ax, am) = (x.to_bits() & 0x7fff_ffff, m.to_bits() & 0x7fff_ffff);
+    if ax < am && am <= 0x7f80_0000 {
+        return x;
+    }
+    fmod_reduce(x, m)
 }
 
-/// `cos x`: the same bits as `libm::cosf`, through `libm::sincosf` (see [`sin`]).
-#[inline]
-pub(crate) fn cos(x: f32) -> f32 {
-    libm::sincosf(x).1
+/// [`fmod`] beyond its fast case.
+#[inline(never)]
+fn fmod_reduce(x: f32, m: f32) -> f32 {
+    const SIGN: u32 = 0x8000_0000;
+    const IMPLICIT: u32 = 1 << 23;
+    let (ux, um) = (x.to_bits(), m.to_bits());
+    let (ax, am) = (ux & !SIGN, um & !SIGN);
+    if ax < am && am <= 0x7f80_0000 {
+        return x;
+    }
+    if am == 0 || am > 0x7f80_0000 || ax >= 0x7f80_0000 {
+        return f32::NAN;
+    }
+    if ax == am {
+        return f32::from_bits(ux & SIGN);
+    }
+    // Significand with the implicit bit, and exponent, of a finite non-zero magnitude;
+    // subnormals are normalised so that bit 23 is set.
+    let split = |a: u32| -> (u32, i32) {
+        let e = (a >> 23) as i32;
+        if e == 0 {
+            let shift = a.leading_zeros() as i32 - 8;
+            (a << shift, 1 - shift)
+        } else {
+            ((a & (IMPLICIT - 1)) | IMPLICIT, e)
+        }
+    };
+    let (mut mx, mut ex) = split(ax);
+    let (my, ey) = split(am);
+    // Long division one bit at a time, keeping the remainder below `my`.
+    while ex > ey {
+        if mx >= my {
+            mx -= my;
+        }
+        mx <<= 1;
+        ex -= 1;
+    }
+    if mx >= my {
+        mx -= my;
+    }
+    if mx == 0 {
+        return f32::from_bits(ux & SIGN);
+    }
+    let shift = mx.leading_zeros() as i32 - 8;
+    mx <<= shift;
+    ex -= shift;
+    let magnitude = if ex > 0 {
+        (mx & (IMPLICIT - 1)) | ((ex as u32) << 23)
+    } else {
+        mx >> (1 - ex)
+    };
+    f32::from_bits(magnitude | (ux & SIGN))
 }
 
 #[cfg(test)]
@@ -176,37 +233,47 @@ mod tests {
         assert_eq!(try_normalize(Vec3::ZERO), None);
     }
 
-    /// `sin`/`cos` through `sincosf` are libm's `sinf`/`cosf` to the bit: every 997th positive
-    /// f32 and its negative, from subnormals to the huge arguments of the large-argument
-    /// reduction, and the special values (all 2³² inputs agreed when checked once, release build).
+    /// `fmod` is `libm::fmodf` to the bit: angles against 2π and 360 (the wraps), random
+    /// pairs of every magnitude, subnormals, signed zeros, infinities and NaN.
     #[test]
-    fn sin_and_cos_are_libms() {
-        let same = |x: f32| {
-            let (s, c) = (sin(x), cos(x));
-            let (es, ec) = (libm::sinf(x), libm::cosf(x));
+    fn fmod_is_libms() {
+        let same = |x: f32, m: f32| {
+            let (ours, theirs) = (fmod(x, m), libm::fmodf(x, m));
             assert!(
-                s.to_bits() == es.to_bits() || (s.is_nan() && es.is_nan()),
-                "sin {x:e}: {s:e} vs {es:e}"
-            );
-            assert!(
-                c.to_bits() == ec.to_bits() || (c.is_nan() && ec.is_nan()),
-                "cos {x:e}: {c:e} vs {ec:e}"
+                ours.to_bits() == theirs.to_bits() || (ours.is_nan() && theirs.is_nan()),
+                "fmod({x:e}, {m:e}): {ours:e} vs {theirs:e}"
             );
         };
-        for bits in (0..0x7f80_0000u32).step_by(997) {
-            same(f32::from_bits(bits));
-            same(-f32::from_bits(bits));
+        let mut state = 17u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            state
+        };
+        for _ in 0..200_000 {
+            let angle = (next() >> 8) as f32 / (1u32 << 24) as f32 * 40.0 - 20.0;
+            same(angle, core::f32::consts::TAU);
+            same(angle * 57.3, 360.0);
+            same(f32::from_bits(next()), f32::from_bits(next()));
+            same(f32::from_bits(next()), f32::from_bits(next() >> 9));
+            same(f32::from_bits(next() >> 9), f32::from_bits(next() >> 9));
         }
-        for x in [
+        let specials = [
             0.0,
             -0.0,
+            1.0,
+            -1.0,
+            f32::MIN_POSITIVE,
+            f32::from_bits(1),
+            f32::MAX,
             f32::INFINITY,
             f32::NEG_INFINITY,
             f32::NAN,
-            f32::MAX,
-            f32::MIN,
-        ] {
-            same(x);
+            core::f32::consts::TAU,
+        ];
+        for x in specials {
+            for m in specials {
+                same(x, m);
+            }
         }
     }
 

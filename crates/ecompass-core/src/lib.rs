@@ -66,6 +66,7 @@ pub mod rest;
 #[cfg(feature = "sim")]
 #[forbid(unsafe_code)]
 pub mod sim;
+mod sincos;
 #[forbid(unsafe_code)]
 pub mod tilt;
 

@@ -46,7 +46,7 @@ fn turn_axis(normal: Vec3, tolerance_deg: f32) -> Vec3 {
     } else {
         -normal
     };
-    let cos_tolerance = crate::fastmath::cos(tolerance_deg.to_radians());
+    let cos_tolerance = crate::sincos::cos(tolerance_deg.to_radians());
     [Vec3::X, Vec3::Y, Vec3::Z]
         .into_iter()
         .find(|axis| n.dot(*axis) >= cos_tolerance)

@@ -102,7 +102,7 @@ pub fn region_centre(index: usize) -> Vec3 {
             let azimuth = ((index - first) as f32 + 0.5) / count as f32 * core::f32::consts::TAU
                 - core::f32::consts::PI;
             let r = crate::fpu::sqrt((1.0 - z * z).max(0.0));
-            let (sin, cos) = libm::sincosf(azimuth);
+            let (sin, cos) = crate::sincos::sin_cos(azimuth);
             return Vec3::new(r * cos, r * sin, z);
         }
         first += count;

@@ -34,7 +34,7 @@ impl AnchorCoefficients {
         let t = &s.tuning;
         Self {
             promote_after: t.anchor_time,
-            cos_still: crate::fastmath::cos(t.still_tilt.min(core::f32::consts::PI)),
+            cos_still: crate::sincos::cos(t.still_tilt.min(core::f32::consts::PI)),
             dt: 1.0 / s.sample_rate,
         }
     }

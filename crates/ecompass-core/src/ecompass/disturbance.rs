@@ -73,7 +73,7 @@ impl Reference {
     }
 
     pub fn from_public(r: MagneticReference) -> Self {
-        Self::new(r.field_strength, -crate::fastmath::sin(r.dip))
+        Self::new(r.field_strength, -crate::sincos::sin(r.dip))
     }
 
     pub fn to_public(self) -> MagneticReference {

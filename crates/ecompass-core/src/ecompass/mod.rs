@@ -128,7 +128,7 @@ impl ECompass {
         Self {
             settings,
             coefficients: Coefficients::new(&settings),
-            declination_rotation: Quat::from_rotation_z(-settings.declination),
+            declination_rotation: crate::sincos::quat_from_rotation_z(-settings.declination),
             filter: Filter::new(&settings),
         }
     }
@@ -165,7 +165,7 @@ impl ECompass {
     pub fn set_declination(&mut self, declination: f32) {
         if declination.is_finite() {
             self.settings.declination = declination;
-            self.declination_rotation = Quat::from_rotation_z(-declination);
+            self.declination_rotation = crate::sincos::quat_from_rotation_z(-declination);
         }
     }
 

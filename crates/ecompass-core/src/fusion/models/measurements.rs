@@ -56,7 +56,7 @@ pub fn heading_residual(q: Quat, mag: Vec3, frame: Frame, declination: f32) -> O
 pub(crate) fn heading_reference(frame: Frame, declination: f32) -> [f32; 2] {
     // Declination is clockwise from above: about +z that is −D in ENU (z up), +D in NED.
     let phi_ref = -frame.up().z * declination;
-    let (sin, cos) = libm::sincosf(phi_ref);
+    let (sin, cos) = crate::sincos::sin_cos(phi_ref);
     [cos, sin]
 }
 

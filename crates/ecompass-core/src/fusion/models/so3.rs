@@ -14,7 +14,7 @@ pub fn exp(v: Vec3) -> Quat {
         return normalize(Quat::from_xyzw(s * v.x, s * v.y, s * v.z, c));
     }
     let angle = crate::fpu::sqrt(angle2);
-    Quat::from_axis_angle(v / angle, angle)
+    crate::sincos::quat_from_axis_angle(v / angle, angle)
 }
 
 /// `log` of a unit quaternion as a rotation vector (rad, angle in `[0, π]`). Uses `atan2`, not
