@@ -2,15 +2,18 @@
 //!
 //! `cargo test --target x86_64-unknown-linux-gnu -- --nocapture` (in `examples/firmware`):
 //!
-//! 1. builds two firmware images (`cargo build --release`, target `thumbv7em-none-eabihf`): the
-//!    pipeline alone (`--no-default-features`) and the one that also measures every stage;
+//! 1. builds three firmware images (`cargo build --release`, target `thumbv7em-none-eabihf`):
+//!    the one that also measures every stage, the pipeline alone (`--no-default-features`), and
+//!    the gyro-less compass: calibration + tilt + eCompass alone (`--no-default-features
+//!    --features skip-ekf,skip-ukf`);
 //! 2. runs each in `qemu-system-arm -machine mps2-an386` (the runner of `.cargo/config.toml`)
 //!    with a timeout, and requires semihosting exit status 0;
 //! 3. runs the same pipeline over the same embedded log on the host and requires every result to
 //!    agree: bit-identical with `--features host-scalar-math`, else within [`RELATIVE_TOLERANCE`];
-//! 4. reads the pipeline image's ELF: flash (`.text` + `.rodata`), static RAM (`.data` + `.bss`),
-//!    no allocator, flash by origin;
-//! 5. prints the firmware's measurements (instructions per call, stack).
+//! 4. reads the ELFs of the two images without measuring code: flash (`.text` + `.rodata`),
+//!    static RAM (`.data` + `.bss`), no allocator, flash by origin;
+//! 5. prints the firmware's measurements (instructions per call, stack) and checks every figure
+//!    against its budget ([`BUDGETS`]).
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -38,27 +41,54 @@ fn manifest_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Builds the firmware and returns the ELF's path: with `measure`, the image that also measures
-/// every stage; without, the pipeline alone (its own target directory, so that the two builds do
-/// not overwrite each other).
-fn build_firmware(measure: bool) -> PathBuf {
+/// The firmware images the test builds.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Image {
+    /// Every stage, then the measurements of every stage.
+    Measuring,
+    /// Every stage, no measuring code: the whole pipeline's footprint.
+    Pipeline,
+    /// Calibration, tilt and eCompass only, no measuring code: what a gyro-less compass ships.
+    Compass,
+}
+
+impl Image {
+    /// Its cargo features, and its own target directory under the default one (so that the
+    /// builds do not overwrite each other).
+    fn build_options(self) -> (&'static [&'static str], Option<&'static str>) {
+        match self {
+            Image::Measuring => (&[], None),
+            Image::Pipeline => (&["--no-default-features"], Some("pipeline-only")),
+            Image::Compass => (
+                &["--no-default-features", "--features", "skip-ekf,skip-ukf"],
+                Some("compass-only"),
+            ),
+        }
+    }
+
+    /// Whether the image computes the host result `key` (the compass image has no EKF or UKF).
+    fn reports(self, key: &str) -> bool {
+        self != Image::Compass || !(key.starts_with("ekf.") || key.starts_with("ukf."))
+    }
+}
+
+/// Builds `image` and returns the ELF's path.
+fn build_firmware(image: Image) -> PathBuf {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let target_dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| manifest_dir().join("target"));
-    let target_dir = if measure {
-        target_dir
-    } else {
-        target_dir.join("pipeline-only")
+    let (features, subdirectory) = image.build_options();
+    let target_dir = match subdirectory {
+        Some(d) => target_dir.join(d),
+        None => target_dir,
     };
     let mut command = Command::new(cargo);
     command
         .current_dir(manifest_dir())
         .args(["build", "--release", "--target", TARGET, "--target-dir"])
-        .arg(&target_dir);
-    if !measure {
-        command.arg("--no-default-features");
-    }
+        .arg(&target_dir)
+        .args(features);
     let status = command.status().expect("run cargo build for the firmware");
     assert!(status.success(), "the firmware build failed");
     let elf = target_dir.join(TARGET).join("release/ecompass-firmware");
@@ -358,18 +388,17 @@ fn run_and_compare(elf: &Path, log: &Log<'_>, host: &[(String, f32)]) -> String 
     output
 }
 
-#[test]
-fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
-    let log = Log::embedded().expect("the embedded log parses");
-    let host = host_results(&log);
-    // The image that measures, and the pipeline alone: both must compute what the host does.
-    let measuring = build_firmware(true);
-    let output = run_and_compare(&measuring, &log, &host);
-    let elf_path = build_firmware(false);
-    let pipeline_output = run_and_compare(&elf_path, &log, &host);
+/// The footprint of an image without measuring code, from its ELF and its output.
+struct Footprint {
+    /// `.text` + `.rodata`, B.
+    flash: u64,
+    /// `.data` + `.bss` + the painted peak stack, B.
+    ram_and_stack: u64,
+}
 
-    // Footprint.
-    let elf = read_elf(&elf_path);
+/// Reads and prints the footprint of `elf`, which printed `output`.
+fn footprint(what: &str, elf_path: &Path, output: &str) -> Footprint {
+    let elf = read_elf(elf_path);
     let size = |name: &str| elf.sections.get(name).copied().unwrap_or(0);
     let (text, rodata, data, bss) = (size(".text"), size(".rodata"), size(".data"), size(".bss"));
     let (vectors, log_bytes) = (size(".vector_table"), size(".ecompass_log"));
@@ -379,19 +408,16 @@ fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
         "an allocator is linked: {:?}",
         elf.allocator_symbols
     );
-    let stack_peak: u64 = pipeline_output
+    let stack_peak: u64 = output
         .lines()
         .find_map(|l| l.strip_prefix("@ stack peak "))
         .and_then(|v| v.trim().parse().ok())
         .expect("the firmware reports its peak stack");
     let flash = text + rodata;
     let ram = data + bss;
+    println!("footprint of {what}, {}:", elf_path.display());
     println!(
-        "footprint of the pipeline alone (--no-default-features: no measuring code), {}:",
-        elf_path.display()
-    );
-    println!(
-        "  flash .text + .rodata       {:>7} B = {:>6.2} KiB  (goal ≤ 48 KiB)",
+        "  flash .text + .rodata       {:>7} B = {:>6.2} KiB",
         flash,
         kib(flash)
     );
@@ -400,7 +426,7 @@ fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
     println!("  static RAM .data + .bss     {:>7} B", ram);
     println!("  peak stack                  {:>7} B", stack_peak);
     println!(
-        "  static RAM + peak stack     {:>7} B = {:>6.2} KiB  (goal ≤ 12 KiB)",
+        "  static RAM + peak stack     {:>7} B = {:>6.2} KiB",
         ram + stack_peak,
         kib(ram + stack_peak)
     );
@@ -411,11 +437,62 @@ fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
     for (origin, bytes) in by_size {
         println!("    {:>7} B  {origin}", bytes);
     }
+    Footprint {
+        flash,
+        ram_and_stack: ram + stack_peak,
+    }
+}
+
+#[test]
+fn firmware_in_qemu_matches_the_host_and_reports_its_footprint() {
+    let log = Log::embedded().expect("the embedded log parses");
+    let host = host_results(&log);
+    // The image that measures, the pipeline alone and the compass alone: all must compute what
+    // the host does (the compass image the host's results of its stages).
+    let measuring = build_firmware(Image::Measuring);
+    let output = run_and_compare(&measuring, &log, &host);
+    let pipeline_elf = build_firmware(Image::Pipeline);
+    let pipeline_output = run_and_compare(&pipeline_elf, &log, &host);
+    let compass_host: Vec<_> = host
+        .iter()
+        .filter(|(key, _)| Image::Compass.reports(key))
+        .cloned()
+        .collect();
+    let compass_elf = build_firmware(Image::Compass);
+    let compass_output = run_and_compare(&compass_elf, &log, &compass_host);
+
+    let pipeline = footprint(
+        "the whole pipeline (--no-default-features: no measuring code)",
+        &pipeline_elf,
+        &pipeline_output,
+    );
+    let compass = footprint(
+        "calibration + tilt + eCompass (--no-default-features --features skip-ekf,skip-ukf)",
+        &compass_elf,
+        &compass_output,
+    );
     println!("measurements (QEMU mps2-an386, -icount shift=0):");
     for line in output.lines().filter(|l| l.starts_with('@')) {
         println!("  {line}");
     }
-    check_budgets(flash, ram + stack_peak, &output);
+    check_budgets(
+        &Sizes {
+            pipeline_flash: pipeline.flash,
+            compass_flash: compass.flash,
+            ram_and_stack: pipeline.ram_and_stack,
+        },
+        &output,
+    );
+}
+
+/// The size figures the budgets check, B.
+struct Sizes {
+    /// Flash of the whole pipeline's image.
+    pipeline_flash: u64,
+    /// Flash of the calibration + tilt + eCompass image.
+    compass_flash: u64,
+    /// Static RAM + peak stack of the whole pipeline's image.
+    ram_and_stack: u64,
 }
 
 /// One budget: the goal, and the guard the test enforces — the goal where it is met,
@@ -428,14 +505,19 @@ struct Budget {
     guard: f64,
 }
 
-const BUDGETS: [Budget; 8] = [
+const BUDGETS: [Budget; 9] = [
     Budget {
-        what: "flash .text + .rodata, B",
+        what: FLASH_PIPELINE,
         goal: 48.0 * 1024.0,
-        guard: 165_000.0,
+        guard: 146_000.0,
     },
     Budget {
-        what: "static RAM + peak stack, B",
+        what: FLASH_COMPASS,
+        goal: 24.0 * 1024.0,
+        guard: 103_000.0,
+    },
+    Budget {
+        what: RAM_AND_STACK,
         goal: 12.0 * 1024.0,
         guard: 12.0 * 1024.0,
     },
@@ -480,14 +562,19 @@ fn instructions_per_call(output: &str, stage: &str) -> Option<f64> {
     words.next()?.parse().ok()
 }
 
+const FLASH_PIPELINE: &str = "flash, whole pipeline, B";
+const FLASH_COMPASS: &str = "flash, cal+tilt+eCompass, B";
+const RAM_AND_STACK: &str = "static RAM + peak stack, B";
+
 /// Prints every budget beside its figure and fails on any figure beyond its guard.
-fn check_budgets(flash: u64, ram_and_stack: u64, output: &str) {
-    println!("budgets (goal: the issue's; guard: what this test enforces):");
+fn check_budgets(sizes: &Sizes, output: &str) {
+    println!("budgets (goal: the issue's; guard: what this test enforces; flash = .text + .rodata):");
     let mut over = Vec::new();
     for b in &BUDGETS {
         let measured = match b.what {
-            "flash .text + .rodata, B" => Some(flash as f64),
-            "static RAM + peak stack, B" => Some(ram_and_stack as f64),
+            FLASH_PIPELINE => Some(sizes.pipeline_flash as f64),
+            FLASH_COMPASS => Some(sizes.compass_flash as f64),
+            RAM_AND_STACK => Some(sizes.ram_and_stack as f64),
             stage => instructions_per_call(output, stage),
         };
         let measured = measured.unwrap_or_else(|| panic!("no figure for {}", b.what));
@@ -530,11 +617,32 @@ fn the_budgets_fail_a_figure_beyond_its_guard() {
             })
             .collect::<String>()
     };
-    let (flash, ram) = (BUDGETS[0].guard as u64, BUDGETS[1].guard as u64);
-    check_budgets(flash, ram, &stages(None));
+    let guard = |what: &str| BUDGETS.iter().find(|b| b.what == what).unwrap().guard as u64;
+    let at_guard = Sizes {
+        pipeline_flash: guard(FLASH_PIPELINE),
+        compass_flash: guard(FLASH_COMPASS),
+        ram_and_stack: guard(RAM_AND_STACK),
+    };
+    check_budgets(&at_guard, &stages(None));
     for stage in ["ecompass.update", "ukf.update_9d"] {
         let out = stages(Some(stage));
-        assert!(std::panic::catch_unwind(|| check_budgets(flash, ram, &out)).is_err());
+        assert!(std::panic::catch_unwind(|| check_budgets(&at_guard, &out)).is_err());
     }
-    assert!(std::panic::catch_unwind(|| check_budgets(flash + 1, ram, &stages(None))).is_err());
+    let over = [
+        Sizes {
+            pipeline_flash: at_guard.pipeline_flash + 1,
+            ..at_guard
+        },
+        Sizes {
+            compass_flash: at_guard.compass_flash + 1,
+            ..at_guard
+        },
+        Sizes {
+            ram_and_stack: at_guard.ram_and_stack + 1,
+            ..at_guard
+        },
+    ];
+    for sizes in &over {
+        assert!(std::panic::catch_unwind(|| check_budgets(sizes, &stages(None))).is_err());
+    }
 }
