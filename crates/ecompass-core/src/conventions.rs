@@ -199,7 +199,7 @@ fn rem_euclid(x: f32, m: f32) -> f32 {
     if (-m..0.0).contains(&x) {
         return x + m;
     }
-    let r = libm::fmodf(x, m);
+    let r = crate::fastmath::fmod(x, m);
     if r < 0.0 {
         r + m
     } else {
@@ -285,15 +285,15 @@ impl EarthField {
 
     /// Horizontal intensity, µT.
     pub fn horizontal_intensity(&self) -> f32 {
-        self.intensity * libm::cosf(self.inclination)
+        self.intensity * crate::sincos::cos(self.inclination)
     }
 
     /// The field vector in the earth frame `frame` (true-north axes), µT.
     pub fn vector(&self, frame: Frame) -> Vec3 {
         let h = self.horizontal_intensity();
-        let north = h * libm::cosf(self.declination);
-        let east = h * libm::sinf(self.declination);
-        let down = self.intensity * libm::sinf(self.inclination);
+        let (east, north) = crate::sincos::sin_cos(self.declination);
+        let (east, north) = (h * east, h * north);
+        let down = self.intensity * crate::sincos::sin(self.inclination);
         frame.north() * north + frame.east() * east + frame.down() * down
     }
 }
