@@ -6,7 +6,12 @@
 //! exactly modulo the f32 nearest 2π, so the result stays a bounded, deterministic pair instead
 //! of running libm's Payne–Hanek reduction, whose 3.5 KB of code and tables every image using
 //! trigonometry carried (Cortex-M4F).
-use glam::{Quat, Vec3};
+//!
+//! For the cold paths (settings, references, the calibration's region centres), where libm's
+//! exact bits keep every result as it was. The UKF's sigma points, once per sample, use the
+//! all-f32 [`crate::fastmath::sin_cos`] instead (~40 instructions against ~1,200 here in
+//! software f64 on a Cortex-M4F, within 2 ulp).
+use glam::Quat;
 
 use crate::fastmath::fmod;
 
@@ -120,14 +125,6 @@ pub(crate) fn cos(x: f32) -> f32 {
     sin_cos(x).1
 }
 
-/// glam's `Quat::from_axis_angle` (the same operations, so the same bits) through [`sin_cos`].
-#[inline]
-pub(crate) fn quat_from_axis_angle(axis: Vec3, angle: f32) -> Quat {
-    let (s, c) = sin_cos(angle * 0.5);
-    let v = axis * s;
-    Quat::from_xyzw(v.x, v.y, v.z, c)
-}
-
 /// glam's `Quat::from_rotation_z` (the same bits) through [`sin_cos`].
 #[inline]
 pub(crate) fn quat_from_rotation_z(angle: f32) -> Quat {
@@ -196,13 +193,8 @@ mod tests {
         };
         for _ in 0..20_000 {
             let angle = next();
-            let axis = Vec3::new(next(), next(), next()).normalize();
             let same =
                 |a: Quat, b: Quat| a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits);
-            assert!(same(
-                quat_from_axis_angle(axis, angle),
-                Quat::from_axis_angle(axis, angle)
-            ));
             assert!(same(
                 quat_from_rotation_z(angle),
                 Quat::from_rotation_z(angle)
