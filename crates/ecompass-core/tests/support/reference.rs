@@ -14,6 +14,11 @@ use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3};
 
 /// Centred and scaled samples (the fits are ill-conditioned in raw µT), with the centroid and
 /// scale to undo it.
+/// A nalgebra 3×3 as glam's (both column-major).
+fn to_glam(m: &Matrix3<f64>) -> glam::DMat3 {
+    glam::DMat3::from_cols_slice(m.as_slice())
+}
+
 fn normalised(samples: &[Vec3]) -> (Vec<DVec3>, DVec3, f64) {
     let n = samples.len() as f64;
     let centroid = samples.iter().map(|m| m.as_dvec3()).sum::<DVec3>() / n;
@@ -66,17 +71,7 @@ fn calibration(coef: &SVector<f64, 10>, centroid: DVec3, scale: f64) -> Option<M
     let w = eigen.eigenvectors * Matrix3::from_diagonal(&roots) * eigen.eigenvectors.transpose();
     let cube_root = roots.product().cbrt();
     let w = w / cube_root;
-    let soft = glam::DMat3::from_cols_array(&[
-        w[(0, 0)],
-        w[(1, 0)],
-        w[(2, 0)],
-        w[(0, 1)],
-        w[(1, 1)],
-        w[(2, 1)],
-        w[(0, 2)],
-        w[(1, 2)],
-        w[(2, 2)],
-    ]);
+    let soft = to_glam(&w);
     Some(MagCalibration {
         hard_iron: (centroid + DVec3::new(centre.x, centre.y, centre.z) * scale).as_vec3(),
         soft_iron: soft.as_mat3(),
@@ -219,18 +214,7 @@ pub fn length_fit(samples: &[Vec3], start: &MagCalibration) -> Option<MagCalibra
     let w = w / cube_root;
     Some(MagCalibration {
         hard_iron: (centroid + DVec3::new(v.x, v.y, v.z) * scale).as_vec3(),
-        soft_iron: glam::DMat3::from_cols_array(&[
-            w[(0, 0)],
-            w[(1, 0)],
-            w[(2, 0)],
-            w[(0, 1)],
-            w[(1, 1)],
-            w[(2, 1)],
-            w[(0, 2)],
-            w[(1, 2)],
-            w[(2, 2)],
-        ])
-        .as_mat3(),
+        soft_iron: to_glam(&w).as_mat3(),
         field_strength: (scale / cube_root) as f32,
         fit_error: 0.0,
         model: MagModel::Full,
