@@ -150,8 +150,7 @@ fn advance(
     // field, and counting it again would overweight a reading that is also older. Only a
     // bit-identical vector counts; independent noisy readings practically never are.
     let repeated = history
-        .last(1)
-        .and_then(|mut previous| previous.next())
+        .previous()
         .is_some_and(|previous| previous.measurement.mag == m.mag);
     let was_disturbed = disturbance.is_disturbed();
     let before = &history.peek_next().before;

@@ -69,6 +69,13 @@ impl History {
     }
 
     /// The last `n` committed entries, oldest first, or `None` if fewer are stored.
+    /// The last committed entry, if any.
+    #[inline]
+    pub fn previous(&self) -> Option<&Entry> {
+        (self.len > 0)
+            .then(|| &self.entries[(self.next + MAX_ONSET_SAMPLES - 1) % MAX_ONSET_SAMPLES])
+    }
+
     pub fn last(&self, n: usize) -> Option<impl Iterator<Item = &Entry>> {
         (n <= self.len).then(|| {
             let start = (self.next + MAX_ONSET_SAMPLES - n) % MAX_ONSET_SAMPLES;
@@ -108,6 +115,8 @@ mod tests {
         }
         let n = MAX_ONSET_SAMPLES as f32 + 3.0;
         assert_eq!(got, [n - 4.0, n - 3.0, n - 2.0, n - 1.0]);
+        assert_eq!(h.previous().map(|e| e.field_extra), Some(n - 1.0));
+        assert!(History::new().previous().is_none());
         assert!(h.last(MAX_ONSET_SAMPLES).is_none());
         // The entry in progress is not part of the history.
         let before = h;
