@@ -48,4 +48,3 @@ pub fn write_fixed<W: Write + ?Sized>(w: &mut W, value: f32, decimals: u32) -> f
     }
     write_ascii(w, &digits[..=decimals as usize])
 }
-

@@ -74,4 +74,3 @@ pub fn parse_value(line: &str) -> Option<(&str, f32)> {
     let bits = u32::from_str_radix(bits, 16).ok()?;
     Some((key, f32::from_bits(bits)))
 }
-

@@ -568,7 +568,9 @@ const RAM_AND_STACK: &str = "static RAM + peak stack, B";
 
 /// Prints every budget beside its figure and fails on any figure beyond its guard.
 fn check_budgets(sizes: &Sizes, output: &str) {
-    println!("budgets (goal: the issue's; guard: what this test enforces; flash = .text + .rodata):");
+    println!(
+        "budgets (goal: the issue's; guard: what this test enforces; flash = .text + .rodata):"
+    );
     let mut over = Vec::new();
     for b in &BUDGETS {
         let measured = match b.what {

@@ -27,7 +27,16 @@ fn reference(value: f32, decimals: u32) -> String {
 
 #[test]
 fn result_lines_are_what_format_would_print() {
-    let values = [0.0f32, -0.0, -1.5, 123.456_79, 1e-9, -4.0e9, f32::NAN, f32::INFINITY];
+    let values = [
+        0.0f32,
+        -0.0,
+        -1.5,
+        123.456_79,
+        1e-9,
+        -4.0e9,
+        f32::NAN,
+        f32::INFINITY,
+    ];
     for index in [None, Some(0), Some(7), Some(u32::MAX)] {
         for value in values {
             let mut line = String::new();
@@ -36,7 +45,11 @@ fn result_lines_are_what_format_would_print() {
                 Some(i) => format!("stage.x_deg[{i}]"),
                 None => "stage.x_deg".into(),
             };
-            let expected = format!("= {key} 0x{:08x} {}\n", value.to_bits(), reference(value, 3));
+            let expected = format!(
+                "= {key} 0x{:08x} {}\n",
+                value.to_bits(),
+                reference(value, 3)
+            );
             assert_eq!(line, expected);
             let (k, v) = parse_value(line.trim_end()).unwrap();
             assert_eq!((k, v.to_bits()), (key.as_str(), value.to_bits()));
