@@ -70,6 +70,8 @@ pub(crate) fn scatter<S: SampleSet + ?Sized>(set: &S, spread: &Spread) -> SMatri
         ]);
         m.syger(1.0, &row, &row, 1.0);
     }
+    // `syger` writes the lower triangle only; the fit multiplies by the whole matrix.
+    m.fill_upper_triangle_with_lower_triangle();
     m / n.max(1) as f32
 }
 
@@ -191,4 +193,51 @@ pub(crate) fn ellipsoid_from_quadric(
         * Matrix3::from_diagonal(&eigen.eigenvalues.map(|e| crate::fpu::sqrt(e / k)))
         * q.transpose();
     Ok(Ellipsoid { centre, w })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibration::samples::spread;
+    use glam::Vec3;
+
+    /// The scatter matrix is the whole `Σ r rᵀ / n`, both triangles (the fit multiplies by it).
+    #[test]
+    fn the_scatter_matrix_is_the_full_symmetric_sum() {
+        let samples: [Vec3; 200] = core::array::from_fn(|k| {
+            let (a, b) = (k as f32 * 0.37, k as f32 * 0.91);
+            Vec3::new(
+                12.0 + 40.0 * a.cos() * b.cos(),
+                -7.0 + 35.0 * a.sin() * b.cos(),
+                30.0 + 45.0 * b.sin(),
+            )
+        });
+        let sp = spread(samples.as_slice()).unwrap();
+        let m = scatter(samples.as_slice(), &sp);
+        let mut full = SMatrix::<f32, 10, 10>::zeros();
+        for s in &samples {
+            let x = sp.normalise(*s);
+            let r = SVector::<f32, 10>::from([
+                x.x * x.x,
+                x.y * x.y,
+                x.z * x.z,
+                2.0 * x.y * x.z,
+                2.0 * x.x * x.z,
+                2.0 * x.x * x.y,
+                2.0 * x.x,
+                2.0 * x.y,
+                2.0 * x.z,
+                1.0,
+            ]);
+            full += r * r.transpose();
+        }
+        full /= samples.len() as f32;
+        assert_eq!(m, m.transpose());
+        for (got, want) in m.iter().zip(full.iter()) {
+            assert!(
+                (got - want).abs() <= 1e-5 * (1.0 + want.abs()),
+                "{got} vs {want}"
+            );
+        }
+    }
 }
