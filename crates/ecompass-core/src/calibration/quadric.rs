@@ -15,6 +15,7 @@
 use super::eigen::{eigen3, eigen9};
 use super::samples::{SampleSet, Spread};
 use super::CalibrationError;
+use glam::Vec3;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// The shapes of correction the fits know (the public models map onto them).
@@ -50,24 +51,29 @@ pub(crate) struct Ellipsoid {
     pub w: Matrix3<f32>,
 }
 
+/// The quadric's terms at a normalised sample `x`: `[x², y², z², 2yz, 2xz, 2xy, 2x, 2y, 2z, 1]`.
+#[inline]
+fn quadric_row(x: Vec3) -> SVector<f32, 10> {
+    SVector::<f32, 10>::from([
+        x.x * x.x,
+        x.y * x.y,
+        x.z * x.z,
+        2.0 * x.y * x.z,
+        2.0 * x.x * x.z,
+        2.0 * x.x * x.y,
+        2.0 * x.x,
+        2.0 * x.y,
+        2.0 * x.z,
+        1.0,
+    ])
+}
+
 /// The 10×10 scatter matrix of the normalised samples, divided by their number.
 pub(crate) fn scatter<S: SampleSet + ?Sized>(set: &S, spread: &Spread) -> SMatrix<f32, 10, 10> {
     let mut m = SMatrix::<f32, 10, 10>::zeros();
     let n = set.count();
     for i in 0..n {
-        let x = spread.normalise(set.sample(i));
-        let row = SVector::<f32, 10>::from([
-            x.x * x.x,
-            x.y * x.y,
-            x.z * x.z,
-            2.0 * x.y * x.z,
-            2.0 * x.x * x.z,
-            2.0 * x.x * x.y,
-            2.0 * x.x,
-            2.0 * x.y,
-            2.0 * x.z,
-            1.0,
-        ]);
+        let row = quadric_row(spread.normalise(set.sample(i)));
         m.syger(1.0, &row, &row, 1.0);
     }
     // `syger` writes the lower triangle only; the fit multiplies by the whole matrix.
@@ -199,7 +205,6 @@ pub(crate) fn ellipsoid_from_quadric(
 mod tests {
     use super::*;
     use crate::calibration::samples::spread;
-    use glam::Vec3;
 
     /// The scatter matrix is the whole `Σ r rᵀ / n`, both triangles (the fit multiplies by it).
     #[test]
@@ -216,19 +221,7 @@ mod tests {
         let m = scatter(samples.as_slice(), &sp);
         let mut full = SMatrix::<f32, 10, 10>::zeros();
         for s in &samples {
-            let x = sp.normalise(*s);
-            let r = SVector::<f32, 10>::from([
-                x.x * x.x,
-                x.y * x.y,
-                x.z * x.z,
-                2.0 * x.y * x.z,
-                2.0 * x.x * x.z,
-                2.0 * x.x * x.y,
-                2.0 * x.x,
-                2.0 * x.y,
-                2.0 * x.z,
-                1.0,
-            ]);
+            let r = quadric_row(sp.normalise(*s));
             full += r * r.transpose();
         }
         full /= samples.len() as f32;
