@@ -40,22 +40,18 @@ impl AnchorCoefficients {
     }
 }
 
-/// An orientation and rate, and the unit specific force (body) they were taken with; `taken`
-/// says whether the slot holds one. (A flag rather than an `Option`: the compiler copies an
-/// `Option` of this 16-byte-aligned struct with its padding, byte-misaligned, which cost the
-/// Cortex-M4 more than the rest of the anchor.)
+/// The accelerometer direction (unit specific force, body) a still device had, if one was
+/// taken. (A flag rather than an `Option`: the compiler copies an `Option` of the 16-byte-aligned
+/// snapshot with its padding, byte-misaligned, which cost the Cortex-M4 more than the rest of
+/// the anchor.)
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Snapshot {
-    orientation: Quat,
-    rate: Vec3,
+struct StillDirection {
     acc: Vec3,
     taken: bool,
 }
 
-impl Snapshot {
+impl StillDirection {
     const NONE: Self = Self {
-        orientation: Quat::IDENTITY,
-        rate: Vec3::ZERO,
         acc: Vec3::ZERO,
         taken: false,
     };
@@ -67,6 +63,22 @@ impl Snapshot {
     }
 }
 
+/// An orientation and rate, and the direction they were taken with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Snapshot {
+    orientation: Quat,
+    rate: Vec3,
+    direction: StillDirection,
+}
+
+impl Snapshot {
+    const NONE: Self = Self {
+        orientation: Quat::IDENTITY,
+        rate: Vec3::ZERO,
+        direction: StillDirection::NONE,
+    };
+}
+
 /// The two snapshots and the candidate's age.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct RestAnchor {
@@ -74,9 +86,8 @@ pub(super) struct RestAnchor {
     candidate: Snapshot,
     /// Seconds since the candidate was taken.
     age: f32,
-    /// After a restore, while the disturbance lasts: the unit specific force (body) of the
-    /// still device (`taken` set).
-    pinned: Snapshot,
+    /// After a restore, while the disturbance lasts: the direction of the still device.
+    pinned: StillDirection,
 }
 
 impl Default for RestAnchor {
@@ -85,7 +96,7 @@ impl Default for RestAnchor {
             anchor: Snapshot::NONE,
             candidate: Snapshot::NONE,
             age: 0.0,
-            pinned: Snapshot::NONE,
+            pinned: StillDirection::NONE,
         }
     }
 }
@@ -122,26 +133,28 @@ impl RestAnchor {
         if !pinned {
             self.pinned.taken = false;
         }
-        if !self.anchor.still(c, &s) {
-            self.anchor.taken = false;
+        if !self.anchor.direction.still(c, &s) {
+            self.anchor.direction.taken = false;
         }
-        if !self.candidate.still(c, &s) {
-            self.candidate.taken = false;
+        if !self.candidate.direction.still(c, &s) {
+            self.candidate.direction.taken = false;
         }
         self.age += c.dt;
         if !s.field_agrees || s.accelerating {
             return;
         }
-        let promote = self.candidate.taken && self.age >= c.promote_after;
+        let promote = self.candidate.direction.taken && self.age >= c.promote_after;
         if promote {
             self.anchor = self.candidate;
         }
-        if promote || !self.candidate.taken {
+        if promote || !self.candidate.direction.taken {
             self.candidate = Snapshot {
                 orientation: attitude.orientation,
                 rate: attitude.rate,
-                acc: s.acc,
-                taken: true,
+                direction: StillDirection {
+                    acc: s.acc,
+                    taken: true,
+                },
             };
             self.age = 0.0;
         }
@@ -157,14 +170,16 @@ impl RestAnchor {
         s: &Stillness,
         attitude: &mut Attitude,
     ) -> bool {
-        if !self.anchor.still(c, s) {
+        if !self.anchor.direction.still(c, s) {
             return false;
         }
         attitude.orientation = self.anchor.orientation;
         attitude.rate = self.anchor.rate;
         *self = Self::default();
-        self.pinned.acc = s.acc;
-        self.pinned.taken = true;
+        self.pinned = StillDirection {
+            acc: s.acc,
+            taken: true,
+        };
         true
     }
 }
