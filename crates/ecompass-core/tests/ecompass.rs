@@ -562,7 +562,7 @@ fn a_given_reference_catches_a_magnet_present_at_start_up() {
 /// |err| ≤ 2σ in 84 % of the samples here, against 0.27° (0.28°) and 95.5 % before the
 /// protection. The σ does not include the calibration residuals, hence less than at rest.
 #[test]
-#[ignore = "missed since the issue-14 rebuild: RMS 0.69° > 0.3° (BENCHMARKS.md, eCompass)"]
+#[ignore = "missed since the issue-14 rebuild: RMS 0.42° > 0.3° (BENCHMARKS.md, eCompass)"]
 fn a_slow_wobbling_turn_with_calibration_residuals_does_not_lag() {
     use glam::DMat3;
     // FRD body axes (NED's body frame), µT and a dimensionless matrix.
@@ -681,7 +681,6 @@ fn sweep(cfg: SimConfig, centre: f64) -> SimConfig {
 }
 
 #[test]
-#[ignore = "missed (issue 14): worst 2.51° > 2° (BENCHMARKS.md, eCompass)"]
 fn a_slow_sweep_across_north_stays_within_2_degrees() {
     for (frame, seed) in [(Frame::Ned, 41), (Frame::Enu, 42)] {
         let placeholder = Motion::Static(Pose::deg(0.0, 0.0, 0.0));

@@ -191,9 +191,13 @@ fn advance(
     };
     let modes = running.motion.modes(held);
     let innovations = take(&mut running.attitude, m, variances, sample_extra, modes)?;
-    let onset = running
-        .motion
-        .update(&c.motion, &innovations, running.attitude.rate, held);
+    let onset = running.motion.update(
+        &c.motion,
+        &innovations,
+        running.attitude.rate,
+        held,
+        disturbance.accelerating,
+    );
     let field_onset = assessment.disturbed && !was_disturbed;
     // A still device that a magnet reached goes back to its attitude from before the magnet.
     // (Nothing after a restore can fail, and the anchor changes only once nothing can.)

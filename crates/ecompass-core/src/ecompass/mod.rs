@@ -35,7 +35,9 @@
 //! vertical axis (turning) separately between the rest and the moving model, on the fading
 //! mean of the normalised innovations and on the estimated rate; because it lags a motion's
 //! start by a few samples, those samples are filtered again with the moving model
-//! (`history.rs`).
+//! (`history.rs`). A turn rate on a device that is not accelerating is a steady turn (a
+//! turntable, a vehicle): the vertical axis then keeps a constant-rate model, a little noisier
+//! than at rest ([`Tuning::cruise_rate_noise`]), which follows it and still smooths.
 //!
 //! # Disturbances
 //!

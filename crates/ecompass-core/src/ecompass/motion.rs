@@ -28,6 +28,8 @@ pub(super) struct MotionCoefficients {
     rest: AxisModel,
     tilting: AxisModel,
     turning: AxisModel,
+    /// The vertical axis in a steady turn: a constant rate, a little noisier than at rest.
+    cruising: AxisModel,
     /// The vertical axis while the field is disturbed: the rate decays as in a turn, and
     /// nothing drives it (a hold).
     held: AxisModel,
@@ -54,6 +56,10 @@ impl MotionCoefficients {
             },
             tilting: gauss_markov(t.tilt_rate, t.tilt_rate_time),
             turning: gauss_markov(t.turn_rate, t.turn_rate_time),
+            cruising: AxisModel {
+                decay: 1.0,
+                noise: t.cruise_rate_noise * t.cruise_rate_noise,
+            },
             held: AxisModel {
                 decay: libm::expf(-dt / t.turn_rate_time),
                 noise: t.rest_rate_noise * t.rest_rate_noise,
@@ -67,6 +73,8 @@ impl MotionCoefficients {
 pub(super) struct Modes {
     pub tilting: bool,
     pub turning: bool,
+    /// Turning steadily (a rate, no linear acceleration; `turning` overrides it).
+    pub cruising: bool,
     /// The field is out of tolerance: the heading is held (overrides `turning`).
     pub holding: bool,
 }
@@ -79,6 +87,8 @@ impl Modes {
                 c.held
             } else if self.turning {
                 c.turning
+            } else if self.cruising {
+                c.cruising
             } else {
                 c.rest
             },
@@ -104,6 +114,7 @@ pub(super) struct MotionDetector {
     /// Seconds the moving models stay on.
     tilting_for: f32,
     turning_for: f32,
+    cruising_for: f32,
 }
 
 impl MotionDetector {
@@ -115,6 +126,7 @@ impl MotionDetector {
             rate: Vec3::ZERO,
             tilting_for: c.hold,
             turning_for: c.hold,
+            cruising_for: 0.0,
         }
     }
 
@@ -123,13 +135,15 @@ impl MotionDetector {
         Modes {
             tilting: self.tilting_for > 0.0,
             turning: self.turning_for > 0.0,
+            cruising: self.cruising_for > 0.0,
             holding,
         }
     }
 
     /// Takes one sample's innovations and the filter's new rate (`field_suspect`: the field
     /// was out of tolerance, so its innovations are no evidence of motion — a magnet would
-    /// read as a turn); returns the modes that just switched on.
+    /// read as a turn; `accelerating`: |a| is off gravity); returns the modes that just switched
+    /// on.
     #[inline]
     pub fn update(
         &mut self,
@@ -137,6 +151,7 @@ impl MotionDetector {
         innov: &Innovations,
         rate: Vec3,
         field_suspect: bool,
+        accelerating: bool,
     ) -> Onset {
         let a = c.innovation_alpha;
         let mut tilt = innov.tilt;
@@ -154,13 +169,18 @@ impl MotionDetector {
         let horizontal_rate_sq = self.rate.x * self.rate.x + self.rate.y * self.rate.y;
         let tilting = (t0 * t0 + t1 * t1 + t2 * t2) > 3.0 * c.threshold * c.threshold
             || horizontal_rate_sq > c.rest_rate_squared;
-        let turning = self.heading_mean.abs() > c.threshold
-            || self.rate.z * self.rate.z > c.rest_rate_squared;
+        // A rate about the vertical without linear acceleration is a steady turn (a turntable, a
+        // vehicle), which a constant rate with a little more noise follows and smooths; with
+        // linear acceleration it is a hand's motion, whose rate changes fast.
+        let rate_seen = self.rate.z * self.rate.z > c.rest_rate_squared;
+        let turning = self.heading_mean.abs() > c.threshold || (rate_seen && accelerating);
+        let cruising = rate_seen;
         let before = self.modes(false);
         let count =
             |on: bool, left: &mut f32| *left = if on { c.hold } else { (*left - c.dt).max(0.0) };
         count(tilting, &mut self.tilting_for);
         count(turning, &mut self.turning_for);
+        count(cruising, &mut self.cruising_for);
         let now = self.modes(false);
         Onset {
             tilting: now.tilting && !before.tilting,

@@ -79,6 +79,11 @@ pub struct Tuning {
     /// Angular-acceleration noise density while the device keeps still, rad/s per √s (the rest
     /// model: a constant rate that may wander this much). Default 0.01.
     pub rest_rate_noise: f32,
+    /// Angular-acceleration noise density of a steady turn, rad/s per √s: the model about the
+    /// vertical while the estimated turn rate exceeds [`Tuning::rest_rate`] and the device is not
+    /// accelerating (a turntable, a vehicle; a hand's turn comes with linear acceleration and
+    /// takes the turning model). Default 0.1.
+    pub cruise_rate_noise: f32,
     /// Tilt error the accelerometer's direction always carries, rad (unmodelled small linear
     /// accelerations, the accelerometer's calibration). Default 0.03 rad.
     pub linear_acceleration_allowance: f32,
@@ -191,13 +196,14 @@ macro_rules! fields {
 }
 
 /// Every real-valued field of [`Tuning`] (all but [`Tuning::onset_samples`]).
-pub const TUNING_FIELDS: [TuningField; 25] = fields![
+pub const TUNING_FIELDS: [TuningField; 26] = fields![
     gravity: Positive,
     tilt_rate: Positive,
     tilt_rate_time: Positive,
     turn_rate: Positive,
     turn_rate_time: Positive,
     rest_rate_noise: Positive,
+    cruise_rate_noise: Positive,
     linear_acceleration_allowance: NonNegative,
     sideways_acceleration_ratio: NonNegative,
     acceleration_level_time: Positive,
@@ -295,6 +301,7 @@ impl Default for Tuning {
             turn_rate: 0.55,
             turn_rate_time: 0.2,
             rest_rate_noise: 0.01,
+            cruise_rate_noise: 0.1,
             linear_acceleration_allowance: 0.03,
             sideways_acceleration_ratio: 2.0,
             acceleration_level_time: 0.3,

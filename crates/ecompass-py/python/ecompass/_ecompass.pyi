@@ -52,6 +52,7 @@ class ECompass:
         turn_rate: float = 0.55,
         turn_rate_time: float = 0.2,
         rest_rate_noise: float = 0.01,
+        cruise_rate_noise: float = 0.1,
         linear_acceleration_allowance: float = 0.03,
         sideways_acceleration_ratio: float = 2.0,
         acceleration_level_time: float = 0.3,
