@@ -142,14 +142,15 @@ impl Attitude {
         let (elevation_innovation, heading_innovation) = if r_mag < f32::INFINITY {
             // The field's component perpendicular to it in the north–up plane reads the tilt
             // about east; its east component reads heading and tilt about north together.
-            let elevation_residual = -s * mag.y + c * mag.z;
+            let elevation = -s * mag.y + c * mag.z;
+            let elevation_residual = elevation - east_x[0];
             let s3 = self
                 .east
-                .update_component(&mut east_x, 0, 1.0, elevation_residual, r_mag)?;
-            let heading_residual = mag.x - s * acc.x;
-            let heading_var = self.north_up.p[1][1] * c * c + r_mag + s * s * r_acc;
-            self.north_up
-                .update(&mut north_up_x, &[s, -c, 0.0, 0.0], mag.x, r_mag)?;
+                .update_component(&mut east_x, 0, 1.0, elevation, r_mag)?;
+            let heading_residual = mag.x - (s * north_up_x[0] - c * north_up_x[1]);
+            let heading_var =
+                self.north_up
+                    .update(&mut north_up_x, &[s, -c, 0.0, 0.0], mag.x, r_mag)?;
             (
                 elevation_residual * inv_sqrt(s3),
                 heading_residual * inv_sqrt(heading_var),
