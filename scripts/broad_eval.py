@@ -184,6 +184,7 @@ LOTO_GRID = {
     "manoeuvre_threshold": [1.0, 1.3],
     "tolerance_spreads": [2.5, 4.0],
     "turn_rate": [0.55, 1.0],
+    "tilt_rate_time": [0.07, 0.1],
 }
 
 

@@ -70,7 +70,7 @@ pub struct Tuning {
     /// RMS angular rate about a horizontal axis while the device is being tilted, rad/s
     /// (the moving model's Gauss–Markov rate). Default 1.0 rad/s.
     pub tilt_rate: f32,
-    /// Correlation time of that rate, s. Default 0.1 s.
+    /// Correlation time of that rate, s. Default 0.07 s.
     pub tilt_rate_time: f32,
     /// RMS turn rate (about the vertical) while the device is turning, rad/s. Default 0.55 rad/s.
     pub turn_rate: f32,
@@ -297,7 +297,7 @@ impl Default for Tuning {
         Self {
             gravity: 9.81,
             tilt_rate: 1.0,
-            tilt_rate_time: 0.1,
+            tilt_rate_time: 0.07,
             turn_rate: 0.55,
             turn_rate_time: 0.2,
             rest_rate_noise: 0.01,

@@ -48,7 +48,7 @@ class ECompass:
         # The core's `Tuning` (SI units; see its Rust docs for each field's meaning).
         gravity: float = 9.81,
         tilt_rate: float = 1.0,
-        tilt_rate_time: float = 0.1,
+        tilt_rate_time: float = 0.07,
         turn_rate: float = 0.55,
         turn_rate_time: float = 0.2,
         rest_rate_noise: float = 0.01,
