@@ -143,7 +143,7 @@ fn cases() -> impl Iterator<Item = (usize, f64, Frame, &'static str, [f64; 3], u
 
 /// Every ramp, both frames, six magnet directions, three seeds and three attitudes.
 #[test]
-#[ignore = "missed (issue 14): magnets fading in over 0.2-1 s bend the heading up to 16.8° before the flag; after it the rest anchor undoes the bend (BENCHMARKS.md, eCompass)"]
+#[ignore = "missed (issue 14): magnets fading in over 0.2-1 s bend the heading up to 16.9° before the flag; after it the rest anchor undoes the bend (BENCHMARKS.md, eCompass)"]
 fn fading_in_magnets_do_not_bend_the_heading() {
     let mut worst = [0.0f64; 4];
     let mut failures = Vec::new();
