@@ -165,7 +165,6 @@ fn turn_config(frame: Frame, seed: u64, initial_heading: f64, rate_deg_s: f64) -
 }
 
 #[test]
-#[ignore = "missed (issue 14): turn RMSE 2.07° > 2° (BENCHMARKS.md, eCompass)"]
 fn a_90_degree_turn_at_90_deg_per_s_is_followed() {
     let mut worst_turn = 0.0f64;
     let mut worst_after_rms = 0.0f64;

@@ -37,7 +37,9 @@
 //! start by a few samples, those samples are filtered again with the moving model
 //! (`history.rs`). A turn rate on a device that is not accelerating is a steady turn (a
 //! turntable, a vehicle): the vertical axis then keeps a constant-rate model, a little noisier
-//! than at rest ([`Tuning::cruise_rate_noise`]), which follows it and still smooths.
+//! than at rest ([`Tuning::cruise_rate_noise`]), which follows it and still smooths; and a
+//! turn the innovations reveal on such a device keeps its rate instead of letting it revert
+//! towards zero as a hand's does.
 //!
 //! # Disturbances
 //!

@@ -28,6 +28,9 @@ pub(super) struct MotionCoefficients {
     rest: AxisModel,
     tilting: AxisModel,
     turning: AxisModel,
+    /// The turning model without the pull of its rate towards zero: a turn with no linear
+    /// acceleration (a turntable, a vehicle, a swivel chair) keeps its rate.
+    turning_steadily: AxisModel,
     /// The vertical axis in a steady turn: a constant rate, a little noisier than at rest.
     cruising: AxisModel,
     /// The vertical axis while the field is disturbed: the rate decays as in a turn, and
@@ -56,6 +59,10 @@ impl MotionCoefficients {
             },
             tilting: gauss_markov(t.tilt_rate, t.tilt_rate_time),
             turning: gauss_markov(t.turn_rate, t.turn_rate_time),
+            turning_steadily: AxisModel {
+                decay: 1.0,
+                ..gauss_markov(t.turn_rate, t.turn_rate_time)
+            },
             cruising: AxisModel {
                 decay: 1.0,
                 noise: t.cruise_rate_noise * t.cruise_rate_noise,
@@ -75,6 +82,8 @@ pub(super) struct Modes {
     pub turning: bool,
     /// Turning steadily (a rate, no linear acceleration; `turning` overrides it).
     pub cruising: bool,
+    /// Linear acceleration within the last hold: the motion is a hand's, whose rate reverts.
+    pub accelerated: bool,
     /// The field is out of tolerance: the heading is held (overrides `turning`).
     pub holding: bool,
 }
@@ -85,8 +94,10 @@ impl Modes {
             horizontal: if self.tilting { c.tilting } else { c.rest },
             vertical: if self.holding {
                 c.held
-            } else if self.turning {
+            } else if self.turning && self.accelerated {
                 c.turning
+            } else if self.turning {
+                c.turning_steadily
             } else if self.cruising {
                 c.cruising
             } else {
@@ -115,6 +126,7 @@ pub(super) struct MotionDetector {
     tilting_for: f32,
     turning_for: f32,
     cruising_for: f32,
+    accelerated_for: f32,
 }
 
 impl MotionDetector {
@@ -127,6 +139,7 @@ impl MotionDetector {
             tilting_for: c.hold,
             turning_for: c.hold,
             cruising_for: 0.0,
+            accelerated_for: c.hold,
         }
     }
 
@@ -136,6 +149,7 @@ impl MotionDetector {
             tilting: self.tilting_for > 0.0,
             turning: self.turning_for > 0.0,
             cruising: self.cruising_for > 0.0,
+            accelerated: self.accelerated_for > 0.0,
             holding,
         }
     }
@@ -173,7 +187,8 @@ impl MotionDetector {
         // vehicle), which a constant rate with a little more noise follows and smooths; with
         // linear acceleration it is a hand's motion, whose rate changes fast.
         let rate_seen = self.rate.z * self.rate.z > c.rest_rate_squared;
-        let turning = self.heading_mean.abs() > c.threshold || (rate_seen && accelerating);
+        let accelerated = accelerating || self.accelerated_for > 0.0;
+        let turning = self.heading_mean.abs() > c.threshold || (rate_seen && accelerated);
         let cruising = rate_seen;
         let before = self.modes(false);
         let count =
@@ -181,6 +196,7 @@ impl MotionDetector {
         count(tilting, &mut self.tilting_for);
         count(turning, &mut self.turning_for);
         count(cruising, &mut self.cruising_for);
+        count(accelerating, &mut self.accelerated_for);
         let now = self.modes(false);
         Onset {
             tilting: now.tilting && !before.tilting,
