@@ -150,7 +150,7 @@ impl Attitude {
             let heading_residual = mag.x - (s * north_up_x[0] - c * north_up_x[1]);
             let heading_var =
                 self.north_up
-                    .update(&mut north_up_x, &[s, -c, 0.0, 0.0], mag.x, r_mag)?;
+                    .update_pair(&mut north_up_x, (0, s), (1, -c), mag.x, r_mag)?;
             (
                 elevation_residual * inv_sqrt(s3),
                 heading_residual * inv_sqrt(heading_var),

@@ -65,8 +65,9 @@ impl<const S: usize> Covariance<S> {
 
     /// The scalar update of the error estimate `x` with measurement `z = h·x + noise` of
     /// variance `r`. Returns the innovation variance `h P h + r`, or `None` (nothing changed)
-    /// if it is not a positive finite number.
-    #[inline]
+    /// if it is not a positive finite number. (The reference the sparse updates are tested
+    /// against.)
+    #[cfg(test)]
     pub fn update(&mut self, x: &mut [f32; S], h: &[f32; S], z: f32, r: f32) -> Option<f32> {
         let mut ph = [0.0; S];
         for (row, out) in self.p.iter().zip(ph.iter_mut()) {
@@ -94,6 +95,25 @@ impl<const S: usize> Covariance<S> {
         }
         let s = self.p[i][i] + r;
         self.apply(x, &ph, s, z - sign * x[i])
+    }
+
+    /// [`Covariance::update`] for a measurement of two components, `h = hᵢ·eᵢ + hⱼ·eⱼ`: the same
+    /// result without the products by zero.
+    #[inline]
+    pub fn update_pair(
+        &mut self,
+        x: &mut [f32; S],
+        (i, hi): (usize, f32),
+        (j, hj): (usize, f32),
+        z: f32,
+        r: f32,
+    ) -> Option<f32> {
+        let mut ph = [0.0; S];
+        for (row, out) in self.p.iter().zip(ph.iter_mut()) {
+            *out = row[i] * hi + row[j] * hj;
+        }
+        let s = hi * ph[i] + hj * ph[j] + r;
+        self.apply(x, &ph, s, z - (hi * x[i] + hj * x[j]))
     }
 
     /// The gain `P h / s` applied to `x` and `P` (upper triangle, then mirrored), given
@@ -170,7 +190,7 @@ mod tests {
     }
 
     #[test]
-    fn a_component_update_equals_the_dense_one() {
+    fn the_sparse_updates_equal_the_dense_one() {
         let p = [
             [2.0, 0.3, -0.2, 0.1],
             [0.3, 1.5, 0.05, -0.4],
@@ -185,6 +205,20 @@ mod tests {
             let sd = dense.update(&mut xd, &h, 0.7, 0.25).unwrap();
             let ss = sparse
                 .update_component(&mut xs, i, sign, 0.7, 0.25)
+                .unwrap();
+            assert_eq!(sd, ss);
+            assert_eq!(xd, xs);
+            assert_eq!(dense, sparse);
+        }
+        for ((i, hi), (j, hj)) in [((0, 0.4), (1, -0.9)), ((1, 1.0), (3, 0.5))] {
+            let (mut dense, mut sparse) = (Covariance { p }, Covariance { p });
+            let (mut xd, mut xs) = ([0.1, -0.2, 0.3, 0.05], [0.1, -0.2, 0.3, 0.05]);
+            let mut h = [0.0; 4];
+            h[i] = hi;
+            h[j] = hj;
+            let sd = dense.update(&mut xd, &h, 0.7, 0.25).unwrap();
+            let ss = sparse
+                .update_pair(&mut xs, (i, hi), (j, hj), 0.7, 0.25)
                 .unwrap();
             assert_eq!(sd, ss);
             assert_eq!(xd, xs);
