@@ -48,6 +48,12 @@ fn set(s: &mut FusionSettings, name: &str, v: f32) {
         "initial_tilt_sigma" => &mut s.initial_tilt_sigma,
         "initial_heading_sigma" => &mut s.initial_heading_sigma,
         "shock_threshold" => &mut s.shock_threshold,
+        "turn_tilt_error" => &mut s.turn_tilt_error,
+        "turn_tilt_error_max" => &mut s.turn_tilt_error_max,
+        "mag_delay_max" => &mut s.mag_delay_learning.max_delay,
+        "mag_delay_learning_time" => &mut s.mag_delay_learning.learning_time,
+        "mag_delay_min_rate" => &mut s.mag_delay_learning.min_rate,
+        "mag_delay_contrast_time" => &mut s.mag_delay_learning.contrast_time,
         _ => panic!("unknown setting {name}"),
     };
     *field = v;

@@ -58,9 +58,7 @@ impl Kernel for EkfKernel {
         let gc = g * c;
         let gbt = g * b.transpose();
         let (q_angle, q_bias) = process_noise_with(s, &state.constants, omega);
-        let a_new = a - gbt - gbt.transpose()
-            + gc * g.transpose()
-            + Mat3A::from_diagonal(Vec3::splat(q_angle));
+        let a_new = a - gbt - gbt.transpose() + gc * g.transpose() + Mat3A::from_diagonal(q_angle);
         let b_new = b - gc;
         let c_new = c + Mat3A::from_diagonal(Vec3::splat(q_bias));
         let b_new_t = b_new.transpose();

@@ -90,6 +90,18 @@ pub struct FusionSettings {
     /// process noise while the device turns, correlated over
     /// [`disturbance_time`](Self::disturbance_time).
     pub gyro_scale_error: f32,
+    /// Tilt rate error of fast turns, per (rad/s)² of turn rate, s/rad: the gyro errors that
+    /// grow faster than the turn rate (cross-axis and scale non-linearity, g×ω, a rate that
+    /// changes within a sample), as a process noise of roll and pitch only, `(c·|ω|²)²`
+    /// correlated over [`disturbance_time`](Self::disturbance_time). Slow turns (a hand-held
+    /// walk, a turning table) leave the tilt to the gyro and a sustained linear acceleration
+    /// cannot tilt it; in fast turns (hundreds of °/s) the accelerometer keeps its pull on the
+    /// tilt, as a complementary filter's fixed time constant does. Default 0.02 s/rad (a 2 %
+    /// rate error at 1 rad/s, 10 % at 5 rad/s); chosen on real data, leave-one-trial-out.
+    pub turn_tilt_error: f32,
+    /// Upper bound of the fraction `c·|ω|` of [`turn_tilt_error`](Self::turn_tilt_error): the
+    /// tilt rate error is at most this fraction of the turn rate. Default 0.1.
+    pub turn_tilt_error_max: f32,
     /// Gyroscope bias random walk (bias stability), rad/s/√s.
     pub gyro_bias_random_walk: f32,
     /// Standard deviation of the gyroscope bias before anything is learnt, rad/s: the spread of
@@ -121,6 +133,10 @@ pub struct FusionSettings {
     /// over that time; at 450 °/s, 7 ms of lag is a 3° heading error pulling against the gyro.
     /// Default 0 (samples taken together); set it for a magnetometer slower than the gyro.
     pub mag_delay: f32,
+    /// Learning of the magnetometer's latency from the data ([`models::MagDelayLearning`]): the
+    /// delay the filters use starts at [`mag_delay`](Self::mag_delay) and follows what the heading
+    /// residuals in fast turns show.
+    pub mag_delay_learning: models::MagDelayLearning,
     /// Typical residual magnetic error after calibration (small anomalies, soft iron left over),
     /// µT (RMS): extra measurement noise of the heading, correlated over
     /// [`disturbance_time`](Self::disturbance_time). An upper bound: the filters use the recent
@@ -167,6 +183,8 @@ impl FusionSettings {
             frame,
             gyro_noise_density: 0.01 * DEG,
             gyro_scale_error: 0.005,
+            turn_tilt_error: 0.02,
+            turn_tilt_error_max: 0.1,
             gyro_bias_random_walk: 0.001 * DEG,
             // Consumer MEMS gyros specify a zero-rate offset of ±1–3 °/s (some ±5) at turn-on:
             // 1 °/s was a typical device, not the spread of the population. A prior that is too
@@ -179,6 +197,7 @@ impl FusionSettings {
             acc_rejection: 3.0,
             mag_noise: 0.5,
             mag_delay: 0.0,
+            mag_delay_learning: models::MagDelayLearning::default(),
             mag_disturbance_allowance: 3.0,
             disturbance_time: 1.0,
             declination: 0.0,
@@ -214,6 +233,12 @@ impl FusionSettings {
         let values = [
             self.gyro_noise_density,
             self.gyro_scale_error,
+            self.turn_tilt_error,
+            self.turn_tilt_error_max,
+            self.mag_delay_learning.max_delay,
+            self.mag_delay_learning.learning_time,
+            self.mag_delay_learning.contrast_time,
+            self.mag_delay_learning.min_rate,
             self.gyro_bias_random_walk,
             self.gyro_bias_sigma,
             self.acc_noise,

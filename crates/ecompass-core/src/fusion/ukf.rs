@@ -24,8 +24,8 @@
 use super::filter::{Filter, Kernel, Sealed};
 use super::models::{
     self, apply_correction, condition, exp, heading_residual_to, increment, integrate, log,
-    process_noise, scalar_update, tilt_residual_unit, Covariance, FilterState, Policy, FULL_MASK,
-    HEADING_MASK, TILT_MASK,
+    process_noise_with, scalar_update, tilt_residual_unit, Covariance, FilterState, Policy,
+    FULL_MASK, HEADING_MASK, TILT_MASK,
 };
 use crate::conventions::wrap_pi;
 use crate::fastmath::{normalize, try_normalize};
@@ -142,9 +142,10 @@ impl Kernel for UkfKernel {
             }
         }
         let mut cov = Covariance::from_data(nalgebra::ArrayStorage(p));
-        let (q_angle, q_bias) = process_noise(&state.settings, gyr - state.bias);
+        let (q_angle, q_bias) =
+            process_noise_with(&state.settings, &state.constants, gyr - state.bias);
         for i in 0..3 {
-            cov[(i, i)] += q_angle;
+            cov[(i, i)] += q_angle[i];
             cov[(3 + i, 3 + i)] += q_bias;
         }
         condition(&mut cov);

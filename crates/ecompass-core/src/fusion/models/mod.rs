@@ -41,6 +41,8 @@ use nalgebra::{Matrix6, Vector6};
 /// Covariance of the 6-state error `[δθ (rad), δb (rad/s)]`.
 pub type Covariance = Matrix6<f32>;
 
+mod constants;
+mod delay;
 mod gravity;
 mod kalman;
 mod measurements;
@@ -48,6 +50,9 @@ mod policy;
 mod shell;
 mod so3;
 
+pub(crate) use constants::*;
+pub(crate) use delay::DelayEstimator;
+pub use delay::MagDelayLearning;
 pub use gravity::*;
 pub(crate) use kalman::*;
 pub use measurements::*;

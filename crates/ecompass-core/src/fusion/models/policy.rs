@@ -3,70 +3,6 @@
 use super::*;
 use crate::fastmath::{length, normalize, try_normalize};
 
-/// The per-sample constants of the settings that the policies and the process noise use,
-/// computed once per filter (each by the expression the per-sample code used, so the
-/// arithmetic of a sample is unchanged). Kept by the filter beside its [`Policy`], not in it:
-/// the policy is copied before every sample (to undo a failed one), the constants need not be.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct SampleConstants {
-    /// Sample period, s.
-    pub dt: f32,
-    /// [`correlation`] of the settings.
-    pub correlation: f32,
-    /// Gyro noise density², (rad/s)²/Hz.
-    pub gyro_noise2: f32,
-    /// Bias process noise over one sample, (rad/s)².
-    pub bias_process: f32,
-    /// Variance of the zero-rate residual at rest, (rad/s)².
-    pub rest_var: f32,
-    /// Gain of the rest detector's low-pass means per sample.
-    pub rest_smoothing: f32,
-    /// Correlation inflation of the filtered accelerometer.
-    pub acc_inflation: f32,
-    /// Accelerometer noise², (m/s²)².
-    pub acc_noise2: f32,
-    /// Magnetometer noise², µT².
-    pub mag_noise2: f32,
-    /// Decay of the magnetic error level per sample.
-    pub mag_decay: f32,
-    /// Tilt the linear-acceleration allowance stands for (allowance / g), rad: the largest lag
-    /// of the gravity filter's output that an unknown gyro bias may cause.
-    pub gravity_lag_tolerance: f32,
-    gravity: GravityConstants,
-}
-
-impl SampleConstants {
-    pub(crate) fn new(settings: &FusionSettings) -> Self {
-        let s = settings;
-        Self {
-            dt: s.dt(),
-            correlation: correlation(s),
-            gyro_noise2: s.gyro_noise_density * s.gyro_noise_density,
-            bias_process: s.gyro_bias_random_walk * s.gyro_bias_random_walk * s.dt(),
-            rest_var: s.gyro_noise_density * s.gyro_noise_density * s.sample_rate
-                + s.rest_rate_allowance * s.rest_rate_allowance,
-            rest_smoothing: s.rest.smoothing(s.dt()),
-            acc_inflation: (2.0 * s.acc_filter_time * s.sample_rate).max(1.0),
-            acc_noise2: s.acc_noise * s.acc_noise,
-            mag_noise2: s.mag_noise * s.mag_noise,
-            mag_decay: (s.dt() / s.disturbance_time.max(s.dt())).min(1.0),
-            gravity_lag_tolerance: s.linear_acceleration_allowance / STANDARD_GRAVITY,
-            gravity: GravityConstants::new(s),
-        }
-    }
-}
-
-/// [`process_noise`] from the constants computed once.
-pub(crate) fn process_noise_with(
-    settings: &FusionSettings,
-    k: &SampleConstants,
-    omega: Vec3,
-) -> (f32, f32) {
-    let scale = settings.gyro_scale_error * length(omega);
-    let angle = (k.gyro_noise2 + scale * scale * k.correlation * k.dt) * k.dt;
-    (angle, k.bias_process)
-}
-
 /// |a| within this of g (m/s²): still enough to take the accelerometer for gravity when
 /// starting afresh (a horizontal acceleration tilts it by at most acos(g / (g + 0.5)) ≈ 18° then).
 const STILL: f32 = 0.5;
@@ -129,6 +65,8 @@ pub(crate) struct Policy {
     field_accepted: bool,
     /// Flags of the last sample.
     pub flags: Flags,
+    /// The magnetometer's latency learnt so far.
+    delay: DelayEstimator,
 }
 
 /// Rest and disturbance flags of the last sample.
@@ -158,6 +96,7 @@ impl Policy {
             heading_unknown: false,
             field_accepted: false,
             flags: Flags::default(),
+            delay: DelayEstimator::default(),
         }
     }
 
@@ -204,10 +143,9 @@ impl Policy {
     ) -> Plan {
         // The magnetometer reading is `mag_delay` older than the gyro's: the field it saw has
         // turned by −ω·delay in the body frame since (dm/dt = m × ω for a fixed field).
+        let delay = self.delay.delay(settings, k);
         let mag = match mag {
-            Some(m) if settings.mag_delay > 0.0 => {
-                Some(m + m.cross(gyr - bias) * settings.mag_delay)
-            }
+            Some(m) if delay > 0.0 => Some(m + m.cross(gyr - bias) * delay),
             other => other,
         };
         let rest = self
@@ -300,6 +238,9 @@ impl Policy {
             let (residual, horizontal) =
                 heading_residual_to(q, m, settings.frame, self.heading_reference)?;
             heading = residual;
+            let vertical_rate = (q * (gyr - bias)).dot(settings.frame.up());
+            self.delay
+                .learn(settings, k, residual, vertical_rate, delay);
             heading_tilt = heading_tilt_sensitivity(q, m).unwrap_or([0.0; 2]);
             // The allowance is an upper bound on the residual magnetic error; how much of it is
             // there now shows in the part of the error the gate sees (strength and dip against

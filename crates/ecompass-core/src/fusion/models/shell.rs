@@ -155,17 +155,22 @@ pub(crate) fn initial_covariance(settings: &FusionSettings, with_mag: bool) -> C
     Covariance::from_diagonal(&Vector6::new(tilt, tilt, heading, bias, bias, bias))
 }
 
-/// Attitude and bias process noise variances over one sample for body rate `omega` (rad/s).
-pub(crate) fn process_noise(settings: &FusionSettings, omega: Vec3) -> (f32, f32) {
-    let dt = settings.dt();
-    let scale = settings.gyro_scale_error * crate::fastmath::length(omega);
+/// Attitude and bias process noise variances over one sample for body rate `omega` (rad/s),
+/// from the constants computed once: per earth axis of the attitude error (rad²; roll and pitch
+/// with [`FusionSettings::turn_tilt_error`] on top) and per bias component ((rad/s)²).
+pub(crate) fn process_noise_with(
+    settings: &FusionSettings,
+    k: &SampleConstants,
+    omega: Vec3,
+) -> (Vec3, f32) {
     // The scale error is not white: a rate error that persists for the correlation time τ has
     // the weight of a white rate noise of density² `(k·|ω|)²·2τ`.
-    let angle = (settings.gyro_noise_density * settings.gyro_noise_density
-        + scale * scale * correlation(settings) * dt)
-        * dt;
-    let bias = settings.gyro_bias_random_walk * settings.gyro_bias_random_walk * dt;
-    (angle, bias)
+    let rate = crate::fastmath::length(omega);
+    let scale = settings.gyro_scale_error * rate;
+    let heading = (k.gyro_noise2 + scale * scale * k.correlation * k.dt) * k.dt;
+    let tilt_rate = (settings.turn_tilt_error * rate).min(settings.turn_tilt_error_max) * rate;
+    let tilt = heading + tilt_rate * tilt_rate * k.correlation * k.dt * k.dt;
+    (Vec3::new(tilt, tilt, heading), k.bias_process)
 }
 
 /// `2τ·f`: the factor by which the per-sample variance of a disturbance of correlation time τ is
