@@ -450,16 +450,21 @@ fn stage_fusion(config: &SimConfig, calibration: &MagCalibration) {
         last = Some(e);
     }
     let max = |v: &[f64]| v.iter().fold(0.0f64, |m, e| m.max(*e));
+    // The first 5 s are the start-up with an unknown bias; after them the worst error counts.
+    let settled = (5.0 * config.sample_rate) as usize;
+    let after = |v: &[f64]| max(v.get(settled..).unwrap_or(&[]));
     println!(
-        "  EKF heading error: RMS {:.2}°, max {:.2}°; inclination RMS {:.2}°",
+        "  EKF heading error: RMS {:.2}°, max {:.2}° (after the first 5 s {:.2}°); inclination RMS {:.2}°",
         rms(&ekf_h),
         max(&ekf_h),
+        after(&ekf_h),
         rms(&ekf_i)
     );
     println!(
-        "  UKF heading error: RMS {:.2}°, max {:.2}°",
+        "  UKF heading error: RMS {:.2}°, max {:.2}° (after the first 5 s {:.2}°)",
         rms(&ukf_h),
-        max(&ukf_h)
+        max(&ukf_h),
+        after(&ukf_h)
     );
     if let Some(e) = last {
         let b = e.gyro_bias * 57.29578;

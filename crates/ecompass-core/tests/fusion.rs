@@ -1,9 +1,10 @@
 //! Acceptance tests of the fusion EKF and UKF against the simulator's truth.
 use ecompass_core::conventions::Frame;
+use ecompass_core::fusion::models::MagDelayLearning;
 use ecompass_core::fusion::{Ekf, Estimate, Fusion, FusionError, FusionSettings, Ukf};
 use ecompass_core::sim::{
-    AccErrors, AnomalyFrame, Disturbance, Envelope, GyroErrors, MagErrors, Motion, Pose, Sample,
-    SimConfig,
+    AccErrors, AnomalyFrame, Disturbance, Envelope, GyroErrors, MagErrors, Motion, Pose,
+    RateSegment, Sample, SimConfig,
 };
 use glam::{DVec3, Quat, Vec3};
 
@@ -661,6 +662,86 @@ fn mag_delay_compensates_a_lagging_magnetometer_in_fast_turns() {
             "{fixed} vs {synced} / {lagging}"
         );
         assert!(ukf_fixed < synced + 0.1 * (lagging - synced) + 0.2);
+    }
+}
+
+/// The latency is learnt while fusing: back-and-forth turns about the vertical (±300 °/s,
+/// reversing every 0.6 s) with the magnetometer 2 samples (8 ms) late and no `mag_delay` given.
+/// A steady turn shows no latency (the test above); a changing rate does.
+#[test]
+fn the_magnetometer_latency_is_learnt_in_back_and_forth_turns() {
+    fn heading_rms<F: Filter>(config: &SimConfig, settings: FusionSettings, lag: usize) -> f32 {
+        let samples = config.simulate();
+        let mut f = F::make(settings);
+        let (mut sum, mut n) = (0.0, 0.0);
+        for i in 0..samples.len() {
+            let s = &samples[i];
+            let e = f
+                .step(s.gyr, s.acc, Some(samples[i.saturating_sub(lag)].mag))
+                .expect("finite sample");
+            if s.time > 10.0 {
+                let (h, _) = errors(e.quaternion, s.orientation());
+                sum += h * h;
+                n += 1.0;
+            }
+        }
+        (sum / n).sqrt().to_degrees()
+    }
+    for frame in [Frame::Ned, Frame::Enu] {
+        let turn = |sign: f64| RateSegment {
+            duration: 0.6,
+            rate: DVec3::new(0.0, 0.0, sign * 300f64.to_radians()),
+        };
+        let config = SimConfig {
+            seed: 5,
+            sample_rate: 250.0,
+            duration: 40.0,
+            frame,
+            motion: Motion::Rates {
+                initial: Pose::deg(0.0, 0.0, 0.0),
+                segments: (0..64)
+                    .map(|i| turn(if i % 2 == 0 { 1.0 } else { -1.0 }))
+                    .collect(),
+            },
+            mag: MagErrors {
+                noise_sigma: 0.3,
+                ..MagErrors::default()
+            },
+            acc: AccErrors {
+                noise_sigma: 0.03,
+                ..AccErrors::default()
+            },
+            gyr: GyroErrors {
+                noise_sigma: 0.002,
+                ..GyroErrors::default()
+            },
+            ..SimConfig::default()
+        };
+        let learning = settings_for(&config);
+        let fixed = FusionSettings {
+            mag_delay_learning: MagDelayLearning {
+                max_delay: 0.0,
+                ..learning.mag_delay_learning
+            },
+            ..learning
+        };
+        let synced = heading_rms::<Ekf>(&config, learning, 0);
+        let unlearnt = heading_rms::<Ekf>(&config, fixed, 2);
+        let learnt = heading_rms::<Ekf>(&config, learning, 2);
+        let ukf_learnt = heading_rms::<Ukf>(&config, learning, 2);
+        println!(
+            "{frame:?}: heading RMS after 10 s: synced {synced:.2}°, 8 ms late {unlearnt:.2}°, learnt {learnt:.2}° (UKF {ukf_learnt:.2}°)"
+        );
+        assert!(
+            unlearnt > 2.0 * synced + 0.05,
+            "the lag must matter: {unlearnt} vs {synced}"
+        );
+        for l in [learnt, ukf_learnt] {
+            assert!(
+                l < synced + 0.25 * (unlearnt - synced),
+                "{l} vs {synced} / {unlearnt}"
+            );
+        }
     }
 }
 

@@ -85,6 +85,14 @@ fn measure<F: Filter>(config: &SimConfig) -> Figures {
     settings.gyro_noise_density = config.gyr.noise_sigma as f32 / rate.sqrt();
     settings.acc_noise = config.acc.noise_sigma as f32;
     settings.mag_noise = config.mag.noise_sigma as f32;
+    // The settings describe the simulated sensors (as the noise densities above): its gyro has
+    // no rate-dependent error (scale matrix = identity), so no tilt rate error of fast turns.
+    // With the real-IMU default (0.02 s/rad) the tilt drift a 1 deg/s bias causes in a 2 rad/s
+    // tumble is taken for that error and the bias is learnt 2-10x slower (tumble 0.35, walk
+    // 0.31 deg/s at 30 s).
+    if config.gyr.scale == glam::DMat3::IDENTITY {
+        settings.turn_tilt_error = 0.0;
+    }
     let mut filter = F::make(settings);
     let window = (5.0 * config.sample_rate) as usize;
     let (mut windows, mut sum, mut n) = (Vec::new(), 0.0f32, 0usize);

@@ -37,7 +37,7 @@ impl Default for MagDelayLearning {
     }
 }
 
-/// The running regression behind the learnt latency.
+/// The running regression behind the learnt latency (residual and rate both about earth +z).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct DelayEstimator {
     /// Mean of `−r·ω_v` over the evidence (both less their recent means), rad²/s.

@@ -51,6 +51,9 @@ pub(crate) struct Policy {
     /// µT², rising at once and decaying over the disturbance time: the evidence behind the
     /// magnetometer's disturbance allowance.
     mag_error_level: f32,
+    /// The strength error (against the gate's reference) low-passed over the rest detector's
+    /// filter time, µT.
+    mag_error_mean: f32,
     /// Magnetic north, [`heading_reference`] of the settings' frame and declination.
     pub heading_reference: [f32; 2],
     /// Attitude variance the current burst of shocks has added, rad².
@@ -90,6 +93,7 @@ impl Policy {
             heading_rejected_time: 0.0,
             heading_spread: 0.0,
             mag_error_level: 0.0,
+            mag_error_mean: 0.0,
             heading_reference: heading_reference(settings.frame, settings.declination),
             shock_rotation: 0.0,
             lost: false,
@@ -238,7 +242,8 @@ impl Policy {
             let (residual, horizontal) =
                 heading_residual_to(q, m, settings.frame, self.heading_reference)?;
             heading = residual;
-            let vertical_rate = (q * (gyr - bias)).dot(settings.frame.up());
+            // About earth +z, as the heading residual (in NED that is down).
+            let vertical_rate = (q * (gyr - bias)).z;
             self.delay
                 .learn(settings, k, residual, vertical_rate, delay);
             heading_tilt = heading_tilt_sensitivity(q, m).unwrap_or([0.0; 2]);
@@ -247,7 +252,14 @@ impl Policy {
             // its reference): an anomaly that turns the field also changes these. The level
             // rises at once (a new anomaly is trusted less from its first sample) and decays
             // over the disturbance time; while the gate is still learning, the full allowance.
-            let error2 = 2.0 * status.field_strength_error * status.field_strength_error;
+            // At rest the strength error can change only by the magnetometer's noise (already
+            // in its variance): its mean over the rest detector's filter time is the
+            // disturbance. In motion each sample's error is (the calibration's residual changes
+            // with the direction).
+            let error = status.field_strength_error;
+            self.mag_error_mean += (error - self.mag_error_mean) * k.rest_smoothing;
+            let error = if rest { self.mag_error_mean } else { error };
+            let error2 = 2.0 * error * error;
             let decay = k.mag_decay;
             self.mag_error_level = if error2 > self.mag_error_level {
                 error2
