@@ -48,22 +48,26 @@ pub(crate) struct DelayEstimator {
     recent_residual: f32,
     /// Recent mean of the vertical rate, rad/s.
     recent_rate: f32,
+    /// The latency the evidence gives so far, s ([`DelayEstimator::delay`]).
+    delay: f32,
     /// Whether the recent means hold a sample (they start at the first one: a turn already
     /// under way at start-up is no change of rate).
     primed: bool,
 }
 
 impl DelayEstimator {
+    /// Nothing learnt yet: the latency is `settings.mag_delay`.
+    pub fn new(settings: &FusionSettings) -> Self {
+        Self {
+            delay: settings.mag_delay,
+            ..Self::default()
+        }
+    }
+
     /// The latency to compensate, s: [`FusionSettings::mag_delay`] until turns show another
     /// (it weighs as one sample at the minimum rate).
-    pub fn delay(&self, settings: &FusionSettings, k: &SampleConstants) -> f32 {
-        let learning = &settings.mag_delay_learning;
-        if learning.max_delay <= 0.0 {
-            return settings.mag_delay;
-        }
-        let prior = k.delay_prior_weight;
-        let delay = (self.residual_rate + prior * settings.mag_delay) / (self.rate2 + prior);
-        delay.clamp(0.0, learning.max_delay)
+    pub fn delay(&self) -> f32 {
+        self.delay
     }
 
     /// Learns from an accepted sample's heading residual `residual` (rad, with the reading turned
@@ -96,5 +100,8 @@ impl DelayEstimator {
         let gain = k.delay_gain;
         self.residual_rate += (-r * w - self.residual_rate) * gain;
         self.rate2 += (w * w - self.rate2) * gain;
+        let prior = k.delay_prior_weight;
+        let delay = (self.residual_rate + prior * settings.mag_delay) / (self.rate2 + prior);
+        self.delay = delay.clamp(0.0, learning.max_delay);
     }
 }

@@ -69,7 +69,16 @@ pub(crate) fn heading_residual_to(
     frame: Frame,
     reference: [f32; 2],
 ) -> Option<(f32, f32)> {
-    let m = q * mag;
+    heading_residual_earth(q * mag, frame, reference)
+}
+
+/// [`heading_residual_to`] of the field already in the earth frame, `m = R(q)·mag`.
+#[inline(always)]
+pub(crate) fn heading_residual_earth(
+    m: Vec3,
+    frame: Frame,
+    reference: [f32; 2],
+) -> Option<(f32, f32)> {
     let north = frame.north();
     let left = Vec3::Z.cross(north); // 90° counter-clockwise about +z from north
     let (mn, ml) = (m.dot(north), m.dot(left));
@@ -92,13 +101,26 @@ pub(crate) fn heading_residual_to(
 /// as such mistakes tilt errors (and the gyro bias that causes them) for heading errors.
 /// `None` if the field has no horizontal part.
 pub fn heading_tilt_sensitivity(q: Quat, mag: Vec3) -> Option<[f32; 2]> {
-    let m = q * mag;
+    heading_tilt_sensitivity_earth(q * mag)
+}
+
+/// [`heading_tilt_sensitivity`] of the field already in the earth frame, `m = R(q)·mag`.
+#[inline(always)]
+pub(crate) fn heading_tilt_sensitivity_earth(m: Vec3) -> Option<[f32; 2]> {
     let h2 = m.x * m.x + m.y * m.y;
     if h2.is_nan() || h2 <= 1e-12 * m.length_squared() || h2 <= 0.0 {
         return None;
     }
     let f = -m.z / h2;
     Some([f * m.x, f * m.y])
+}
+
+/// The earth-frame z component of `R(q)·v` (the third row of the rotation matrix times `v`):
+/// a rate about earth +z without the whole rotation.
+#[inline(always)]
+pub(crate) fn rotated_z(q: Quat, v: Vec3) -> f32 {
+    let (w, x, y, z) = (q.w, q.x, q.y, q.z);
+    2.0 * (x * z - w * y) * v.x + 2.0 * (y * z + w * x) * v.y + (1.0 - 2.0 * (x * x + y * y)) * v.z
 }
 
 /// Checks one sample: finite and within physical range (the limits keep every intermediate

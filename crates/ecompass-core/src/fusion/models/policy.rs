@@ -100,7 +100,7 @@ impl Policy {
             heading_unknown: false,
             field_accepted: false,
             flags: Flags::default(),
-            delay: DelayEstimator::default(),
+            delay: DelayEstimator::new(settings),
         }
     }
 
@@ -147,7 +147,7 @@ impl Policy {
     ) -> Plan {
         // The magnetometer reading is `mag_delay` older than the gyro's: the field it saw has
         // turned by −ω·delay in the body frame since (dm/dt = m × ω for a fixed field).
-        let delay = self.delay.delay(settings, k);
+        let delay = self.delay.delay();
         let mag = match mag {
             Some(m) if delay > 0.0 => Some(m + m.cross(gyr - bias) * delay),
             other => other,
@@ -239,14 +239,15 @@ impl Policy {
             if !self.field_accepted {
                 return None;
             }
+            let earth_field = q * m;
             let (residual, horizontal) =
-                heading_residual_to(q, m, settings.frame, self.heading_reference)?;
+                heading_residual_earth(earth_field, settings.frame, self.heading_reference)?;
             heading = residual;
             // About earth +z, as the heading residual (in NED that is down).
-            let vertical_rate = (q * (gyr - bias)).z;
+            let vertical_rate = rotated_z(q, gyr - bias);
             self.delay
                 .learn(settings, k, residual, vertical_rate, delay);
-            heading_tilt = heading_tilt_sensitivity(q, m).unwrap_or([0.0; 2]);
+            heading_tilt = heading_tilt_sensitivity_earth(earth_field).unwrap_or([0.0; 2]);
             // The allowance is an upper bound on the residual magnetic error; how much of it is
             // there now shows in the part of the error the gate sees (strength and dip against
             // its reference): an anomaly that turns the field also changes these. The level
