@@ -102,6 +102,42 @@ impl DelayEstimator {
         self.rate2 += (w * w - self.rate2) * gain;
         let prior = k.delay_prior_weight;
         let delay = (self.residual_rate + prior * settings.mag_delay) / (self.rate2 + prior);
-        self.delay = delay.clamp(0.0, learning.max_delay);
+        // 0/0 with no prior weight (`min_rate` 0) and no turn yet: keep what was learnt.
+        if delay.is_finite() {
+            self.delay = delay.clamp(0.0, learning.max_delay);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conventions::Frame;
+
+    #[test]
+    fn no_prior_weight_and_no_turn_keep_the_delay_finite() {
+        let mut settings = FusionSettings::new(100.0, Frame::Enu);
+        settings.mag_delay_learning.min_rate = 0.0; // no prior weight, every sample is evidence
+        settings.mag_delay = 0.004;
+        let k = SampleConstants::new(&settings);
+        let mut d = DelayEstimator::new(&settings);
+        for _ in 0..10 {
+            d.learn(&settings, &k, 0.0, 0.0, d.delay()); // no rate: 0/0
+            assert_eq!(d.delay(), 0.004);
+        }
+    }
+
+    #[test]
+    fn a_lag_shows_in_reversing_turns() {
+        // r = −ω·(τ − τ̂): a 10 ms lag, the rate reversing between ±3 rad/s every 0.5 s.
+        let settings = FusionSettings::new(100.0, Frame::Enu);
+        let k = SampleConstants::new(&settings);
+        let mut d = DelayEstimator::new(&settings);
+        for i in 0..3000 {
+            let w = if (i / 50) % 2 == 0 { 3.0 } else { -3.0 };
+            let used = d.delay();
+            d.learn(&settings, &k, -w * (0.010 - used), w, used);
+        }
+        assert!((d.delay() - 0.010).abs() < 0.001, "{}", d.delay());
     }
 }
