@@ -71,7 +71,8 @@ pub(crate) fn inv_sqrt(x: f32) -> f32 {
 /// and `cosf` on that range; within 2 ulp of 1 of `libm::sinf`/`cosf` for `|x| ≤ 10⁴` (checked
 /// in a unit test). libm's versions reduce and evaluate in f64, which a Cortex-M4F does in
 /// software: about 1,200 instructions each there, against some 40 here. Beyond 10⁴ (and for
-/// NaN or infinity) libm's, so its conventions hold there.
+/// NaN or infinity) [`crate::sincos::sin_cos`]: libm's bits up to 4.2·10⁸ rad, without libm's
+/// Payne–Hanek reduction (3.9 KB of flash) beyond.
 #[inline]
 pub(crate) fn sin_cos(x: f32) -> (f32, f32) {
     // π/2 = P1 + P2 + P3, P1 and P2 with few significant bits: k·P1 and k·P2 are exact.
@@ -79,7 +80,7 @@ pub(crate) fn sin_cos(x: f32) -> (f32, f32) {
     const P2: f32 = 4.837_513e-4;
     const P3: f32 = 7.549_79e-8;
     if x.is_nan() || x.abs() > 1e4 {
-        return (libm::sinf(x), libm::cosf(x));
+        return crate::sincos::sin_cos(x);
     }
     let t = x * core::f32::consts::FRAC_2_PI;
     // Round to nearest by truncation of t ± ½ (one conversion instruction on the FPU).
