@@ -1,8 +1,8 @@
 //! Symmetric eigen-decompositions that cannot hang: a non-finite matrix (e.g. from samples of
 //! 1e30 µT whose squares overflow f32) is refused and the iterations are capped.
 //!
-//! [`eigen`] is cyclic Jacobi; [`eigen3`] gives its result in nalgebra's types. [`eigen9`] wraps
-//! nalgebra's `SymmetricEigen`, which by itself iterates until convergence with no limit.
+//! [`eigen`] is cyclic Jacobi (the 3×3 of the sphere fits and the 9×9 of the algebraic fit);
+//! [`eigen3`] gives its result in nalgebra's types.
 
 /// Sweep cap: cyclic Jacobi converges quadratically, in 5–8 sweeps for these sizes.
 const MAX_SWEEPS: usize = 50;
@@ -37,28 +37,49 @@ impl<const N: usize> Eigen<N> {
 }
 
 /// Eigen-decomposition of the symmetric `m` (its upper triangle is read) by cyclic Jacobi
-/// rotations, `None` if not finite or not converged. Out of line: one copy per size (3 and 9).
+/// rotations, `None` if not finite or not converged.
+pub(crate) fn eigen<const N: usize>(m: &[[f32; N]; N]) -> Option<Eigen<N>> {
+    let mut a = *m;
+    for i in 0..N {
+        for j in 0..i {
+            a[i][j] = a[j][i];
+        }
+    }
+    let mut v = [[0.0f32; N]; N];
+    rotate_to_diagonal(&mut a, &mut v, N)?;
+    // Row `i` of `v` is component `i` of every eigenvector.
+    Some(Eigen {
+        values: core::array::from_fn(|k| a[k][k]),
+        vectors: core::array::from_fn(|k| core::array::from_fn(|i| v[i][k])),
+    })
+}
+
+/// Diagonalises the symmetric leading `n`×`n` block of `a` in place (`a` ends as `vᵀ a v`, its
+/// diagonal the eigenvalues) and writes the rotations' product into `v`; `None` if not finite
+/// or not converged. One copy per buffer size `M`: the 3×3 decompositions (`n` = 3, unrolled)
+/// and the algebraic fit's 9×9 buffer, where `n` is the shape's number of parameters, known
+/// only at run time (unrolled for 9 it was 4 KB on a Cortex-M4F).
 // Indices, not iterators: a rotation reads and writes rows and columns p, q of both matrices.
 #[allow(clippy::needless_range_loop)]
 #[inline(never)]
-pub(crate) fn eigen<const N: usize>(m: &[[f32; N]; N]) -> Option<Eigen<N>> {
-    let mut a = *m;
-    let mut v = [[0.0f32; N]; N];
-    for i in 0..N {
-        for j in 0..N {
-            if i > j {
-                a[i][j] = a[j][i];
-            }
+pub(crate) fn rotate_to_diagonal<const M: usize>(
+    a: &mut [[f32; M]; M],
+    v: &mut [[f32; M]; M],
+    n: usize,
+) -> Option<()> {
+    let n = n.min(M);
+    for i in 0..n {
+        for j in 0..n {
             if !a[i][j].is_finite() {
                 return None;
             }
+            v[i][j] = if i == j { 1.0 } else { 0.0 };
         }
-        v[i][i] = 1.0;
     }
     for _ in 0..MAX_SWEEPS {
         let mut rotated = false;
-        for p in 0..N {
-            for q in p + 1..N {
+        for p in 0..n {
+            for q in p + 1..n {
                 let apq = a[p][q];
                 let (app, aqq) = (a[p][p], a[q][q]);
                 let small = libm::fabsf(apq);
@@ -85,7 +106,7 @@ pub(crate) fn eigen<const N: usize>(m: &[[f32; N]; N]) -> Option<Eigen<N>> {
                 a[q][q] = aqq + t * apq;
                 a[p][q] = 0.0;
                 a[q][p] = 0.0;
-                for r in 0..N {
+                for r in 0..n {
                     if r != p && r != q {
                         let (arp, arq) = (a[r][p], a[r][q]);
                         a[r][p] = c * arp - s * arq;
@@ -100,13 +121,7 @@ pub(crate) fn eigen<const N: usize>(m: &[[f32; N]; N]) -> Option<Eigen<N>> {
             }
         }
         if !rotated {
-            // Row `i` of `v` is component `i` of every eigenvector.
-            let values: [f32; N] = core::array::from_fn(|k| a[k][k]);
-            let vectors = core::array::from_fn(|k| core::array::from_fn(|i| v[i][k]));
-            return values
-                .iter()
-                .all(|e| e.is_finite())
-                .then_some(Eigen { values, vectors });
+            return (0..n).all(|k| a[k][k].is_finite()).then_some(());
         }
     }
     None
@@ -142,21 +157,6 @@ pub(crate) fn eigen3(m: &Matrix3<f32>) -> Option<SymmetricEigen<f32, nalgebra::U
     jacobi(m)
 }
 
-/// Iteration cap of nalgebra's QR sweeps: they converge in a few dozen for these sizes.
-const MAX_ITERATIONS: usize = 500;
-
-/// Eigen-decomposition of a symmetric 9×9 matrix (its lower triangle is read), `None` if not
-/// finite or not converged: nalgebra's QR algorithm. [`jacobi`] here would save 4 KB more of
-/// flash, but the algebraic fit of barely three-dimensional data (the forced full model on a
-/// ±8° wobble) is ill-conditioned enough that the refinement then ends elsewhere (heading error
-/// 4.34° → 4.66°), so the 9×9 keeps the algorithm its figures were measured with.
-pub(crate) fn eigen9(m: &SMatrix<f32, 9, 9>) -> Option<SymmetricEigen<f32, Const<9>>> {
-    if !m.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    SymmetricEigen::try_new(*m, f32::EPSILON, MAX_ITERATIONS)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -167,9 +167,9 @@ mod tests {
         assert!(eigen3(&m).is_some());
         m[(1, 2)] = f32::NAN;
         assert!(eigen3(&m).is_none());
-        let mut n = SMatrix::<f32, 9, 9>::identity();
-        n[(0, 0)] = f32::INFINITY;
-        assert!(eigen9(&n).is_none());
+        let mut n = [[0.0f32; 9]; 9];
+        n[0][0] = f32::INFINITY;
+        assert!(eigen(&n).is_none());
         let mut a = [[1.0f32, 0.5, 0.0], [0.5, 2.0, 0.0], [0.0, 0.0, 3.0]];
         assert!(eigen(&a).is_some());
         a[2][1] = f32::NAN;

@@ -12,7 +12,7 @@
 //! `(x − v)ᵀ (A/k) (x − v) = 1`, so `W = (A/k)^½` (symmetric square root by eigen-decomposition)
 //! maps it onto the unit sphere. It is an ellipsoid only if all three eigenvalues of `A` are
 //! positive and `k > 0`; the determinant alone would accept a two-sheet hyperboloid.
-use super::eigen::{eigen3, eigen9};
+use super::eigen::{eigen3, rotate_to_diagonal};
 use super::samples::{SampleSet, Spread};
 use super::CalibrationError;
 use glam::Vec3;
@@ -81,92 +81,143 @@ pub(crate) fn scatter<S: SampleSet + ?Sized>(set: &S, spread: &Spread) -> SMatri
     m / n.max(1) as f32
 }
 
+/// One column of `T`: up to two `(row, coefficient)` terms (a lone term has a zero partner).
+type Column = [(usize, f32); 2];
+
 /// Column `k` of `T` for `shape`, or `None` if the parameter is not used.
-fn basis(shape: Shape, k: usize) -> Option<SVector<f32, 10>> {
-    let mut t = SVector::<f32, 10>::zeros();
-    let used = match (shape, k) {
+fn basis(shape: Shape, k: usize) -> Option<Column> {
+    let single = |row: usize| Some([(row, 1.0), (row, 0.0)]);
+    match (shape, k) {
         // α: a = 1 + α, c = 1 − α − β (3-D); a = 1 + α, b = 1 − α (planar)
-        (Shape::Full | Shape::AxisAligned, 0) => {
-            t[0] = 1.0;
-            t[2] = -1.0;
-            true
-        }
-        (Shape::Planar, 0) => {
-            t[0] = 1.0;
-            t[1] = -1.0;
-            true
-        }
+        (Shape::Full | Shape::AxisAligned, 0) => Some([(0, 1.0), (2, -1.0)]),
+        (Shape::Planar, 0) => Some([(0, 1.0), (1, -1.0)]),
         // β: b = 1 + β
-        (Shape::Full | Shape::AxisAligned, 1) => {
-            t[1] = 1.0;
-            t[2] = -1.0;
-            true
-        }
+        (Shape::Full | Shape::AxisAligned, 1) => Some([(1, 1.0), (2, -1.0)]),
         // f, g (z cross terms): full only
-        (Shape::Full, 2 | 3) => {
-            t[k + 1] = 1.0;
-            true
-        }
+        (Shape::Full, 2 | 3) => single(k + 1),
         // h (xy): full and planar
-        (Shape::Full | Shape::Planar, 4) => {
-            t[5] = 1.0;
-            true
-        }
+        (Shape::Full | Shape::Planar, 4) => single(5),
         // p, q, d: every shape; r: all but planar
-        (_, 5 | 6 | 8) => {
-            t[k + 1] = 1.0;
-            true
-        }
-        (Shape::HardIron | Shape::AxisAligned | Shape::Full, 7) => {
-            t[8] = 1.0;
-            true
-        }
-        _ => false,
-    };
-    used.then_some(t)
+        (_, 5 | 6 | 8) => single(k + 1),
+        (Shape::HardIron | Shape::AxisAligned | Shape::Full, 7) => single(8),
+        _ => None,
+    }
 }
 
 /// Smallest eigenvalue ratio the normal matrix may have (f32 keeps about 7 digits).
 const MIN_CONDITION: f32 = 1e-6;
+/// Steps of iterative refinement of the normal equations' solution, each with its residual in
+/// f64: the condition number is below 10⁶ (see [`MIN_CONDITION`]), so two steps reach f32
+/// accuracy whatever the rounding of the decomposition.
+const REFINEMENT_STEPS: usize = 2;
+
+type Square9 = [[f32; 9]; 9];
+
+/// Adds `N⁻¹ b` to `x` (the leading `n` entries), from the eigen-decomposition of `N`
+/// (eigenvalues `values`, the eigenvectors the columns of `v`): `Σ_k v_k (v_k · b) / λ_k`.
+#[allow(clippy::needless_range_loop)] // column k of v is read across its rows
+#[inline(never)] // one copy for the solve and its refinement steps
+fn add_solution(v: &Square9, values: &[f32; 9], b: &[f32; 9], x: &mut [f32; 9], n: usize) {
+    let n = n.min(9);
+    for k in 0..n {
+        let mut c = 0.0f32;
+        for i in 0..n {
+            c += v[i][k] * b[i];
+        }
+        let c = c / values[k];
+        for i in 0..n {
+            x[i] += c * v[i][k];
+        }
+    }
+}
+
+/// `b − N u` (the leading `n` entries), the products and the difference in f64 (rounded to
+/// f32 at the end).
+#[inline(never)]
+fn residual(normal: &Square9, b: &[f32; 9], u: &[f32; 9], n: usize) -> [f32; 9] {
+    let n = n.min(9);
+    let mut r = [0.0f32; 9];
+    for k in 0..n {
+        let nu = (0..n).fold(0.0f64, |acc, l| {
+            acc + f64::from(normal[k][l]) * f64::from(u[l])
+        });
+        r[k] = (f64::from(b[k]) - nu) as f32;
+    }
+    r
+}
+
+/// The normal equations `TᵀMT u = −TᵀM c₀` (`c₀ = (1, 1, 1, 0, …)`) over the `n` used
+/// columns of `T` (`columns[..n]`).
+#[inline(never)]
+fn normal_equations(
+    m: &SMatrix<f32, 10, 10>,
+    columns: &[Column; 9],
+    n: usize,
+) -> (Square9, [f32; 9]) {
+    let n = n.min(9);
+    let mut normal = [[0.0f32; 9]; 9];
+    let mut rhs = [0.0f32; 9];
+    for k in 0..n {
+        let t = &columns[k];
+        let mc0 = |r: usize| m[(r, 0)] + m[(r, 1)] + m[(r, 2)];
+        rhs[k] = -(t[0].1 * mc0(t[0].0) + t[1].1 * mc0(t[1].0));
+        for l in k..n {
+            // tᵀ (M s) for columns t, s of T.
+            let s = &columns[l];
+            let ms = |r: usize| s[0].1 * m[(r, s[0].0)] + s[1].1 * m[(r, s[1].0)];
+            normal[k][l] = t[0].1 * ms(t[0].0) + t[1].1 * ms(t[1].0);
+            normal[l][k] = normal[k][l];
+        }
+    }
+    (normal, rhs)
+}
 
 /// The algebraic fit of `shape` from the scatter matrix `m` of normalised samples.
+///
+/// The normal equations over the shape's parameters are solved by the calibration's Jacobi
+/// eigen-decomposition (its eigenvalues give the condition test), then refined with residuals
+/// in f64, so that the start of the geometric fit does not depend on the decomposition's
+/// rounding on barely three-dimensional data, where the system is ill-conditioned.
 pub(crate) fn algebraic_fit(
     m: &SMatrix<f32, 10, 10>,
     shape: Shape,
 ) -> Result<Ellipsoid, CalibrationError> {
-    let mut c0 = SVector::<f32, 10>::zeros();
-    c0[0] = 1.0;
-    c0[1] = 1.0;
-    c0[2] = 1.0;
-    let mut t = SMatrix::<f32, 10, 9>::zeros();
-    let mut used = [false; 9];
-    for (k, u) in used.iter_mut().enumerate() {
-        if let Some(col) = basis(shape, k) {
-            t.set_column(k, &col);
-            *u = true;
-        }
+    // The used columns of `T`, in slot order.
+    let mut columns = [[(0usize, 0.0f32); 2]; 9];
+    let mut n = 0;
+    for t in (0..9).filter_map(|k| basis(shape, k)) {
+        columns[n] = t;
+        n += 1;
     }
-    let mt = m * t;
-    let mut normal: SMatrix<f32, 9, 9> = t.transpose() * mt;
-    let rhs: SVector<f32, 9> = -(t.transpose() * (m * c0));
-    for (k, &u) in used.iter().enumerate() {
-        if !u {
-            normal[(k, k)] = 1.0;
-        }
-    }
-    let eigen = eigen9(&normal).ok_or(CalibrationError::Singular)?;
-    let (lo, hi) = eigen
-        .eigenvalues
+    let (normal, rhs) = normal_equations(m, &columns, n);
+    let mut diagonal = normal;
+    let mut v = [[0.0f32; 9]; 9];
+    rotate_to_diagonal(&mut diagonal, &mut v, n).ok_or(CalibrationError::Singular)?;
+    let values: [f32; 9] = core::array::from_fn(|k| diagonal[k][k]);
+    // An unused parameter counts as an eigenvalue 1 (its row of the full 9×9 system).
+    let start = if n < 9 {
+        (1.0, 1.0)
+    } else {
+        (f32::INFINITY, 0.0f32)
+    };
+    let (lo, hi) = values[..n]
         .iter()
-        .fold((f32::INFINITY, 0.0f32), |(lo, hi), &e| {
-            (lo.min(e), hi.max(e.abs()))
-        });
+        .fold(start, |(lo, hi), &e| (lo.min(e), hi.max(libm::fabsf(e))));
     if !(lo > MIN_CONDITION * hi) {
         return Err(CalibrationError::Singular);
     }
-    let u = eigen.eigenvectors.transpose() * rhs;
-    let u = eigen.eigenvectors * u.component_div(&eigen.eigenvalues);
-    let coef = c0 + t * u;
+    let mut u = [0.0f32; 9];
+    add_solution(&v, &values, &rhs, &mut u, n);
+    for _ in 0..REFINEMENT_STEPS {
+        let r = residual(&normal, &rhs, &u, n);
+        add_solution(&v, &values, &r, &mut u, n);
+    }
+    let mut coef = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0f32];
+    for (column, u) in columns.iter().zip(u).take(n) {
+        for &(row, c) in column {
+            coef[row] += c * u;
+        }
+    }
     if !coef.iter().all(|c| c.is_finite()) {
         return Err(CalibrationError::Singular);
     }
