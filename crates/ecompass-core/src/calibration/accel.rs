@@ -130,10 +130,10 @@ pub fn calibrate_accel(
         outlier_scale: settings.outlier_scale,
         ..CalibrationSettings::default()
     };
-    let Some(fit) = fit_3d(poses, shape, &fit_settings, 1, true)? else {
+    let Some(fit) = fit_3d(&poses, shape, &fit_settings, 1, true)? else {
         // Only reached for planar poses (all with one axis horizontal, say).
         return Err(CalibrationError::Planar {
-            thickness: spread(poses).map_or(0.0, |s| s.thickness()),
+            thickness: spread(&poses).map_or(0.0, |s| s.thickness()),
             min: settings.min_thickness,
         });
     };

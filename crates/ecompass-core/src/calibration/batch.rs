@@ -45,11 +45,7 @@ pub(crate) fn to_physical(
 
 /// Coverage (fraction of the 54 equal-area regions) of the samples around `centre`
 /// (normalised coordinates).
-pub(crate) fn coverage_around<S: SampleSet + ?Sized>(
-    set: &S,
-    spread: &Spread,
-    centre: &Vector3<f32>,
-) -> f32 {
+pub(crate) fn coverage_around(set: &dyn SampleSet, spread: &Spread, centre: &Vector3<f32>) -> f32 {
     let c = vec_from_na(centre);
     let mut regions = RegionSet::default();
     for i in 0..set.count() {
@@ -59,14 +55,14 @@ pub(crate) fn coverage_around<S: SampleSet + ?Sized>(
 }
 
 /// Coverage of the samples around their algebraic sphere's centre, if it can be fitted.
-fn sphere_coverage<S: SampleSet + ?Sized>(set: &S) -> Option<f32> {
+fn sphere_coverage(set: &dyn SampleSet) -> Option<f32> {
     let spread = spread(set).ok()?;
     let sphere = algebraic_fit(&scatter(set, &spread), Shape::HardIron).ok()?;
     Some(coverage_around(set, &spread, &sphere.centre))
 }
 
-fn clipped_rss<S: SampleSet + ?Sized>(
-    set: &S,
+fn clipped_rss(
+    set: &dyn SampleSet,
     spread: &Spread,
     e: &Ellipsoid,
     shape: Shape,
@@ -122,11 +118,7 @@ fn coverage_needed(shape: Shape, settings: &CalibrationSettings) -> f32 {
 /// block of `(JᵀJ)⁻¹`, with `J` the Jacobian of the sphere's geometric residual `|x − v| − ρ`
 /// in `(v, ρ)` at the sphere `sphere`, and the direction of `λmax`. Times the residual σ it is
 /// the offset's standard error. Infinite when `JᵀJ` is singular (samples in one plane).
-fn offset_dilution<S: SampleSet + ?Sized>(
-    set: &S,
-    spread: &Spread,
-    sphere: &Ellipsoid,
-) -> (f32, Vec3) {
+fn offset_dilution(set: &dyn SampleSet, spread: &Spread, sphere: &Ellipsoid) -> (f32, Vec3) {
     let undetermined = (f32::INFINITY, spread.axes[2]);
     let centre = vec_from_na(&sphere.centre);
     let mut normal = Matrix4::<f32>::zeros();
@@ -165,8 +157,8 @@ fn offset_dilution<S: SampleSet + ?Sized>(
 /// (thickness, offset uncertainty, coverage, field range, fit error, in that order), the
 /// simplest adequate one is chosen among those that pass (among all when none does), and
 /// `strict` refuses the choice with its first failed check.
-pub(crate) fn fit_3d<S: SampleSet + ?Sized>(
-    set: &S,
+pub(crate) fn fit_3d(
+    set: &dyn SampleSet,
     shape: Option<Shape>,
     settings: &CalibrationSettings,
     per_parameter: usize,
@@ -381,8 +373,8 @@ pub(crate) fn check_range(field: f32, min: f32, max: f32) -> Result<(), Calibrat
 
 /// The batch calibration of any sample set (slice or streaming store); `strict` as for
 /// [`fit_3d`].
-pub(crate) fn calibrate_set<S: SampleSet + ?Sized>(
-    set: &S,
+pub(crate) fn calibrate_set(
+    set: &dyn SampleSet,
     model: MagModel,
     settings: &CalibrationSettings,
     strict: bool,

@@ -239,5 +239,5 @@ pub fn calibrate_report(
     settings: &CalibrationSettings,
     validity: Validity,
 ) -> Result<CalibrationReport, CalibrationError> {
-    batch::calibrate_set(samples, model, settings, validity == Validity::Refuse)
+    batch::calibrate_set(&samples, model, settings, validity == Validity::Refuse)
 }

@@ -62,8 +62,8 @@ fn turn_plane(axis: Vec3) -> Mat3 {
 }
 
 /// The planar fit of `set` (see the module docs).
-pub(crate) fn fit<S: SampleSet + ?Sized>(
-    set: &S,
+pub(crate) fn fit(
+    set: &dyn SampleSet,
     settings: &CalibrationSettings,
     strict: bool,
 ) -> Result<CalibrationReport, CalibrationError> {
@@ -96,11 +96,13 @@ pub(crate) fn fit<S: SampleSet + ?Sized>(
             needed: settings.min_planar_coverage,
         }))?;
     }
+    // The shape through `black_box` (an identity): with it constant, LLVM clones the whole
+    // refinement for the planar fit (6.5 KB more on a Cortex-M4F).
     let refined = refine(
         &in_plane,
         &sp,
         &start,
-        Shape::Planar,
+        core::hint::black_box(Shape::Planar),
         settings.outlier_scale,
     );
     checks.check(check_fit(

@@ -69,7 +69,7 @@ fn quadric_row(x: Vec3) -> SVector<f32, 10> {
 }
 
 /// The 10×10 scatter matrix of the normalised samples, divided by their number.
-pub(crate) fn scatter<S: SampleSet + ?Sized>(set: &S, spread: &Spread) -> SMatrix<f32, 10, 10> {
+pub(crate) fn scatter(set: &dyn SampleSet, spread: &Spread) -> SMatrix<f32, 10, 10> {
     let mut m = SMatrix::<f32, 10, 10>::zeros();
     let n = set.count();
     for i in 0..n {
@@ -268,8 +268,8 @@ mod tests {
                 30.0 + 45.0 * b.sin(),
             )
         });
-        let sp = spread(samples.as_slice()).unwrap();
-        let m = scatter(samples.as_slice(), &sp);
+        let sp = spread(&samples.as_slice()).unwrap();
+        let m = scatter(&samples.as_slice(), &sp);
         let mut full = SMatrix::<f32, 10, 10>::zeros();
         for s in &samples {
             let r = quadric_row(sp.normalise(*s));

@@ -217,7 +217,7 @@ fn residual(w: &Mat3, v: Vec3, x: Vec3, jacobian: Option<&mut [f32; 9]>) -> Opti
 
 /// Median of `|rᵢ|` without a buffer: by Markov's inequality it lies below `√2 · RMS`; three
 /// passes of a 32-bin histogram then narrow it to 3e-5 of that bound.
-fn median_abs_residual<S: SampleSet + ?Sized>(set: &S, spread: &Spread, w: &Mat3, v: Vec3) -> f32 {
+fn median_abs_residual(set: &dyn SampleSet, spread: &Spread, w: &Mat3, v: Vec3) -> f32 {
     const BINS: usize = 32;
     let n = set.count();
     let abs_residual = |i: usize| {
@@ -264,7 +264,7 @@ fn median_abs_residual<S: SampleSet + ?Sized>(set: &S, spread: &Spread, w: &Mat3
 }
 
 /// Robust residual scale σ = 1.4826 · median |r| (normalised units).
-fn robust_sigma<S: SampleSet + ?Sized>(set: &S, spread: &Spread, p: &Params) -> f32 {
+fn robust_sigma(set: &dyn SampleSet, spread: &Spread, p: &Params) -> f32 {
     1.4826 * median_abs_residual(set, spread, &p.matrix(), p.v)
 }
 
@@ -304,13 +304,7 @@ fn prior(p: &Params, shape: Shape) -> ([f32; 6], [[f32; 9]; 6]) {
     (r, j)
 }
 
-fn cauchy_loss<S: SampleSet + ?Sized>(
-    set: &S,
-    spread: &Spread,
-    p: &Params,
-    shape: Shape,
-    c: f32,
-) -> f32 {
+fn cauchy_loss(set: &dyn SampleSet, spread: &Spread, p: &Params, shape: Shape, c: f32) -> f32 {
     let w = p.matrix();
     if mean_radius(&w, shape).is_none() {
         return f32::INFINITY;
@@ -327,8 +321,8 @@ fn cauchy_loss<S: SampleSet + ?Sized>(
 }
 
 /// The robust loss of ellipsoid `e` with Cauchy scale `c` (to compare starting points).
-pub(crate) fn loss_of<S: SampleSet + ?Sized>(
-    set: &S,
+pub(crate) fn loss_of(
+    set: &dyn SampleSet,
     spread: &Spread,
     e: &Ellipsoid,
     shape: Shape,
@@ -388,9 +382,11 @@ pub(crate) struct Refined {
     pub sigma_fraction: f32,
 }
 
-/// Robust LM refinement of `start`, `outlier_scale` the Cauchy `c` in units of σ.
-pub(crate) fn refine<S: SampleSet + ?Sized>(
-    set: &S,
+/// Robust LM refinement of `start`, `outlier_scale` the Cauchy `c` in units of σ. Out of line:
+/// one copy for the 3-D and the planar fits.
+#[inline(never)]
+pub(crate) fn refine(
+    set: &dyn SampleSet,
     spread: &Spread,
     start: &Ellipsoid,
     shape: Shape,

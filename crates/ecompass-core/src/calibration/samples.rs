@@ -11,6 +11,9 @@ use glam::Vec3;
 use nalgebra::Matrix3;
 
 /// Random access to a set of samples without owning them (a slice, or the streaming store).
+/// The fits take it as `&dyn SampleSet`: one copy of each fit for every kind of set (the
+/// streaming store and its in-plane view were two copies of the refinement, 4 KB more on a
+/// Cortex-M4F); a sample read costs an indirect call.
 pub(crate) trait SampleSet {
     /// Number of samples.
     fn count(&self) -> usize;
@@ -18,7 +21,7 @@ pub(crate) trait SampleSet {
     fn sample(&self, i: usize) -> Vec3;
 }
 
-impl SampleSet for [Vec3] {
+impl SampleSet for &[Vec3] {
     fn count(&self) -> usize {
         self.len()
     }
@@ -29,12 +32,12 @@ impl SampleSet for [Vec3] {
 
 /// The samples in the coordinates of a turn plane (`plane`'s columns: two in-plane unit
 /// vectors and the normal), with the normal component dropped, for the planar fit.
-pub(crate) struct InPlane<'a, S: SampleSet + ?Sized> {
-    pub set: &'a S,
+pub(crate) struct InPlane<'a> {
+    pub set: &'a dyn SampleSet,
     pub plane: glam::Mat3,
 }
 
-impl<S: SampleSet + ?Sized> SampleSet for InPlane<'_, S> {
+impl SampleSet for InPlane<'_> {
     fn count(&self) -> usize {
         self.set.count()
     }
@@ -76,7 +79,7 @@ const DEGENERATE: f32 = 1e-4;
 
 /// Checks the samples for finiteness and computes their [`Spread`]; rejects point-like and
 /// collinear sets.
-pub(crate) fn spread<S: SampleSet + ?Sized>(set: &S) -> Result<Spread, CalibrationError> {
+pub(crate) fn spread(set: &dyn SampleSet) -> Result<Spread, CalibrationError> {
     let n = set.count();
     if n == 0 {
         return Err(CalibrationError::TooFewSamples { needed: 1, got: 0 });
