@@ -11,27 +11,42 @@ pub(super) struct Moments {
     sums: [i64; 12],
 }
 
-/// One sample's terms: `q`, `q qᵀ` (xx, yy, zz, xy, xz, yz) and `q |q|²`. A product of two
-/// counts (|q| ≤ 32 752) is below 1.08·10⁹ and fits `i32`, `|q|²` fits `u32`: only the third
-/// powers need 64-bit products, the one costly operation on a 32-bit core.
+/// One sample's terms below the third power: `q` and `q qᵀ` (xx, yy, zz, xy, xz, yz) in `i32`
+/// (|q| ≤ 32 752, so a product of two counts is below 1.08·10⁹), and `|q|²`.
 #[inline(always)]
-fn terms(q: [i16; 3]) -> [i64; 12] {
+fn low_terms(q: [i16; 3]) -> ([i32; 9], i64) {
     let [x, y, z] = q.map(i32::from);
     let (xx, yy, zz) = (x * x, y * y, z * z);
     let r2 = i64::from(xx as u32 + yy as u32 + zz as u32);
-    let [x3, y3, z3] = [x, y, z].map(|c| i64::from(c) * r2);
-    let low = [x, y, z, xx, yy, zz, x * y, x * z, y * z].map(i64::from);
-    [
-        low[0], low[1], low[2], low[3], low[4], low[5], low[6], low[7], low[8], x3, y3, z3,
-    ]
+    ([x, y, z, xx, yy, zz, x * y, x * z, y * z], r2)
+}
+
+/// One sample's terms: `q`, `q qᵀ` and `q |q|²`; only the third powers need 64-bit products,
+/// the one costly operation on a 32-bit core.
+#[inline(always)]
+fn terms(q: [i16; 3]) -> [i64; 12] {
+    let (low, r2) = low_terms(q);
+    let mut t = [0i64; 12];
+    for (t, l) in t.iter_mut().zip(low) {
+        *t = i64::from(l);
+    }
+    for (t, c) in t[9..].iter_mut().zip(q) {
+        *t = i64::from(c) * r2;
+    }
+    t
 }
 
 impl Moments {
-    /// Adds sample `new` in place of `old`: one pass over the sums.
+    /// Adds sample `new` in place of `old`: one pass over the sums. The differences of the
+    /// terms below the third power fit `i32` (at most 2 · 32 752² < 2³¹ − 1), so only the
+    /// third powers take 64-bit arithmetic before the sums do.
     pub fn replace(&mut self, old: [i16; 3], new: [i16; 3]) {
-        let (a, r) = (terms(new), terms(old));
+        let ((a, ra), (r, rr)) = (low_terms(new), low_terms(old));
         for ((sum, a), r) in self.sums.iter_mut().zip(a).zip(r) {
-            *sum += a - r;
+            *sum += i64::from(a - r);
+        }
+        for ((sum, n), o) in self.sums[9..].iter_mut().zip(new).zip(old) {
+            *sum += i64::from(n) * ra - i64::from(o) * rr;
         }
     }
 
@@ -100,5 +115,37 @@ impl Moments {
         let radius = crate::fpu::sqrt(c_u.length_squared() + (cov[0][0] + cov[1][1] + cov[2][2]));
         let centre = mean + c_u;
         (centre.is_finite() && radius.is_finite()).then_some((centre, radius, thickness))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A replacement is the removal and the addition, exactly, at the extremes of the counts
+    /// (where the `i32` differences are largest).
+    #[test]
+    fn replace_is_remove_then_add_at_the_extremes() {
+        const MAX: i16 = 32_752;
+        let samples = [
+            [MAX, -MAX, MAX],
+            [-MAX, MAX, -MAX],
+            [MAX, MAX, MAX],
+            [-MAX, -MAX, -MAX],
+            [0, MAX, -7],
+        ];
+        for old in samples {
+            for new in samples {
+                let mut base = Moments::default();
+                base.add([12, -5, 300]);
+                base.add(old);
+                let mut replaced = base;
+                replaced.replace(old, new);
+                let mut expected = base;
+                expected.remove(old);
+                expected.add(new);
+                assert_eq!(replaced, expected, "{old:?} -> {new:?}");
+            }
+        }
     }
 }

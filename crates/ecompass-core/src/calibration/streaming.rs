@@ -57,7 +57,6 @@ use super::store::{dequantise, quantise, Store, RESOLUTION, STORE_CAPACITY};
 use super::{
     CalibrationError, CalibrationReport, CalibrationSettings, MagCalibration, MagModel, Validity,
 };
-use core::cell::Cell;
 use glam::Vec3;
 
 /// Samples one region may hold (its slots in the store).
@@ -157,13 +156,6 @@ impl MagCalibrator {
     /// Stored sample `i` (µT, as quantised; in store order, `0..len()`), `None` past the end.
     pub fn get(&self, i: usize) -> Option<Vec3> {
         self.occupied().nth(i).map(|slot| self.store.sample(slot))
-    }
-
-    /// The slot of stored sample `i` (0 past the end). Out of line: the fits inline
-    /// [`Dense::slot`] in every loop, and this walk is its rare path.
-    #[inline(never)]
-    fn slot_of(&self, i: usize) -> usize {
-        self.occupied().nth(i).unwrap_or(0)
     }
 
     /// The slots that hold a sample, in store order.
@@ -358,12 +350,12 @@ impl MagCalibrator {
         model: MagModel,
         validity: Validity,
     ) -> Result<CalibrationReport, CalibrationError> {
-        let first = self.occupied().next().unwrap_or(0);
-        let dense = Dense {
-            calibrator: self,
-            last: Cell::new((0, first)),
-        };
-        calibrate_set(&dense, model, &self.settings, validity == Validity::Refuse)
+        calibrate_set(
+            &Dense::new(self),
+            model,
+            &self.settings,
+            validity == Validity::Refuse,
+        )
     }
 
     /// Coverage, fit error and residual RMS of `calibration` on the stored samples.
@@ -474,10 +466,7 @@ mod tests {
         assert_eq!(fresh, c.moments);
         assert_eq!(c.occupied().count(), c.len());
         // The dense view reads the same samples in order, and out of order.
-        let dense = Dense {
-            calibrator: &c,
-            last: Cell::new((0, c.occupied().next().unwrap())),
-        };
+        let dense = Dense::new(&c);
         let mut slots = [0usize; STORE_CAPACITY];
         for (entry, slot) in slots.iter_mut().zip(c.occupied()) {
             *entry = slot;
