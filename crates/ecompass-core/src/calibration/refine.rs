@@ -15,12 +15,12 @@
 //! of the weight of a good one and one 30 σ off 2 %, so a passing magnet does not drag the fit.
 //!
 //! The per-sample loops use glam and plain arrays (they run thousands of times per solve and
-//! must stay fast in unoptimised test builds too); nalgebra solves the 9×9 system.
+//! must stay fast in unoptimised test builds too), and so does the Cholesky solve of the
+//! damped normal equations over the shape's parameters.
 use super::convert::{mat_from_na, mat_to_na, vec_from_na, vec_to_na};
 use super::quadric::{Ellipsoid, Shape};
 use super::samples::{SampleSet, Spread};
 use glam::{Mat3, Vec3};
-use nalgebra::{SMatrix, SVector};
 
 /// Floor of the robust scale (normalised units), so noise-free data still converges.
 const MIN_SIGMA: f32 = 1e-5;
@@ -87,7 +87,7 @@ impl Params {
     }
 
     /// Applies a step in the model's parameter slots (see [`project`]).
-    fn step(&self, shape: Shape, delta: &SVector<f32, 9>) -> Self {
+    fn step(&self, shape: Shape, delta: &[f32; 9]) -> Self {
         let mut p = *self;
         p.v += Vec3::new(delta[0], delta[1], delta[2]);
         match shape {
@@ -372,6 +372,71 @@ fn accumulate(
     }
 }
 
+/// Solves `A x = b` in place for the symmetric positive definite leading `n`×`n` block of `a`
+/// (its lower triangle is read and overwritten by the Cholesky factor), `None` if it is not
+/// positive definite. Out of line with a run-time size (the shape's parameter count): one
+/// small copy instead of nalgebra's `Cholesky` on the 9×9 system with unit rows for the unused
+/// slots. `slots[k]` is the slot (0..9) of row `k`; the arithmetic is nalgebra's to the bit:
+/// the same left-looking factorisation and substitutions (the unused slots only added exact
+/// zeros), and the first row's back-substitution dot product in its eight partial sums over
+/// slots 1–8.
+// Indices, not iterators: the factor is read by rows and by columns.
+#[allow(clippy::needless_range_loop)]
+#[inline(never)]
+fn cholesky_solve(
+    a: &mut [[f32; 9]; 9],
+    b: &mut [f32; 9],
+    slots: &[usize; 9],
+    n: usize,
+) -> Option<()> {
+    let n = n.min(9);
+    for j in 0..n {
+        for k in 0..j {
+            let f = a[j][k];
+            for i in j..n {
+                a[i][j] -= f * a[i][k];
+            }
+        }
+        let d = a[j][j];
+        if !(d > 0.0) {
+            return None;
+        }
+        let d = crate::fpu::sqrt(d);
+        a[j][j] = d;
+        for i in j + 1..n {
+            a[i][j] /= d;
+        }
+    }
+    // L y = b, then Lᵀ x = y.
+    for i in 0..n {
+        let c = b[i] / a[i][i];
+        b[i] = c;
+        for r in i + 1..n {
+            b[r] -= c * a[r][i];
+        }
+    }
+    for i in (0..n).rev() {
+        let mut dot = 0.0f32;
+        if slots[i] == 0 {
+            let mut partial = [0.0f32; 8];
+            for r in i + 1..n {
+                if let Some(p) = partial.get_mut(slots[r].wrapping_sub(1)) {
+                    *p = a[r][i] * b[r];
+                }
+            }
+            for k in 0..4 {
+                dot += partial[k] + partial[k + 4];
+            }
+        } else {
+            for r in i + 1..n {
+                dot += a[r][i] * b[r];
+            }
+        }
+        b[i] = (b[i] - dot) / a[i][i];
+    }
+    Some(())
+}
+
 /// The refined ellipsoid and its robust residual scale.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Refined {
@@ -451,40 +516,43 @@ pub(crate) fn refine(
                 project(shape, &mut j);
                 accumulate(&mut h, &mut g, &j, *r, prior_weight, shape);
             }
-            let mut hm = SMatrix::<f32, 9, 9>::zeros();
-            let mut gv = SVector::<f32, 9>::zeros();
-            for a in 0..9 {
-                gv[a] = g[a];
-                for b in a..9 {
-                    hm[(a, b)] = h[a][b];
-                    hm[(b, a)] = h[a][b];
-                }
-                if !used(shape, a) {
-                    hm[(a, a)] = 1.0;
-                    gv[a] = 0.0;
-                }
+            // The shape's slots, in order (the others stay zero in a step).
+            let mut slots = [0usize; 9];
+            let mut n = 0;
+            for k in (0..9).filter(|&k| used(shape, k)) {
+                slots[n] = k;
+                n += 1;
             }
             let mut improved = false;
             let mut converged = false;
             for _ in 0..DAMPING_TRIES {
-                let mut damped = hm;
-                for k in 0..9 {
-                    damped[(k, k)] += lambda * hm[(k, k)].max(1e-9);
+                // Lower triangle of the damped normal matrix, and −g.
+                let mut damped = [[0.0f32; 9]; 9];
+                let mut delta_n = [0.0f32; 9];
+                for a in 0..n {
+                    for b in 0..=a {
+                        damped[a][b] = h[slots[b]][slots[a]];
+                    }
+                    let diagonal = h[slots[a]][slots[a]];
+                    damped[a][a] += lambda * diagonal.max(1e-9);
+                    delta_n[a] = -g[slots[a]];
                 }
-                let Some(chol) = damped.cholesky() else {
+                if cholesky_solve(&mut damped, &mut delta_n, &slots, n).is_none()
+                    || !delta_n.iter().all(|d| d.is_finite())
+                {
                     lambda *= 10.0;
                     continue;
-                };
-                let delta = -chol.solve(&gv);
-                if !delta.iter().all(|d| d.is_finite()) {
-                    lambda *= 10.0;
-                    continue;
+                }
+                let mut delta = [0.0f32; 9];
+                for (&slot, d) in slots.iter().zip(delta_n).take(n) {
+                    delta[slot] = d;
                 }
                 let candidate = p.step(shape, &delta);
                 let candidate_loss = cauchy_loss(set, spread, &candidate, shape, c);
                 if candidate_loss < loss {
                     // Converged when the step or the gain is at the level of f32 rounding.
-                    converged = delta.norm() < 1e-5 || loss - candidate_loss < 1e-6 * loss;
+                    let step2: f32 = delta.iter().map(|d| d * d).sum();
+                    converged = step2 < 1e-10 || loss - candidate_loss < 1e-6 * loss;
                     p = candidate;
                     loss = candidate_loss;
                     lambda = (lambda / 3.0).max(1e-7);
@@ -522,10 +590,10 @@ mod tests {
         let r0 = residual(&p.matrix(), p.v, x, Some(&mut j)).unwrap();
         let h = 1e-3f32;
         for k in 0..9 {
-            let mut delta = SVector::<f32, 9>::zeros();
+            let mut delta = [0.0f32; 9];
             delta[k] = h;
             let plus = p.step(Shape::Full, &delta);
-            let minus = p.step(Shape::Full, &(-delta));
+            let minus = p.step(Shape::Full, &delta.map(|d| -d));
             let rp = residual(&plus.matrix(), plus.v, x, None).unwrap();
             let rm = residual(&minus.matrix(), minus.v, x, None).unwrap();
             let numeric = (rp - rm) / (2.0 * h);
