@@ -125,6 +125,32 @@ pub(crate) fn normalize(q: Quat) -> Quat {
     }
 }
 
+/// `∛x` for `x > 0` in f32 arithmetic, within 2 ulp of `libm::cbrtf` (checked in a unit
+/// test; 0 for 0, NaN below zero or for NaN, `x` for infinity): a first guess from the exponent bits, then
+/// three Newton steps `y ← (2y + x/y²)/3`. `libm::cbrtf` works in f64, whose division alone
+/// is 0.9 KB of software on a Cortex-M4F; the calibration only scales by it.
+pub(crate) fn cbrt(x: f32) -> f32 {
+    if !(x > 0.0) || x == f32::INFINITY {
+        return if x == 0.0 || x == f32::INFINITY {
+            x
+        } else {
+            f32::NAN
+        };
+    }
+    // Subnormals: scale by 2²⁴ (its cube root 2⁸) so that the exponent guess holds.
+    let (x, unscale) = if x < f32::MIN_POSITIVE {
+        (x * 16_777_216.0, 1.0 / 256.0)
+    } else {
+        (x, 1.0)
+    };
+    // Dividing the biased exponent by three (musl's constant): within 4 % of the root.
+    let mut y = f32::from_bits(x.to_bits() / 3 + 709_958_130);
+    for _ in 0..3 {
+        y = (2.0 * y + x / (y * y)) * (1.0 / 3.0);
+    }
+    y * unscale
+}
+
 /// `x mod m` with the sign of `x`, exact: `libm::fmodf`'s result to the bit (the remainder is
 /// exactly representable, so there is one right answer; NaN for a zero, infinite-`x` or NaN
 /// argument, as there). Shift-and-subtract on the 24-bit significands in `u32` with
@@ -340,5 +366,25 @@ mod tests {
             x *= 1.0137;
         }
         assert!(worst <= 5e-6, "{worst}");
+    }
+
+    /// Against libm over 12 binades and a subnormal, and the edge cases.
+    #[test]
+    fn cbrt_is_within_two_ulp_of_libm() {
+        let mut x = 1e-6f32;
+        while x < 1e6 {
+            for v in [x, f32::from_bits(x.to_bits() + 1), 3.7 * x] {
+                let (ours, theirs) = (cbrt(v), libm::cbrtf(v));
+                let ulps = (ours.to_bits() as i64 - theirs.to_bits() as i64).abs();
+                assert!(ulps <= 2, "{v:e}: {ours:e} vs {theirs:e}");
+            }
+            x *= 1.013;
+        }
+        let tiny = 1e-40f32;
+        assert!((cbrt(tiny) / libm::cbrtf(tiny) - 1.0).abs() < 1e-6);
+        assert_eq!(cbrt(8.0), 2.0);
+        assert_eq!(cbrt(f32::INFINITY), f32::INFINITY);
+        assert_eq!(cbrt(0.0), 0.0);
+        assert!(cbrt(-1.0).is_nan() && cbrt(f32::NAN).is_nan());
     }
 }

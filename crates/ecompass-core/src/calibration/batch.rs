@@ -36,7 +36,7 @@ pub(crate) fn to_physical(
         return Err(CalibrationError::NotAnEllipsoid);
     }
     let det = eigen.eigenvalues.product();
-    let cube_root = libm::cbrtf(det);
+    let cube_root = crate::fastmath::cbrt(det);
     let hard_iron = spread.centroid + vec_from_na(&e.centre) * spread.scale;
     let w = e.w / cube_root;
     let field_strength = spread.scale / cube_root;

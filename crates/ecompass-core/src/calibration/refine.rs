@@ -154,7 +154,7 @@ fn mean_radius(w: &Mat3, shape: Shape) -> Option<f32> {
     }
     Some(match shape {
         Shape::Planar => 1.0 / crate::fpu::sqrt(det),
-        _ => 1.0 / libm::cbrtf(det),
+        _ => 1.0 / crate::fastmath::cbrt(det),
     })
 }
 
