@@ -118,6 +118,7 @@ fn coverage_needed(shape: Shape, settings: &CalibrationSettings) -> f32 {
 /// block of `(JᵀJ)⁻¹`, with `J` the Jacobian of the sphere's geometric residual `|x − v| − ρ`
 /// in `(v, ρ)` at the sphere `sphere`, and the direction of `λmax`. Times the residual σ it is
 /// the offset's standard error. Infinite when `JᵀJ` is singular (samples in one plane).
+#[inline(never)] // smaller out of line (Cortex-M4F)
 fn offset_dilution(set: &dyn SampleSet, spread: &Spread, sphere: &Ellipsoid) -> (f32, Vec3) {
     let undetermined = (f32::INFINITY, spread.axes[2]);
     let centre = vec_from_na(&sphere.centre);
@@ -157,6 +158,8 @@ fn offset_dilution(set: &dyn SampleSet, spread: &Spread, sphere: &Ellipsoid) -> 
 /// (thickness, offset uncertainty, coverage, field range, fit error, in that order), the
 /// simplest adequate one is chosen among those that pass (among all when none does), and
 /// `strict` refuses the choice with its first failed check.
+// Out of line: 1 KB less flash on a Cortex-M4F than inlined into its one caller there.
+#[inline(never)]
 pub(crate) fn fit_3d(
     set: &dyn SampleSet,
     shape: Option<Shape>,

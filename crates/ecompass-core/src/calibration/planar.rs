@@ -62,6 +62,7 @@ fn turn_plane(axis: Vec3) -> Mat3 {
 }
 
 /// The planar fit of `set` (see the module docs).
+#[inline(never)] // 0.6 KB smaller out of line (Cortex-M4F)
 pub(crate) fn fit(
     set: &dyn SampleSet,
     settings: &CalibrationSettings,

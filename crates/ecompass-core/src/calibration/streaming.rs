@@ -242,6 +242,7 @@ impl MagCalibrator {
 
     /// Re-estimates the centre by a sphere fit of the store (from the exact moments); the first
     /// time, files the samples stored so far.
+    #[inline(never)] // every 25 samples: out of the per-sample path
     fn recentre(&mut self) {
         let Some((centre, radius, thickness)) = self.moments.sphere(self.len()) else {
             return;
