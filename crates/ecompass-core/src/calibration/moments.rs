@@ -36,6 +36,24 @@ fn terms(q: [i16; 3]) -> [i64; 12] {
     t
 }
 
+/// Component `i` of `n² Σ u |u|²` from the exact sums (see [`Moments::sphere`]): `row` is
+/// row `i` of `Σ q qᵀ`, `s1` is `Σ q`, `third` the component's `Σ q |q|²`, `trace` that of
+/// `Σ q qᵀ` and `s1_sq` `|Σ q|²`. Out of line: `i128` arithmetic is long on a 32-bit core,
+/// and one copy serves the three components.
+#[inline(never)]
+fn third_moment(
+    n: i128,
+    row: &[i64; 3],
+    s1: &[i128; 3],
+    third: i64,
+    trace: i128,
+    s1_sq: i128,
+    s1_i: i128,
+) -> i128 {
+    let s2_s1: i128 = (0..3).map(|j| i128::from(row[j]) * s1[j]).sum();
+    n * n * i128::from(third) - 2 * n * s2_s1 - n * s1_i * trace + 2 * s1_i * s1_sq
+}
+
 impl Moments {
     /// Adds sample `new` in place of `old`: one pass over the sums. The differences of the
     /// terms below the third power fit `i32` (at most 2 · 32 752² < 2³¹ − 1), so only the
@@ -90,9 +108,7 @@ impl Moments {
         let s1w = s1.map(i128::from);
         let s1_sq: i128 = s1w.iter().map(|v| v * v).sum();
         let t: [i128; 3] = core::array::from_fn(|i| {
-            let s2_s1: i128 = (0..3).map(|j| i128::from(s2[i][j]) * s1w[j]).sum();
-            n128 * n128 * i128::from(third[i]) - 2 * n128 * s2_s1 - n128 * s1w[i] * trace
-                + 2 * s1w[i] * s1_sq
+            third_moment(n128, &s2[i], &s1w, third[i], trace, s1_sq, s1w[i])
         });
         // In f32 from here: C/n (counts²) and Σ u|u|²/n; c_u = C⁻¹ Σ u|u|² / 2.
         let n_f = n as f32;

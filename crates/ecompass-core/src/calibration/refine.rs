@@ -353,8 +353,43 @@ fn accumulate_span<const SPAN: usize>(
     }
 }
 
+/// The slots `0..span` that hold every parameter `shape` uses (see [`project`]).
+fn span(shape: Shape) -> usize {
+    match shape {
+        Shape::HardIron => 4,
+        Shape::AxisAligned => 6,
+        Shape::Planar => 7,
+        Shape::Full => 9,
+    }
+}
+
+/// [`accumulate_span`] with a run-time span, not unrolled: for the prior's six rows per
+/// iteration (the same arithmetic; unrolled per shape as well it was 2.4 KB more on a
+/// Cortex-M4F).
+#[inline(never)]
+fn accumulate_rolled(
+    h: &mut [[f32; 9]; 9],
+    g: &mut [f32; 9],
+    j: &[f32; 9],
+    r: f32,
+    weight: f32,
+    span: usize,
+) {
+    let span = span.min(9);
+    for a in 0..span {
+        let wa = weight * j[a];
+        if wa == 0.0 {
+            continue;
+        }
+        g[a] += wa * r;
+        for b in a..span {
+            h[a][b] += wa * j[b];
+        }
+    }
+}
+
 /// [`accumulate_span`] over the slots that hold every parameter `shape` uses (see
-/// [`project`]).
+/// [`project`]), unrolled per shape: the per-sample accumulation is the solve's inner loop.
 #[inline(always)]
 fn accumulate(
     h: &mut [[f32; 9]; 9],
@@ -514,7 +549,7 @@ pub(crate) fn refine(
             for (r, j) in pr.iter().zip(pj.iter()) {
                 let mut j = *j;
                 project(shape, &mut j);
-                accumulate(&mut h, &mut g, &j, *r, prior_weight, shape);
+                accumulate_rolled(&mut h, &mut g, &j, *r, prior_weight, span(shape));
             }
             // The shape's slots, in order (the others stay zero in a step).
             let mut slots = [0usize; 9];
