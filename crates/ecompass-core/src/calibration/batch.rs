@@ -338,7 +338,8 @@ pub(crate) fn fit_3d(
             chosen = c;
         }
     }
-    if let (true, Some(e)) = (strict, chosen.warnings.first()) {
+    let warnings = chosen.warnings;
+    if let (true, Some(e)) = (strict, warnings.first()) {
         return Err(e);
     }
     Ok(Some(Ellipsoid3 {
@@ -346,7 +347,7 @@ pub(crate) fn fit_3d(
         ellipsoid: chosen.refined.ellipsoid,
         sigma: chosen.refined.sigma_fraction,
         shape: chosen.shape,
-        warnings: chosen.warnings,
+        warnings,
         coverage,
         offset_uncertainty: uncertainty,
     }))
