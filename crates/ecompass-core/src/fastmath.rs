@@ -130,12 +130,11 @@ pub(crate) fn normalize(q: Quat) -> Quat {
 /// three Newton steps `y ← (2y + x/y²)/3`. `libm::cbrtf` works in f64, whose division alone
 /// is 0.9 KB of software on a Cortex-M4F; the calibration only scales by it.
 pub(crate) fn cbrt(x: f32) -> f32 {
-    if !(x > 0.0) || x == f32::INFINITY {
-        return if x == 0.0 || x == f32::INFINITY {
-            x
-        } else {
-            f32::NAN
-        };
+    if x == 0.0 || x == f32::INFINITY {
+        return x;
+    }
+    if x.is_nan() || x < 0.0 {
+        return f32::NAN;
     }
     // Subnormals: scale by 2²⁴ (its cube root 2⁸) so that the exponent guess holds.
     let (x, unscale) = if x < f32::MIN_POSITIVE {

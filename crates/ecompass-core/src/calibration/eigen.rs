@@ -38,6 +38,7 @@ impl<const N: usize> Eigen<N> {
 
 /// Eigen-decomposition of the symmetric `m` (its upper triangle is read) by cyclic Jacobi
 /// rotations, `None` if not finite or not converged.
+#[allow(clippy::needless_range_loop)] // a symmetric fill reads a[j][i] and writes a[i][j]
 pub(crate) fn eigen<const N: usize>(m: &[[f32; N]; N]) -> Option<Eigen<N>> {
     let mut a = *m;
     for i in 0..N {
