@@ -1,5 +1,5 @@
 //! The streaming store as the dense sample set the batch fits read.
-use super::{MagCalibrator, STORE_CAPACITY};
+use super::{MagCalibrator, REGION_SLOTS, STORE_CAPACITY};
 use crate::calibration::samples::SampleSet;
 use glam::Vec3;
 
@@ -16,9 +16,22 @@ pub(super) struct Dense<'a> {
 impl<'a> Dense<'a> {
     /// The dense view of `calibrator`'s store.
     pub fn new(calibrator: &'a MagCalibrator) -> Self {
+        // What `occupied` yields, by plain loops (its iterator chain was 0.7 KB on a Cortex-M4F).
         let mut slots = [0u16; STORE_CAPACITY];
-        for (entry, slot) in slots.iter_mut().zip(calibrator.occupied()) {
-            *entry = slot as u16;
+        let c = calibrator;
+        if c.centred {
+            let mut entries = slots.iter_mut();
+            for (region, &count) in c.counts.iter().enumerate() {
+                let first = (region * REGION_SLOTS) as u16;
+                // The range first: `zip` stops on it without taking another entry.
+                for (slot, entry) in (first..first + u16::from(count)).zip(entries.by_ref()) {
+                    *entry = slot;
+                }
+            }
+        } else {
+            for (entry, slot) in slots.iter_mut().zip(0..c.len() as u16) {
+                *entry = slot;
+            }
         }
         Self { calibrator, slots }
     }
