@@ -160,17 +160,16 @@ impl MagCalibrator {
 
     /// The slots that hold a sample, in store order.
     fn occupied(&self) -> impl Iterator<Item = usize> + '_ {
-        let unfiled = (!self.centred).then_some(0..self.len());
-        let filed = self.centred.then(|| {
-            (0..REGION_COUNT).flat_map(move |r| {
+        // Unfiled: one run, slots 0..len; filed: each region's run of slots.
+        let runs = if self.centred { REGION_COUNT } else { 1 };
+        (0..runs).flat_map(move |r| {
+            if self.centred {
                 let first = r * REGION_SLOTS;
                 first..first + self.counts[r] as usize
-            })
-        });
-        unfiled
-            .into_iter()
-            .flatten()
-            .chain(filed.into_iter().flatten())
+            } else {
+                0..self.len()
+            }
+        })
     }
 
     /// The stored samples, µT.
