@@ -15,12 +15,12 @@
 //! of the weight of a good one and one 30 σ off 2 %, so a passing magnet does not drag the fit.
 //!
 //! The per-sample loops use glam and plain arrays (they run thousands of times per solve and
-//! must stay fast in unoptimised test builds too); nalgebra solves the 9×9 system.
+//! must stay fast in unoptimised test builds too), and so does the Cholesky solve of the
+//! damped normal equations over the shape's parameters.
 use super::convert::{mat_from_na, mat_to_na, vec_from_na, vec_to_na};
 use super::quadric::{Ellipsoid, Shape};
 use super::samples::{SampleSet, Spread};
 use glam::{Mat3, Vec3};
-use nalgebra::{SMatrix, SVector};
 
 /// Floor of the robust scale (normalised units), so noise-free data still converges.
 const MIN_SIGMA: f32 = 1e-5;
@@ -87,7 +87,7 @@ impl Params {
     }
 
     /// Applies a step in the model's parameter slots (see [`project`]).
-    fn step(&self, shape: Shape, delta: &SVector<f32, 9>) -> Self {
+    fn step(&self, shape: Shape, delta: &[f32; 9]) -> Self {
         let mut p = *self;
         p.v += Vec3::new(delta[0], delta[1], delta[2]);
         match shape {
@@ -154,7 +154,7 @@ fn mean_radius(w: &Mat3, shape: Shape) -> Option<f32> {
     }
     Some(match shape {
         Shape::Planar => 1.0 / crate::fpu::sqrt(det),
-        _ => 1.0 / libm::cbrtf(det),
+        _ => 1.0 / crate::fastmath::cbrt(det),
     })
 }
 
@@ -217,7 +217,7 @@ fn residual(w: &Mat3, v: Vec3, x: Vec3, jacobian: Option<&mut [f32; 9]>) -> Opti
 
 /// Median of `|rᵢ|` without a buffer: by Markov's inequality it lies below `√2 · RMS`; three
 /// passes of a 32-bin histogram then narrow it to 3e-5 of that bound.
-fn median_abs_residual<S: SampleSet + ?Sized>(set: &S, spread: &Spread, w: &Mat3, v: Vec3) -> f32 {
+fn median_abs_residual(set: &dyn SampleSet, spread: &Spread, w: &Mat3, v: Vec3) -> f32 {
     const BINS: usize = 32;
     let n = set.count();
     let abs_residual = |i: usize| {
@@ -264,7 +264,7 @@ fn median_abs_residual<S: SampleSet + ?Sized>(set: &S, spread: &Spread, w: &Mat3
 }
 
 /// Robust residual scale σ = 1.4826 · median |r| (normalised units).
-fn robust_sigma<S: SampleSet + ?Sized>(set: &S, spread: &Spread, p: &Params) -> f32 {
+fn robust_sigma(set: &dyn SampleSet, spread: &Spread, p: &Params) -> f32 {
     1.4826 * median_abs_residual(set, spread, &p.matrix(), p.v)
 }
 
@@ -304,13 +304,7 @@ fn prior(p: &Params, shape: Shape) -> ([f32; 6], [[f32; 9]; 6]) {
     (r, j)
 }
 
-fn cauchy_loss<S: SampleSet + ?Sized>(
-    set: &S,
-    spread: &Spread,
-    p: &Params,
-    shape: Shape,
-    c: f32,
-) -> f32 {
+fn cauchy_loss(set: &dyn SampleSet, spread: &Spread, p: &Params, shape: Shape, c: f32) -> f32 {
     let w = p.matrix();
     if mean_radius(&w, shape).is_none() {
         return f32::INFINITY;
@@ -327,8 +321,8 @@ fn cauchy_loss<S: SampleSet + ?Sized>(
 }
 
 /// The robust loss of ellipsoid `e` with Cauchy scale `c` (to compare starting points).
-pub(crate) fn loss_of<S: SampleSet + ?Sized>(
-    set: &S,
+pub(crate) fn loss_of(
+    set: &dyn SampleSet,
     spread: &Spread,
     e: &Ellipsoid,
     shape: Shape,
@@ -359,8 +353,43 @@ fn accumulate_span<const SPAN: usize>(
     }
 }
 
+/// The slots `0..span` that hold every parameter `shape` uses (see [`project`]).
+fn span(shape: Shape) -> usize {
+    match shape {
+        Shape::HardIron => 4,
+        Shape::AxisAligned => 6,
+        Shape::Planar => 7,
+        Shape::Full => 9,
+    }
+}
+
+/// [`accumulate_span`] with a run-time span, not unrolled: for the prior's six rows per
+/// iteration (the same arithmetic; unrolled per shape as well it was 2.4 KB more on a
+/// Cortex-M4F).
+#[inline(never)]
+fn accumulate_rolled(
+    h: &mut [[f32; 9]; 9],
+    g: &mut [f32; 9],
+    j: &[f32; 9],
+    r: f32,
+    weight: f32,
+    span: usize,
+) {
+    let span = span.min(9);
+    for a in 0..span {
+        let wa = weight * j[a];
+        if wa == 0.0 {
+            continue;
+        }
+        g[a] += wa * r;
+        for b in a..span {
+            h[a][b] += wa * j[b];
+        }
+    }
+}
+
 /// [`accumulate_span`] over the slots that hold every parameter `shape` uses (see
-/// [`project`]).
+/// [`project`]), unrolled per shape: the per-sample accumulation is the solve's inner loop.
 #[inline(always)]
 fn accumulate(
     h: &mut [[f32; 9]; 9],
@@ -378,6 +407,71 @@ fn accumulate(
     }
 }
 
+/// Solves `A x = b` in place for the symmetric positive definite leading `n`×`n` block of `a`
+/// (its lower triangle is read and overwritten by the Cholesky factor), `None` if it is not
+/// positive definite. Out of line with a run-time size (the shape's parameter count): one
+/// small copy instead of nalgebra's `Cholesky` on the 9×9 system with unit rows for the unused
+/// slots. `slots[k]` is the slot (0..9) of row `k`; the arithmetic is nalgebra's to the bit:
+/// the same left-looking factorisation and substitutions (the unused slots only added exact
+/// zeros), and the first row's back-substitution dot product in its eight partial sums over
+/// slots 1–8.
+// Indices, not iterators: the factor is read by rows and by columns.
+#[allow(clippy::needless_range_loop)]
+#[inline(never)]
+fn cholesky_solve(
+    a: &mut [[f32; 9]; 9],
+    b: &mut [f32; 9],
+    slots: &[usize; 9],
+    n: usize,
+) -> Option<()> {
+    let n = n.min(9);
+    for j in 0..n {
+        for k in 0..j {
+            let f = a[j][k];
+            for i in j..n {
+                a[i][j] -= f * a[i][k];
+            }
+        }
+        let d = a[j][j];
+        if !(d > 0.0) {
+            return None;
+        }
+        let d = crate::fpu::sqrt(d);
+        a[j][j] = d;
+        for i in j + 1..n {
+            a[i][j] /= d;
+        }
+    }
+    // L y = b, then Lᵀ x = y.
+    for i in 0..n {
+        let c = b[i] / a[i][i];
+        b[i] = c;
+        for r in i + 1..n {
+            b[r] -= c * a[r][i];
+        }
+    }
+    for i in (0..n).rev() {
+        let mut dot = 0.0f32;
+        if slots[i] == 0 {
+            let mut partial = [0.0f32; 8];
+            for r in i + 1..n {
+                if let Some(p) = partial.get_mut(slots[r].wrapping_sub(1)) {
+                    *p = a[r][i] * b[r];
+                }
+            }
+            for k in 0..4 {
+                dot += partial[k] + partial[k + 4];
+            }
+        } else {
+            for r in i + 1..n {
+                dot += a[r][i] * b[r];
+            }
+        }
+        b[i] = (b[i] - dot) / a[i][i];
+    }
+    Some(())
+}
+
 /// The refined ellipsoid and its robust residual scale.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Refined {
@@ -388,9 +482,11 @@ pub(crate) struct Refined {
     pub sigma_fraction: f32,
 }
 
-/// Robust LM refinement of `start`, `outlier_scale` the Cauchy `c` in units of σ.
-pub(crate) fn refine<S: SampleSet + ?Sized>(
-    set: &S,
+/// Robust LM refinement of `start`, `outlier_scale` the Cauchy `c` in units of σ. Out of line:
+/// one copy for the 3-D and the planar fits.
+#[inline(never)]
+pub(crate) fn refine(
+    set: &dyn SampleSet,
     spread: &Spread,
     start: &Ellipsoid,
     shape: Shape,
@@ -453,42 +549,45 @@ pub(crate) fn refine<S: SampleSet + ?Sized>(
             for (r, j) in pr.iter().zip(pj.iter()) {
                 let mut j = *j;
                 project(shape, &mut j);
-                accumulate(&mut h, &mut g, &j, *r, prior_weight, shape);
+                accumulate_rolled(&mut h, &mut g, &j, *r, prior_weight, span(shape));
             }
-            let mut hm = SMatrix::<f32, 9, 9>::zeros();
-            let mut gv = SVector::<f32, 9>::zeros();
-            for a in 0..9 {
-                gv[a] = g[a];
-                for b in a..9 {
-                    hm[(a, b)] = h[a][b];
-                    hm[(b, a)] = h[a][b];
-                }
-                if !used(shape, a) {
-                    hm[(a, a)] = 1.0;
-                    gv[a] = 0.0;
-                }
+            // The shape's slots, in order (the others stay zero in a step).
+            let mut slots = [0usize; 9];
+            let mut n = 0;
+            for k in (0..9).filter(|&k| used(shape, k)) {
+                slots[n] = k;
+                n += 1;
             }
             let mut improved = false;
             let mut converged = false;
             for _ in 0..DAMPING_TRIES {
-                let mut damped = hm;
-                for k in 0..9 {
-                    damped[(k, k)] += lambda * hm[(k, k)].max(1e-9);
+                // Lower triangle of the damped normal matrix, and −g.
+                let mut damped = [[0.0f32; 9]; 9];
+                let mut delta_n = [0.0f32; 9];
+                for a in 0..n {
+                    for b in 0..=a {
+                        damped[a][b] = h[slots[b]][slots[a]];
+                    }
+                    let diagonal = h[slots[a]][slots[a]];
+                    damped[a][a] += lambda * diagonal.max(1e-9);
+                    delta_n[a] = -g[slots[a]];
                 }
-                let Some(chol) = damped.cholesky() else {
+                if cholesky_solve(&mut damped, &mut delta_n, &slots, n).is_none()
+                    || !delta_n.iter().all(|d| d.is_finite())
+                {
                     lambda *= 10.0;
                     continue;
-                };
-                let delta = -chol.solve(&gv);
-                if !delta.iter().all(|d| d.is_finite()) {
-                    lambda *= 10.0;
-                    continue;
+                }
+                let mut delta = [0.0f32; 9];
+                for (&slot, d) in slots.iter().zip(delta_n).take(n) {
+                    delta[slot] = d;
                 }
                 let candidate = p.step(shape, &delta);
                 let candidate_loss = cauchy_loss(set, spread, &candidate, shape, c);
                 if candidate_loss < loss {
                     // Converged when the step or the gain is at the level of f32 rounding.
-                    converged = delta.norm() < 1e-5 || loss - candidate_loss < 1e-6 * loss;
+                    let step2: f32 = delta.iter().map(|d| d * d).sum();
+                    converged = step2 < 1e-10 || loss - candidate_loss < 1e-6 * loss;
                     p = candidate;
                     loss = candidate_loss;
                     lambda = (lambda / 3.0).max(1e-7);
@@ -526,10 +625,10 @@ mod tests {
         let r0 = residual(&p.matrix(), p.v, x, Some(&mut j)).unwrap();
         let h = 1e-3f32;
         for k in 0..9 {
-            let mut delta = SVector::<f32, 9>::zeros();
+            let mut delta = [0.0f32; 9];
             delta[k] = h;
             let plus = p.step(Shape::Full, &delta);
-            let minus = p.step(Shape::Full, &(-delta));
+            let minus = p.step(Shape::Full, &delta.map(|d| -d));
             let rp = residual(&plus.matrix(), plus.v, x, None).unwrap();
             let rm = residual(&minus.matrix(), minus.v, x, None).unwrap();
             let numeric = (rp - rm) / (2.0 * h);

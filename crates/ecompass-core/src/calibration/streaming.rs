@@ -57,7 +57,6 @@ use super::store::{dequantise, quantise, Store, RESOLUTION, STORE_CAPACITY};
 use super::{
     CalibrationError, CalibrationReport, CalibrationSettings, MagCalibration, MagModel, Validity,
 };
-use core::cell::Cell;
 use glam::Vec3;
 
 /// Samples one region may hold (its slots in the store).
@@ -159,26 +158,18 @@ impl MagCalibrator {
         self.occupied().nth(i).map(|slot| self.store.sample(slot))
     }
 
-    /// The slot of stored sample `i` (0 past the end). Out of line: the fits inline
-    /// [`Dense::slot`] in every loop, and this walk is its rare path.
-    #[inline(never)]
-    fn slot_of(&self, i: usize) -> usize {
-        self.occupied().nth(i).unwrap_or(0)
-    }
-
     /// The slots that hold a sample, in store order.
     fn occupied(&self) -> impl Iterator<Item = usize> + '_ {
-        let unfiled = (!self.centred).then_some(0..self.len());
-        let filed = self.centred.then(|| {
-            (0..REGION_COUNT).flat_map(move |r| {
+        // Unfiled: one run, slots 0..len; filed: each region's run of slots.
+        let runs = if self.centred { REGION_COUNT } else { 1 };
+        (0..runs).flat_map(move |r| {
+            if self.centred {
                 let first = r * REGION_SLOTS;
                 first..first + self.counts[r] as usize
-            })
-        });
-        unfiled
-            .into_iter()
-            .flatten()
-            .chain(filed.into_iter().flatten())
+            } else {
+                0..self.len()
+            }
+        })
     }
 
     /// The stored samples, µT.
@@ -250,6 +241,7 @@ impl MagCalibrator {
 
     /// Re-estimates the centre by a sphere fit of the store (from the exact moments); the first
     /// time, files the samples stored so far.
+    #[inline(never)] // every 25 samples: out of the per-sample path
     fn recentre(&mut self) {
         let Some((centre, radius, thickness)) = self.moments.sphere(self.len()) else {
             return;
@@ -358,12 +350,12 @@ impl MagCalibrator {
         model: MagModel,
         validity: Validity,
     ) -> Result<CalibrationReport, CalibrationError> {
-        let first = self.occupied().next().unwrap_or(0);
-        let dense = Dense {
-            calibrator: self,
-            last: Cell::new((0, first)),
-        };
-        calibrate_set(&dense, model, &self.settings, validity == Validity::Refuse)
+        calibrate_set(
+            &Dense::new(self),
+            model,
+            &self.settings,
+            validity == Validity::Refuse,
+        )
     }
 
     /// Coverage, fit error and residual RMS of `calibration` on the stored samples.
@@ -474,10 +466,7 @@ mod tests {
         assert_eq!(fresh, c.moments);
         assert_eq!(c.occupied().count(), c.len());
         // The dense view reads the same samples in order, and out of order.
-        let dense = Dense {
-            calibrator: &c,
-            last: Cell::new((0, c.occupied().next().unwrap())),
-        };
+        let dense = Dense::new(&c);
         let mut slots = [0usize; STORE_CAPACITY];
         for (entry, slot) in slots.iter_mut().zip(c.occupied()) {
             *entry = slot;
