@@ -71,8 +71,10 @@ fn batch(c: &mut Criterion) {
         MagModel::Full,
         MagModel::Auto,
     ] {
+        // A forced model that does not fit this device (hard iron only, with soft iron drawn)
+        // is refused with `PoorFit` after the same work: the time is the attempt's either way.
         group.bench_function(format!("{model:?}"), |b| {
-            b.iter(|| calibrate(black_box(&samples), model, &settings).unwrap())
+            b.iter(|| calibrate(black_box(&samples), model, &settings).is_ok())
         });
     }
     group.finish();
