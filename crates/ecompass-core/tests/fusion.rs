@@ -591,65 +591,82 @@ fn exp_and_log_are_accurate_in_f32_from_tiny_to_large_angles() {
     }
 }
 
+/// Heading RMS (degrees) of filter `F` after `from` s when each sample is fused with the field
+/// read `lag` samples earlier (a magnetometer that late).
+fn lagged_heading_rms<F: Filter>(
+    config: &SimConfig,
+    settings: FusionSettings,
+    lag: usize,
+    from: f64,
+) -> f32 {
+    let samples = config.simulate();
+    let mut f = F::make(settings);
+    let (mut sum, mut n) = (0.0, 0.0);
+    for (i, s) in samples.iter().enumerate() {
+        let mag = samples[i.saturating_sub(lag)].mag;
+        let e = f.step(s.gyr, s.acc, Some(mag)).expect("finite sample");
+        if s.time > from {
+            let (h, _) = errors(e.quaternion, s.orientation());
+            sum += h * h;
+            n += 1.0;
+        }
+    }
+    (sum / n).sqrt().to_degrees()
+}
+
+/// 250 Hz, quiet sensors (magnetometer 0.3 µT, accelerometer 0.03 m/s², gyro 0.002 rad/s): the
+/// latency tests' configuration.
+fn quiet_250_hz(seed: u64, duration: f64, frame: Frame, motion: Motion) -> SimConfig {
+    SimConfig {
+        seed,
+        sample_rate: 250.0,
+        duration,
+        frame,
+        motion,
+        mag: MagErrors {
+            noise_sigma: 0.3,
+            ..MagErrors::default()
+        },
+        acc: AccErrors {
+            noise_sigma: 0.03,
+            ..AccErrors::default()
+        },
+        gyr: GyroErrors {
+            noise_sigma: 0.002,
+            ..GyroErrors::default()
+        },
+        ..SimConfig::default()
+    }
+}
+
 /// A magnetometer that lags the gyro (BROAD's sensor: 2 samples at 286 Hz) pulls the heading
 /// back during fast turns; `mag_delay` turns each reading forward by the gyro's rate over the
 /// lag. The simulator has no latency, so the readings are delayed here: a 300 °/s turntable at
 /// 250 Hz with the magnetometer 2 samples (8 ms) late.
 #[test]
 fn mag_delay_compensates_a_lagging_magnetometer_in_fast_turns() {
-    fn heading_rms<F: Filter>(config: &SimConfig, settings: FusionSettings, lag: usize) -> f32 {
-        let samples = config.simulate();
-        let mut f = F::make(settings);
-        let mut sum = 0.0;
-        let mut n = 0.0;
-        for i in 0..samples.len() {
-            let s = &samples[i];
-            let mag = samples[i.saturating_sub(lag)].mag;
-            let e = f.step(s.gyr, s.acc, Some(mag)).expect("finite sample");
-            if s.time > 5.0 {
-                let (h, _) = errors(e.quaternion, s.orientation());
-                sum += h * h;
-                n += 1.0;
-            }
-        }
-        (sum / n).sqrt().to_degrees()
-    }
     for frame in [Frame::Ned, Frame::Enu] {
-        let config = SimConfig {
-            seed: 11,
-            sample_rate: 250.0,
-            duration: 20.0,
+        let config = quiet_250_hz(
+            11,
+            20.0,
             frame,
-            motion: Motion::Turntable {
+            Motion::Turntable {
                 initial_heading: 0.0,
                 rate: 300f64.to_radians(),
                 roll: 10f64.to_radians(),
                 pitch: -5f64.to_radians(),
                 wobble: 0.0,
             },
-            mag: MagErrors {
-                noise_sigma: 0.3,
-                ..MagErrors::default()
-            },
-            acc: AccErrors {
-                noise_sigma: 0.03,
-                ..AccErrors::default()
-            },
-            gyr: GyroErrors {
-                noise_sigma: 0.002,
-                ..GyroErrors::default()
-            },
-            ..SimConfig::default()
-        };
+        );
         let base = settings_for(&config);
         let compensated = FusionSettings {
             mag_delay: 2.0 / 250.0,
             ..base
         };
-        let synced = heading_rms::<Ekf>(&config, base, 0);
-        let lagging = heading_rms::<Ekf>(&config, base, 2);
-        let fixed = heading_rms::<Ekf>(&config, compensated, 2);
-        let ukf_fixed = heading_rms::<Ukf>(&config, compensated, 2);
+        let synced = lagged_heading_rms::<Ekf>(&config, base, 0, 5.0);
+        let lagging = lagged_heading_rms::<Ekf>(&config, base, 2, 5.0);
+        let fixed = lagged_heading_rms::<Ekf>(&config, compensated, 2, 5.0);
+        let ukf_fixed = lagged_heading_rms::<Ukf>(&config, compensated, 2, 5.0);
         println!(
             "{frame:?}: heading RMS synced {synced:.2}°, magnetometer 8 ms late {lagging:.2}°, with mag_delay {fixed:.2}° (UKF {ukf_fixed:.2}°)"
         );
@@ -670,53 +687,22 @@ fn mag_delay_compensates_a_lagging_magnetometer_in_fast_turns() {
 /// A steady turn shows no latency (the test above); a changing rate does.
 #[test]
 fn the_magnetometer_latency_is_learnt_in_back_and_forth_turns() {
-    fn heading_rms<F: Filter>(config: &SimConfig, settings: FusionSettings, lag: usize) -> f32 {
-        let samples = config.simulate();
-        let mut f = F::make(settings);
-        let (mut sum, mut n) = (0.0, 0.0);
-        for i in 0..samples.len() {
-            let s = &samples[i];
-            let e = f
-                .step(s.gyr, s.acc, Some(samples[i.saturating_sub(lag)].mag))
-                .expect("finite sample");
-            if s.time > 10.0 {
-                let (h, _) = errors(e.quaternion, s.orientation());
-                sum += h * h;
-                n += 1.0;
-            }
-        }
-        (sum / n).sqrt().to_degrees()
-    }
     for frame in [Frame::Ned, Frame::Enu] {
         let turn = |sign: f64| RateSegment {
             duration: 0.6,
             rate: DVec3::new(0.0, 0.0, sign * 300f64.to_radians()),
         };
-        let config = SimConfig {
-            seed: 5,
-            sample_rate: 250.0,
-            duration: 40.0,
+        let config = quiet_250_hz(
+            5,
+            40.0,
             frame,
-            motion: Motion::Rates {
+            Motion::Rates {
                 initial: Pose::deg(0.0, 0.0, 0.0),
                 segments: (0..64)
                     .map(|i| turn(if i % 2 == 0 { 1.0 } else { -1.0 }))
                     .collect(),
             },
-            mag: MagErrors {
-                noise_sigma: 0.3,
-                ..MagErrors::default()
-            },
-            acc: AccErrors {
-                noise_sigma: 0.03,
-                ..AccErrors::default()
-            },
-            gyr: GyroErrors {
-                noise_sigma: 0.002,
-                ..GyroErrors::default()
-            },
-            ..SimConfig::default()
-        };
+        );
         let learning = settings_for(&config);
         let fixed = FusionSettings {
             mag_delay_learning: MagDelayLearning {
@@ -725,10 +711,10 @@ fn the_magnetometer_latency_is_learnt_in_back_and_forth_turns() {
             },
             ..learning
         };
-        let synced = heading_rms::<Ekf>(&config, learning, 0);
-        let unlearnt = heading_rms::<Ekf>(&config, fixed, 2);
-        let learnt = heading_rms::<Ekf>(&config, learning, 2);
-        let ukf_learnt = heading_rms::<Ukf>(&config, learning, 2);
+        let synced = lagged_heading_rms::<Ekf>(&config, learning, 0, 10.0);
+        let unlearnt = lagged_heading_rms::<Ekf>(&config, fixed, 2, 10.0);
+        let learnt = lagged_heading_rms::<Ekf>(&config, learning, 2, 10.0);
+        let ukf_learnt = lagged_heading_rms::<Ukf>(&config, learning, 2, 10.0);
         println!(
             "{frame:?}: heading RMS after 10 s: synced {synced:.2}°, 8 ms late {unlearnt:.2}°, learnt {learnt:.2}° (UKF {ukf_learnt:.2}°)"
         );
