@@ -36,13 +36,7 @@ fn main() {
         sample_rate: 50.0,
         duration: 72.0,
         field,
-        motion: Motion::Turntable {
-            initial_heading: 0.0,
-            rate: 5f64.to_radians(),
-            roll: 0.0,
-            pitch: 0.0,
-            wobble: 8f64.to_radians(),
-        },
+        motion: Motion::wobbling_turntable(5.0, 8.0),
         mag: MagErrors {
             hard_iron,
             soft_iron,

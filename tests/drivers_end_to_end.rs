@@ -30,13 +30,7 @@ fn device(mag_noise: f64, acc_noise: f64, tumble: bool) -> Vec<Sample> {
         motion: if tumble {
             Motion::tumble()
         } else {
-            Motion::Turntable {
-                initial_heading: 0.0,
-                rate: 10f64.to_radians(),
-                roll: 0.0,
-                pitch: 0.0,
-                wobble: 10f64.to_radians(),
-            }
+            Motion::wobbling_turntable(10.0, 10.0)
         },
         mag: MagErrors {
             hard_iron: HARD_IRON,

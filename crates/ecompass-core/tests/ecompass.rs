@@ -571,13 +571,7 @@ fn a_slow_wobbling_turn_with_calibration_residuals_does_not_lag() {
         DVec3::new(0.0005, 0.9985, 0.0008),
         DVec3::new(-0.0004, 0.0008, 1.0005),
     );
-    let motion = Motion::Turntable {
-        initial_heading: 0.0,
-        rate: 5f64.to_radians(),
-        roll: 0.0,
-        pitch: 0.0,
-        wobble: 8f64.to_radians(),
-    };
+    let motion = Motion::wobbling_turntable(5.0, 8.0);
     let (mut square_sum, mut within, mut total) = (0.0f64, 0.0f64, 0usize);
     let mut worst_rms = 0.0f64;
     for (frame, seed) in [
@@ -718,13 +712,7 @@ fn hand_held_walk_beats_a_low_pass_of_the_raw_heading() {
 fn a_slow_360_degree_turn_on_the_realistic_preset_is_never_held() {
     use ecompass_core::sim::presets::realistic;
     for (frame, seed) in [(Frame::Ned, 51), (Frame::Enu, 52)] {
-        let motion = Motion::Turntable {
-            initial_heading: 0.0,
-            rate: 10f64.to_radians(),
-            roll: 0.0,
-            pitch: 0.0,
-            wobble: 3f64.to_radians(),
-        };
+        let motion = Motion::wobbling_turntable(10.0, 3.0);
         let cfg = realistic(frame, motion, 38.0, seed);
         let r = run_with(&cfg, ECompassSettings::new(cfg.sample_rate as f32, frame));
         let idx = r.idx(2.0, 38.0);

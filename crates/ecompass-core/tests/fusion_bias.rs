@@ -219,13 +219,7 @@ fn small_bias_while_walking() {
 /// is learnt. Worst 5-s heading RMSE after the first window: 2.1–2.2° NED, 3.5–3.6° ENU
 /// (5.0–5.5° before the gravity filter's time was limited by the bias's σ).
 fn turn<F: Filter>(frame: Frame) -> Figures {
-    let motion = Motion::Turntable {
-        initial_heading: 0.0,
-        rate: 5f64.to_radians(),
-        roll: 0.0,
-        pitch: 0.0,
-        wobble: 8f64.to_radians(),
-    };
+    let motion = Motion::wobbling_turntable(5.0, 8.0);
     let c = config(motion, frame, body_bias([0.6, -0.4, 0.9], frame));
     report::<F>("turn", &c)
 }

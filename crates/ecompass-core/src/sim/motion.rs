@@ -208,12 +208,18 @@ impl Motion {
 
     /// A level turntable turning at `rate_deg_s` °/s from heading 0.
     pub fn turntable(rate_deg_s: f64) -> Self {
+        Self::wobbling_turntable(rate_deg_s, 0.0)
+    }
+
+    /// A turntable turning at `rate_deg_s` °/s from heading 0, its roll and pitch wobbling by
+    /// ±`wobble_deg` (see [`Motion::Turntable`]).
+    pub fn wobbling_turntable(rate_deg_s: f64, wobble_deg: f64) -> Self {
         Motion::Turntable {
             initial_heading: 0.0,
             rate: rate_deg_s.to_radians(),
             roll: 0.0,
             pitch: 0.0,
-            wobble: 0.0,
+            wobble: wobble_deg.to_radians(),
         }
     }
 
