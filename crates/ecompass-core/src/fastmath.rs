@@ -222,10 +222,60 @@ fn fmod_reduce(x: f32, m: f32) -> f32 {
     f32::from_bits(magnitude | (ux & SIGN))
 }
 
+/// `a.max(b)` as libm's `fmaxf` gives it for every input (the number of a NaN and a number;
+/// `a` when they compare equal, signed zeros included), as a compare and a select: a
+/// Cortex-M4F has no `vmaxnm`, so `f32::max` is a call to `fmaxf` there.
+#[inline(always)]
+pub(crate) fn max(a: f32, b: f32) -> f32 {
+    if a < b || a.is_nan() {
+        b
+    } else {
+        a
+    }
+}
+
+/// `a.min(b)` as libm's `fminf` gives it (`b` when they compare equal); see [`max`].
+#[inline(always)]
+pub(crate) fn min(a: f32, b: f32) -> f32 {
+    if a < b || b.is_nan() {
+        a
+    } else {
+        b
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use core::f32::consts::PI;
+
+    /// `max` and `min` are libm's `fmaxf` and `fminf` to the bit, NaN and zeros included.
+    #[test]
+    fn max_and_min_are_libm_bit_for_bit() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            1e-40,
+            -1e-40,
+            3.5,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            f32::MIN_POSITIVE,
+        ];
+        let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+        for a in values {
+            for b in values {
+                assert!(same(max(a, b), libm::fmaxf(a, b)), "max({a}, {b})");
+                assert!(same(min(a, b), libm::fminf(a, b)), "min({a}, {b})");
+            }
+        }
+    }
 
     /// The fast `atan2` agrees with `libm::atan2f` to 2 ulp of π over all octants, and
     /// to 1 ulp (with the same sign) on the axes, the diagonals and at zero.

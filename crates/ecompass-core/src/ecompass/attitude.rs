@@ -117,6 +117,26 @@ impl Attitude {
         field_extra: f32,
         field: FieldDirection,
     ) -> Option<Innovations> {
+        // On a copy, so that the covariances stay in registers (a copy through `&mut self`
+        // cannot: the measurement might alias it, for all the compiler knows).
+        let mut a = *self;
+        let result = a.step_local(dt, models, m, var, field_extra, field);
+        if result.is_some() {
+            *self = a;
+        }
+        result
+    }
+
+    #[inline(always)]
+    fn step_local(
+        &mut self,
+        dt: f32,
+        models: &RateModels,
+        m: &Measurement,
+        var: Variances,
+        field_extra: f32,
+        field: FieldDirection,
+    ) -> Option<Innovations> {
         let (h, v) = (models.horizontal, models.vertical);
         self.orientation = normalize(small_rotation(self.rate * dt) * self.orientation);
         self.rate *= Vec3::new(h.decay, h.decay, v.decay);

@@ -13,6 +13,7 @@
 //! under acceleration does not read as a magnet.
 use super::measurement::{Measurement, NoiseModel};
 use super::settings::{smoothing, ECompassSettings};
+use crate::fastmath::{max, min};
 use crate::gating::MagneticReference;
 
 /// The tolerance's numbers, derived once from the settings.
@@ -68,7 +69,7 @@ impl Reference {
         Self {
             strength,
             sin_elevation,
-            cos_elevation: crate::fpu::sqrt((1.0 - sin_elevation * sin_elevation).max(0.0)),
+            cos_elevation: crate::fpu::sqrt(max(1.0 - sin_elevation * sin_elevation, 0.0)),
         }
     }
 
@@ -199,7 +200,7 @@ impl Disturbance {
             self.spread_dip = strength_noise;
         }
         let tolerance_sq =
-            |spread: f32, noise: f32| c.spreads_squared * spread.max(c.floor_squared) + noise;
+            |spread: f32, noise: f32| c.spreads_squared * max(spread, c.floor_squared) + noise;
         let strength_tol_sq = tolerance_sq(self.spread_strength, strength_noise);
         let dip_tol_sq = tolerance_sq(self.spread_dip, dip_noise);
         let excess = |dev: f32, tol_sq: f32| {
@@ -213,7 +214,7 @@ impl Disturbance {
         // Non-finite deviations or tolerances (a reference learned from a vanishing field) and
         // the excess itself are capped: such a field is simply not trusted, and nothing NaN
         // enters the state.
-        let cap = |e: f32| if e.is_finite() { e.min(1.0) } else { 1.0 };
+        let cap = |e: f32| if e.is_finite() { min(e, 1.0) } else { 1.0 };
         let strength_excess = cap(excess(strength_dev, strength_tol_sq));
         let dip_excess = cap(excess(dip_dev, dip_tol_sq));
         let out = strength_excess > 0.0 || dip_excess > 0.0;

@@ -10,6 +10,7 @@ use super::motion::{Modes, MotionCoefficients, MotionDetector};
 use super::output::Filtered;
 use super::settings::ECompassSettings;
 use crate::conventions::Frame;
+use crate::fastmath::max;
 use crate::tilt::{tilt_compensated_orientation, SampleError, Sensor};
 
 /// Every number the filter uses, derived once from the settings.
@@ -218,7 +219,7 @@ fn advance(
             for e in core::iter::once(first).chain(entries) {
                 // The field that bent the heading before it left the tolerance is trusted as
                 // little as the one that did.
-                let extra = e.field_extra.max(field_extra);
+                let extra = max(e.field_extra, field_extra);
                 take(&mut attitude, &e.measurement, e.variances, extra, modes)?;
             }
             take(&mut attitude, m, variances, sample_extra, modes)?;

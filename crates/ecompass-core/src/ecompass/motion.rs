@@ -10,6 +10,7 @@
 use super::attitude::{Innovations, RateModels};
 use super::covariance::AxisModel;
 use super::settings::{smoothing, ECompassSettings};
+use crate::fastmath::max;
 use glam::Vec3;
 
 /// The detector's numbers, derived once from the settings.
@@ -192,7 +193,7 @@ impl MotionDetector {
         let cruising = rate_seen;
         let before = self.modes(false);
         let count =
-            |on: bool, left: &mut f32| *left = if on { c.hold } else { (*left - c.dt).max(0.0) };
+            |on: bool, left: &mut f32| *left = if on { c.hold } else { max(*left - c.dt, 0.0) };
         count(tilting, &mut self.tilting_for);
         count(turning, &mut self.turning_for);
         count(cruising, &mut self.cruising_for);

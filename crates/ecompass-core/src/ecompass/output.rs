@@ -1,7 +1,7 @@
 //! What the estimator says after a sample.
 use super::attitude::Attitude;
 use crate::conventions::{wrap_2pi, Frame};
-use crate::fastmath::atan2;
+use crate::fastmath::{atan2, max};
 use glam::{Quat, Vec3};
 
 /// The estimate after one sample.
@@ -99,7 +99,7 @@ impl Filtered {
         ECompassOutput {
             orientation: Frame::Enu.convert_orientation(enu, frame),
             heading: wrap_2pi(self.heading + declination),
-            heading_sigma: crate::fpu::sqrt(self.heading_variance.max(0.0)),
+            heading_sigma: crate::fpu::sqrt(max(self.heading_variance, 0.0)),
             turn_rate: self.turn_rate,
             magnetic_disturbance: self.magnetic_disturbance,
             accelerating: self.accelerating,
