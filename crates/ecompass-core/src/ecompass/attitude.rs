@@ -106,7 +106,7 @@ impl Attitude {
     /// directions (`field_extra`: rad² added to the field's variance for a suspect field;
     /// infinite: no field information in this sample).
     /// Returns the normalised innovations, or `None` if an update was ill-conditioned (the
-    /// caller then discards this attitude).
+    /// attitude is then unchanged).
     #[inline]
     pub fn step(
         &mut self,
@@ -117,14 +117,29 @@ impl Attitude {
         field_extra: f32,
         field: FieldDirection,
     ) -> Option<Innovations> {
-        // On a copy, so that the covariances stay in registers (a copy through `&mut self`
+        let before = *self;
+        before.step_into(self, dt, models, m, var, field_extra, field)
+    }
+
+    /// [`Attitude::step`] from this attitude into `after` (left as it was on `None`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn step_into(
+        &self,
+        after: &mut Attitude,
+        dt: f32,
+        models: &RateModels,
+        m: &Measurement,
+        var: Variances,
+        field_extra: f32,
+        field: FieldDirection,
+    ) -> Option<Innovations> {
+        // On a copy, so that the covariances stay in registers (through a reference they
         // cannot: the measurement might alias it, for all the compiler knows).
         let mut a = *self;
-        let result = a.step_local(dt, models, m, var, field_extra, field);
-        if result.is_some() {
-            *self = a;
-        }
-        result
+        let innovations = a.step_local(dt, models, m, var, field_extra, field)?;
+        *after = a;
+        Some(innovations)
     }
 
     #[inline(always)]

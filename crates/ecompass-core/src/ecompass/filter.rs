@@ -5,8 +5,8 @@ use super::anchor::{AnchorCoefficients, RestAnchor, Stillness};
 use super::attitude::{Attitude, FieldDirection};
 use super::disturbance::{Disturbance, DisturbanceCoefficients};
 use super::history::History;
-use super::measurement::{Measurement, NoiseModel, Variances};
-use super::motion::{Modes, MotionCoefficients, MotionDetector};
+use super::measurement::{Measurement, NoiseModel};
+use super::motion::{MotionCoefficients, MotionDetector};
 use super::output::Filtered;
 use super::settings::ECompassSettings;
 use crate::conventions::Frame;
@@ -45,10 +45,9 @@ impl Coefficients {
     }
 }
 
-/// The running part, from the first accepted sample on.
+/// The running part, from the first accepted sample on (the attitude is the history's).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Running {
-    attitude: Attitude,
     motion: MotionDetector,
     anchor: RestAnchor,
 }
@@ -67,7 +66,7 @@ impl Filter {
         Self {
             running: None,
             disturbance: Disturbance::new(settings.magnetic_reference),
-            history: History::new(),
+            history: History::empty(),
             last: None,
         }
     }
@@ -92,30 +91,24 @@ impl Filter {
         let fresh = self.running.is_none();
         let running = match &mut self.running {
             Some(r) => r,
-            none => none.insert(Running {
-                attitude: Attitude::new(
-                    // The sample on its own (TRIAD), body FLU → ENU.
-                    tilt_compensated_orientation(m.acc, m.mag, Frame::Enu)?,
-                    c.initial[0],
-                    c.initial[1],
-                    c.initial[2],
-                ),
-                motion: MotionDetector::new(&c.motion),
-                anchor: RestAnchor::default(),
-            }),
+            none => {
+                // The sample on its own (TRIAD), body FLU → ENU.
+                let orientation = tilt_compensated_orientation(m.acc, m.mag, Frame::Enu)?;
+                let [angle, horizontal, vertical] = c.initial;
+                let start = Attitude::new(orientation, angle, horizontal, vertical);
+                self.history.restart(start);
+                none.insert(Running {
+                    motion: MotionDetector::new(&c.motion),
+                    anchor: RestAnchor::default(),
+                })
+            }
         };
-        // The state changes in place; what a failure must restore is the attitude (kept in the
-        // history's next entry anyway), the detector and the disturbance state.
+        // The state changes in place (the attitude into the history's next entry, which is
+        // scratch until committed); what a failure must restore is the detector and the
+        // disturbance state.
         let (motion_before, disturbance_before) = (running.motion, self.disturbance);
-        let entry = self.history.next_entry();
-        entry.before = running.attitude;
-        entry.measurement = *m;
-        let out = advance(c, running, &mut self.disturbance, &self.history, m);
-        match out {
-            Some((out, variances, field_extra)) => {
-                let entry = self.history.next_entry();
-                entry.variances = variances;
-                entry.field_extra = field_extra;
+        match advance(c, running, &mut self.disturbance, &mut self.history, m) {
+            Some(out) => {
                 self.history.commit();
                 self.last = Some(out);
                 Ok(out)
@@ -123,8 +116,8 @@ impl Filter {
             None => {
                 if fresh {
                     self.running = None;
+                    self.history.clear();
                 } else if let Some(r) = &mut self.running {
-                    r.attitude = self.history.peek_next().before;
                     r.motion = motion_before;
                 }
                 self.disturbance = disturbance_before;
@@ -134,17 +127,17 @@ impl Filter {
     }
 }
 
-/// [`Filter::step`] on the state in place, with the sample already in the history's next
-/// entry; returns the output and the sample's variances and extra field variance (for the
-/// history), or `None` if an update was ill-conditioned (the caller restores the state).
+/// [`Filter::step`] on the state in place, the sample and its attitude written into the
+/// history's next entry; returns the output, or `None` if an update was ill-conditioned (the
+/// caller restores the state).
 #[inline]
 fn advance(
     c: &Coefficients,
     running: &mut Running,
     disturbance: &mut Disturbance,
-    history: &History,
+    history: &mut History,
     m: &Measurement,
-) -> Option<(Filtered, Variances, f32)> {
+) -> Option<Filtered> {
     disturbance.accelerate(&c.disturbance, m.acc_length);
     // A magnetometer slower than the accelerometer, read at the accelerometer's rate, returns
     // its last reading again (29 % of BROAD's samples): that is no new information about the
@@ -154,7 +147,7 @@ fn advance(
         .previous()
         .is_some_and(|previous| previous.measurement.mag == m.mag);
     let was_disturbed = disturbance.is_disturbed();
-    let before = &history.peek_next().before;
+    let (before, entry) = history.current_and_next()?;
     let sin_elevation = m.mag.dot(before.up_in_body());
     let assessment = disturbance.assess(
         &c.disturbance,
@@ -187,15 +180,24 @@ fn advance(
     };
     let held = field_extra > 0.0;
     let sample_extra = if repeated { f32::INFINITY } else { field_extra };
-    let take = |a: &mut Attitude, m: &Measurement, v: Variances, extra: f32, modes: Modes| {
-        a.step(c.dt, &modes.models(&c.motion), m, v, extra, field)
-    };
     let modes = running.motion.modes(held);
-    let innovations = take(&mut running.attitude, m, variances, sample_extra, modes)?;
+    let models = modes.models(&c.motion);
+    let innovations = before.step_into(
+        &mut entry.after,
+        c.dt,
+        &models,
+        m,
+        variances,
+        sample_extra,
+        field,
+    )?;
+    entry.measurement = *m;
+    entry.variances = variances;
+    entry.field_extra = sample_extra;
     let onset = running.motion.update(
         &c.motion,
         &innovations,
-        running.attitude.rate,
+        entry.after.rate,
         held,
         disturbance.accelerating,
     );
@@ -205,36 +207,37 @@ fn advance(
     let restored = field_onset
         && running
             .anchor
-            .restore(&c.anchor, &stillness, &mut running.attitude);
+            .restore(&c.anchor, &stillness, &mut entry.after);
     if !restored && (onset.tilting || onset.turning || field_onset) {
         // At a detected change (a motion starting, or the field leaving its tolerance) the
         // last samples are filtered again as they should have been: the detectors lag.
         let earlier = c.onset_samples.saturating_sub(1);
-        if let Some(mut entries) = history.last(earlier).filter(|_| earlier > 0) {
-            let first = entries.next()?;
-            let mut attitude = first.before;
+        let mut refiltered = None;
+        if let Some((before, entries)) = history.last(earlier).filter(|_| earlier > 0) {
+            let mut attitude = *before;
             let widen = |on: bool| on.then_some(c.onset_rate_var);
             attitude.widen_rates(widen(onset.tilting), widen(onset.turning && !held));
-            let modes = running.motion.modes(held);
-            for e in core::iter::once(first).chain(entries) {
+            let models = running.motion.modes(held).models(&c.motion);
+            for e in entries {
                 // The field that bent the heading before it left the tolerance is trusted as
                 // little as the one that did.
                 let extra = max(e.field_extra, field_extra);
-                take(&mut attitude, &e.measurement, e.variances, extra, modes)?;
+                attitude.step(c.dt, &models, &e.measurement, e.variances, extra, field)?;
             }
-            take(&mut attitude, m, variances, sample_extra, modes)?;
-            running.attitude = attitude;
+            attitude.step(c.dt, &models, m, variances, sample_extra, field)?;
+            refiltered = Some(attitude);
+        }
+        if let Some(attitude) = refiltered {
+            history.next_entry().after = attitude;
         }
     }
+    let after = &history.next_entry().after;
     if !restored {
-        running
-            .anchor
-            .observe(&c.anchor, &running.attitude, stillness, pinned);
+        running.anchor.observe(&c.anchor, after, stillness, pinned);
     }
-    let out = Filtered::new(
-        &running.attitude,
+    Some(Filtered::new(
+        after,
         disturbance.is_disturbed(),
         disturbance.accelerating,
-    );
-    Some((out, variances, sample_extra))
+    ))
 }
