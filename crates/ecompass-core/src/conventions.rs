@@ -122,8 +122,24 @@ impl Frame {
         match (self, to) {
             (Frame::Ned, Frame::Ned) | (Frame::Enu, Frame::Enu) => q,
             // Both maps are 180° rotations, hence self-inverse.
-            _ => NED_TO_ENU * q * FRD_TO_FLU,
+            _ => swap_frames(q),
         }
+    }
+}
+
+/// `NED_TO_ENU * q * FRD_TO_FLU` with the products by the constants' zeros and ones left out,
+/// for an eighth of the arithmetic: a non-zero component is one rounded sum of two rounded
+/// products either way, so the bits are the same; a zero one takes its sign from the products
+/// by zero, hence the full products then.
+#[inline]
+fn swap_frames(q: Quat) -> Quat {
+    let s = core::f32::consts::FRAC_1_SQRT_2;
+    let (sx, sy, sz, sw) = (s * q.x, s * q.y, s * q.z, s * q.w);
+    let swapped = Quat::from_xyzw(-(sx + sy), sy - sx, -(sw - sz), -(sw + sz));
+    if swapped.x == 0.0 || swapped.y == 0.0 || swapped.z == 0.0 || swapped.w == 0.0 {
+        NED_TO_ENU * q * FRD_TO_FLU
+    } else {
+        swapped
     }
 }
 
@@ -300,6 +316,34 @@ impl EarthField {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn frame_swap_is_the_full_product_bit_for_bit() {
+        use super::*;
+        use core::f32::consts::FRAC_1_SQRT_2;
+        use std::vec::Vec;
+        let mut state = 7u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 8) as f32 / (1u32 << 23) as f32 - 1.0
+        };
+        let special = [0.0, -0.0, 1.0, -1.0, 0.5, FRAC_1_SQRT_2, -FRAC_1_SQRT_2, 1e-30];
+        let mut quats: Vec<Quat> = (0..20_000)
+            .map(|_| Quat::from_xyzw(next(), next(), next(), next()))
+            .collect();
+        for &x in &special {
+            for &y in &special {
+                quats.push(Quat::from_xyzw(x, y, -x, y));
+                quats.push(Quat::from_xyzw(x, -y, y, x));
+                quats.push(Quat::from_xyzw(0.0, x, y, 1.0));
+            }
+        }
+        for q in quats {
+            let (got, want) = (swap_frames(q), NED_TO_ENU * q * FRD_TO_FLU);
+            let bits = |q: Quat| q.to_array().map(f32::to_bits);
+            assert_eq!(bits(got), bits(want), "{q:?}");
+        }
+    }
+
     use super::*;
     use core::f32::consts::FRAC_PI_2;
 

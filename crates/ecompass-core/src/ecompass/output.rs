@@ -94,7 +94,13 @@ impl Filtered {
     /// (about the vertical, ENU).
     #[inline]
     pub fn output(&self, frame: Frame, declination: f32, rotation: Quat) -> ECompassOutput {
-        let enu = rotation * self.orientation;
+        // Without a declination the rotation is the identity (the product would be the same
+        // but for the signs of zeros).
+        let enu = if declination == 0.0 {
+            self.orientation
+        } else {
+            rotation * self.orientation
+        };
         let down_flu = self.orientation.inverse() * Vec3::NEG_Z;
         ECompassOutput {
             orientation: Frame::Enu.convert_orientation(enu, frame),
