@@ -326,7 +326,16 @@ mod tests {
             state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (state >> 8) as f32 / (1u32 << 23) as f32 - 1.0
         };
-        let special = [0.0, -0.0, 1.0, -1.0, 0.5, FRAC_1_SQRT_2, -FRAC_1_SQRT_2, 1e-30];
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            FRAC_1_SQRT_2,
+            -FRAC_1_SQRT_2,
+            1e-30,
+        ];
         let mut quats: Vec<Quat> = (0..20_000)
             .map(|_| Quat::from_xyzw(next(), next(), next(), next()))
             .collect();
