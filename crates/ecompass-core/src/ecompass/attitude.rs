@@ -122,8 +122,9 @@ impl Attitude {
     }
 
     /// [`Attitude::step`] from this attitude into `after` (left as it was on `None`).
+    // One copy for the sample and the re-filtering at an onset (inlined, each would be ~2 KB).
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(never)]
     pub fn step_into(
         &self,
         after: &mut Attitude,
