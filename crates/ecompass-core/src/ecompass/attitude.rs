@@ -30,6 +30,26 @@ pub(super) struct Innovations {
     pub heading: f32,
 }
 
+/// What a step takes besides the attitude and the sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct StepModel {
+    /// Sample period, s.
+    pub dt: f32,
+    pub rates: RateModels,
+    /// The reference field's direction.
+    pub field: FieldDirection,
+}
+
+/// One sample as the attitude filter takes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Sample {
+    pub measurement: Measurement,
+    pub variances: Variances,
+    /// rad² added to the field's variance for a suspect field; infinite: no field information
+    /// in this sample.
+    pub field_extra: f32,
+}
+
 /// Orientation (body FLU → ENU), earth-frame rate and the error covariance, which splits into
 /// two independent blocks: the east axis `[θₑ, ωₑ]` and the north and up axes
 /// `[θₙ, θᵤ, ωₙ, ωᵤ]` (the field, pointing north and down, couples only these two).
@@ -52,6 +72,14 @@ fn small_rotation(v: Vec3) -> Quat {
 }
 
 impl Attitude {
+    /// All zero: a placeholder, not an attitude.
+    pub const ZERO: Attitude = Attitude {
+        orientation: Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+        rate: Vec3::ZERO,
+        east: Covariance { p: [[0.0; 2]; 2] },
+        north_up: Covariance { p: [[0.0; 4]; 4] },
+    };
+
     /// At `orientation` with zero rate; angle variance `angle_var` (rad²) on each axis and rate
     /// variances `horizontal_rate_var`, `vertical_rate_var` (rad²/s²).
     pub fn new(
@@ -102,57 +130,36 @@ impl Attitude {
         }
     }
 
-    /// One sample: predict over `dt` s, then correct with the sample's gravity and field
-    /// directions (`field_extra`: rad² added to the field's variance for a suspect field;
-    /// infinite: no field information in this sample).
-    /// Returns the normalised innovations, or `None` if an update was ill-conditioned (the
-    /// attitude is then unchanged).
-    #[inline]
-    pub fn step(
-        &mut self,
-        dt: f32,
-        models: &RateModels,
-        m: &Measurement,
-        var: Variances,
-        field_extra: f32,
-        field: FieldDirection,
-    ) -> Option<Innovations> {
-        let before = *self;
-        before.step_into(self, dt, models, m, var, field_extra, field)
-    }
-
-    /// [`Attitude::step`] from this attitude into `after` (left as it was on `None`).
+    /// One sample from this attitude into `after`: predict over the sample period, then
+    /// correct with the sample's gravity and field directions. Returns the normalised
+    /// innovations, or `None` if an update was ill-conditioned (`after` is then as it was).
     // One copy for the sample and the re-filtering at an onset (inlined, each would be ~2 KB).
-    #[allow(clippy::too_many_arguments)]
     #[inline(never)]
     pub fn step_into(
         &self,
         after: &mut Attitude,
-        dt: f32,
-        models: &RateModels,
-        m: &Measurement,
-        var: Variances,
-        field_extra: f32,
-        field: FieldDirection,
+        model: &StepModel,
+        sample: &Sample,
     ) -> Option<Innovations> {
         // On a copy, so that the covariances stay in registers (through a reference they
-        // cannot: the measurement might alias it, for all the compiler knows).
+        // cannot: the sample might alias it, for all the compiler knows).
         let mut a = *self;
-        let innovations = a.step_local(dt, models, m, var, field_extra, field)?;
+        let innovations = a.step_local(model, sample)?;
         *after = a;
         Some(innovations)
     }
 
+    /// [`Attitude::step_into`] in place.
+    #[inline(never)]
+    pub fn step(&mut self, model: &StepModel, sample: &Sample) -> Option<Innovations> {
+        let before = *self;
+        before.step_into(self, model, sample)
+    }
+
     #[inline(always)]
-    fn step_local(
-        &mut self,
-        dt: f32,
-        models: &RateModels,
-        m: &Measurement,
-        var: Variances,
-        field_extra: f32,
-        field: FieldDirection,
-    ) -> Option<Innovations> {
+    fn step_local(&mut self, model: &StepModel, sample: &Sample) -> Option<Innovations> {
+        let (dt, models, field) = (model.dt, &model.rates, model.field);
+        let (m, var, field_extra) = (&sample.measurement, sample.variances, sample.field_extra);
         let (h, v) = (models.horizontal, models.vertical);
         self.orientation = normalize(small_rotation(self.rate * dt) * self.orientation);
         self.rate *= Vec3::new(h.decay, h.decay, v.decay);

@@ -2,7 +2,7 @@
 //! manoeuvre detector and, at a detected onset, the re-filtering of the last samples. Each step
 //! works on copies and commits only a finite result, so a rejected sample changes nothing.
 use super::anchor::{AnchorCoefficients, RestAnchor, Stillness};
-use super::attitude::{Attitude, FieldDirection};
+use super::attitude::{Attitude, FieldDirection, Sample, StepModel};
 use super::disturbance::{Disturbance, DisturbanceCoefficients};
 use super::history::History;
 use super::measurement::{Measurement, NoiseModel};
@@ -145,7 +145,7 @@ fn advance(
     // bit-identical vector counts; independent noisy readings practically never are.
     let repeated = history
         .previous()
-        .is_some_and(|previous| previous.measurement.mag == m.mag);
+        .is_some_and(|previous| previous.sample.measurement.mag == m.mag);
     let was_disturbed = disturbance.is_disturbed();
     let (before, entry) = history.current_and_next()?;
     let sin_elevation = m.mag.dot(before.up_in_body());
@@ -179,21 +179,17 @@ fn advance(
         assessment.field_extra
     };
     let held = field_extra > 0.0;
-    let sample_extra = if repeated { f32::INFINITY } else { field_extra };
-    let modes = running.motion.modes(held);
-    let models = modes.models(&c.motion);
-    let innovations = before.step_into(
-        &mut entry.after,
-        c.dt,
-        &models,
-        m,
-        variances,
-        sample_extra,
+    let model = StepModel {
+        dt: c.dt,
+        rates: running.motion.modes(held).models(&c.motion),
         field,
-    )?;
-    entry.measurement = *m;
-    entry.variances = variances;
-    entry.field_extra = sample_extra;
+    };
+    entry.sample = Sample {
+        measurement: *m,
+        variances,
+        field_extra: if repeated { f32::INFINITY } else { field_extra },
+    };
+    let innovations = before.step_into(&mut entry.after, &model, &entry.sample)?;
     let onset = running.motion.update(
         &c.motion,
         &innovations,
@@ -217,14 +213,20 @@ fn advance(
             let mut attitude = *before;
             let widen = |on: bool| on.then_some(c.onset_rate_var);
             attitude.widen_rates(widen(onset.tilting), widen(onset.turning && !held));
-            let models = running.motion.modes(held).models(&c.motion);
+            let model = StepModel {
+                rates: running.motion.modes(held).models(&c.motion),
+                ..model
+            };
             for e in entries {
                 // The field that bent the heading before it left the tolerance is trusted as
                 // little as the one that did.
-                let extra = max(e.field_extra, field_extra);
-                attitude.step(c.dt, &models, &e.measurement, e.variances, extra, field)?;
+                let sample = Sample {
+                    field_extra: max(e.sample.field_extra, field_extra),
+                    ..e.sample
+                };
+                attitude.step(&model, &sample)?;
             }
-            attitude.step(c.dt, &models, m, variances, sample_extra, field)?;
+            attitude.step(&model, &history.peek_next().sample)?;
             refiltered = Some(attitude);
         }
         if let Some(attitude) = refiltered {

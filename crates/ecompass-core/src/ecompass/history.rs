@@ -2,19 +2,19 @@
 //! detector has already lagged it for a few samples, and those are filtered again with the
 //! moving model. The filter's current attitude is the newest entry's, so that a sample's
 //! result is written once, into its own entry, and never copied.
-use super::attitude::Attitude;
+use super::attitude::{Attitude, Sample};
 use super::measurement::{Measurement, Variances};
 use super::settings::MAX_ONSET_SAMPLES;
-use glam::{Quat, Vec3};
+#[cfg(test)]
+use glam::Quat;
+use glam::Vec3;
 
 /// One sample as the attitude filter took it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Entry {
     /// The attitude after the sample.
     pub after: Attitude,
-    pub measurement: Measurement,
-    pub variances: Variances,
-    pub field_extra: f32,
+    pub sample: Sample,
 }
 
 /// Slots of the ring: [`MAX_ONSET_SAMPLES`] − 1 samples, the slot whose attitude is the one
@@ -32,38 +32,42 @@ pub(super) struct History {
     len: usize,
 }
 
+/// The placeholder of a slot before the first sample: never read (the first sample restarts
+/// the history, and only committed entries are read), and all zero, so that a new history is
+/// one `memset` (any other value is unrolled into 1.3 KB of stores).
+const UNUSED: Entry = Entry {
+    after: Attitude::ZERO,
+    sample: Sample {
+        measurement: Measurement {
+            acc: Vec3::ZERO,
+            mag: Vec3::ZERO,
+            acc_length: 0.0,
+            mag_length: 0.0,
+        },
+        variances: Variances {
+            gravity: 0.0,
+            field: 0.0,
+        },
+        field_extra: 0.0,
+    },
+};
+
 impl History {
-    /// A history whose current attitude is `start` and which holds no sample yet.
-    pub fn new(start: Attitude) -> Self {
-        let entry = Entry {
-            after: start,
-            measurement: Measurement {
-                acc: Vec3::Z,
-                mag: Vec3::Y,
-                acc_length: 0.0,
-                mag_length: 0.0,
-            },
-            variances: Variances {
-                gravity: 0.0,
-                field: 0.0,
-            },
-            field_extra: 0.0,
-        };
+    /// A history before the first sample.
+    pub fn empty() -> Self {
         Self {
-            entries: [entry; SLOTS],
+            entries: [UNUSED; SLOTS],
             next: 1,
             len: 0,
         }
     }
 
-    /// A history before the first sample (its attitude is a placeholder, never read: the
-    /// first sample starts it with [`History::restart`]).
-    pub fn empty() -> Self {
-        Self::new(Self::placeholder())
-    }
-
-    fn placeholder() -> Attitude {
-        Attitude::new(Quat::IDENTITY, 0.0, 0.0, 0.0)
+    /// A history whose current attitude is `start` and which holds no sample yet.
+    #[cfg(test)]
+    pub fn new(start: Attitude) -> Self {
+        let mut history = Self::empty();
+        history.restart(start);
+        history
     }
 
     /// Forgets every sample and makes `start` the current attitude, in place (a new history
@@ -74,9 +78,9 @@ impl History {
         self.len = 0;
     }
 
-    /// [`History::restart`] at the placeholder of [`History::empty`].
+    /// Back to [`History::empty`], in place.
     pub fn clear(&mut self) {
-        self.restart(Self::placeholder());
+        self.restart(Attitude::ZERO);
     }
 
     #[inline]
@@ -105,6 +109,12 @@ impl History {
     #[inline]
     pub fn next_entry(&mut self) -> &mut Entry {
         &mut self.entries[self.next]
+    }
+
+    /// The entry of the sample in progress.
+    #[inline]
+    pub fn peek_next(&self) -> &Entry {
+        &self.entries[self.next]
     }
 
     /// Makes the sample in progress the newest entry (and its attitude the current one).
@@ -159,7 +169,7 @@ mod tests {
         assert!(h.previous().is_none());
         let mut e = h.entries[0];
         for k in 0..(MAX_ONSET_SAMPLES + 3) {
-            e.field_extra = k as f32;
+            e.sample.field_extra = k as f32;
             e.after = Attitude::new(Quat::IDENTITY, k as f32, 0.0, 0.0);
             let (current, next) = h.current_and_next().unwrap();
             let want = if k == 0 { 1.0 } else { k as f32 - 1.0 };
@@ -172,10 +182,10 @@ mod tests {
         assert_eq!(before.heading_variance(), n - 5.0);
         let mut got = [0.0; 4];
         for (g, e) in got.iter_mut().zip(entries) {
-            *g = e.field_extra;
+            *g = e.sample.field_extra;
         }
         assert_eq!(got, [n - 4.0, n - 3.0, n - 2.0, n - 1.0]);
-        assert_eq!(h.previous().map(|e| e.field_extra), Some(n - 1.0));
+        assert_eq!(h.previous().map(|e| e.sample.field_extra), Some(n - 1.0));
         assert_eq!(h.current().heading_variance(), n - 1.0);
         // All the samples it keeps, with the attitude before the oldest.
         let keep = MAX_ONSET_SAMPLES - 1;
@@ -184,7 +194,7 @@ mod tests {
         assert!(h.last(keep + 1).is_none());
         // The entry in progress is not part of the history.
         let unchanged = h;
-        h.next_entry().field_extra = -1.0;
+        h.next_entry().sample.field_extra = -1.0;
         assert_eq!(h, unchanged);
     }
 }
