@@ -121,9 +121,10 @@ pub struct FusionSettings {
     /// Time constant of the low-pass filter of the specific force in a quasi-inertial frame, s
     /// (see [`models::GravityFilter`]): linear accelerations shorter than this average out.
     /// Shorter while the gyro bias is still unknown (start-up without a rest): the frame is
-    /// carried by the bias-corrected gyro, so the filter averages over no longer than the bias's
-    /// σ keeps the lag within the tilt of [`linear_acceleration_allowance`](Self::linear_acceleration_allowance)
-    /// (allowance / g).
+    /// carried by the bias-corrected gyro, so the output lags gravity by the bias's σ times the
+    /// filter time, while a shorter filter leaves more linear acceleration behind; the filters
+    /// then average over the time at which the two together are least (the linear acceleration
+    /// being the accelerometer's noise and the sustained linear acceleration seen recently).
     pub acc_filter_time: f32,
     /// Deviation of the filtered `|a|` from g, m/s², above which the accelerometer sample is not used at all.
     pub acc_rejection: f32,

@@ -33,9 +33,6 @@ pub(crate) struct SampleConstants {
     pub delay_contrast_gain: f32,
     /// Gain of the latency regression's means per sample of evidence.
     pub delay_gain: f32,
-    /// Tilt the linear-acceleration allowance stands for (allowance / g), rad: the largest lag
-    /// of the gravity filter's output that an unknown gyro bias may cause.
-    pub gravity_lag_tolerance: f32,
     /// The gravity filter's gains.
     pub gravity: GravityConstants,
 }
@@ -61,7 +58,6 @@ impl SampleConstants {
             },
             delay_contrast_gain: (s.dt() / s.mag_delay_learning.contrast_time.max(s.dt())).min(1.0),
             delay_gain: (s.dt() / s.mag_delay_learning.learning_time.max(s.dt())).min(1.0),
-            gravity_lag_tolerance: s.linear_acceleration_allowance / STANDARD_GRAVITY,
             gravity: GravityConstants::new(s),
         }
     }

@@ -156,18 +156,27 @@ impl Policy {
             .rest
             .update_unchecked(gyr, acc, bias, k.dt, k.rest_smoothing);
         // The low-pass averages in a frame carried by the bias-corrected gyro: with the bias
-        // known to σ_b, its output lags the true gravity by up to σ_b·τ. While the bias is
-        // unknown (start-up without a rest) the filter time is shortened so that this stays
-        // within the tilt the linear-acceleration allowance stands for; once the bias is
-        // known (σ_b·τ within it: nearly always) the settings' time and gain. `shortening` is
-        // the ratio of the two.
+        // known to σ_b, its output lags the true gravity by up to σ_b·τ. It also leaves behind
+        // a linear acceleration `Δv / τ`, Δv being what the settings' time τ₀ leaves with the
+        // error the variance below counts for the filtered vector (accelerometer noise and the
+        // sustained linear acceleration seen recently, `e`): Δv = e·τ₀. While the bias is
+        // unknown (start-up without a rest) the filter time is the one at which the two
+        // together are least, `τ = √(e·τ₀ / (g·σ_b))` (where the lag equals what is left
+        // behind); once that is longer than τ₀ (σ_b·τ₀ within e/g: nearly always) the
+        // settings' time and gain. `shortening` is the ratio τ / τ₀.
         let time = settings.acc_filter_time;
-        let tolerance = k.gravity_lag_tolerance;
-        let (alpha, shortening) = if bias_variance * time * time <= tolerance * tolerance {
+        let level = self
+            .gravity
+            .linear_acceleration_level()
+            .min(settings.linear_acceleration_allowance);
+        let error2 = k.acc_noise2 + level * level;
+        let lag_scale2 = STANDARD_GRAVITY * STANDARD_GRAVITY * bias_variance * time * time;
+        let (alpha, shortening) = if lag_scale2 <= error2 {
             (k.gravity.alpha, 1.0)
         } else {
-            let short = tolerance / crate::fpu::sqrt(bias_variance);
-            (k.gravity.gain(short), short / time)
+            // τ/τ₀ = √(e / (g·σ_b·τ₀)) = (e² / lag_scale²)^¼.
+            let ratio = crate::fpu::sqrt(crate::fpu::sqrt(error2 / lag_scale2));
+            (k.gravity.gain(ratio * time), ratio)
         };
         let filtered = self.gravity.update_with(&k.gravity, alpha, increment, acc);
         let rest_var = rest.then_some(k.rest_var);
