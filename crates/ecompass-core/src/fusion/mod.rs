@@ -270,12 +270,21 @@ impl FusionSettings {
         self.sample_rate.is_finite()
             && self.sample_rate > 0.0
             && self.declination.is_finite()
-            && values.iter().all(|v| v.is_finite() && *v >= 0.0)
+            && all_finite_non_negative(&values)
             // `f32::INFINITY` is allowed here: never re-learn a new field.
             && self.mag_gate.relearn_time >= 0.0
             && self.acc_noise + self.linear_acceleration_allowance > 0.0
             && self.mag_noise + self.mag_disturbance_allowance > 0.0
     }
+}
+
+/// Whether every value is finite and `>= 0` (`0 <= v < ∞`, false for NaN). A loop over a
+/// slice whose length the optimiser is not shown: on the settings' array the test was unrolled
+/// into 2 KB of code, run once per filter.
+fn all_finite_non_negative(values: &[f32]) -> bool {
+    core::hint::black_box(values)
+        .iter()
+        .all(|v| (0.0..f32::INFINITY).contains(v))
 }
 
 /// What the filter knows after a sample.

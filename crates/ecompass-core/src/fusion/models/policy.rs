@@ -343,6 +343,9 @@ impl Policy {
 }
 
 /// Applies an error-state correction `dx` to orientation and bias.
+///
+/// Out of line: called after every update of both kernels, one copy instead of one per update.
+#[inline(never)]
 pub(crate) fn apply_correction(q: Quat, bias: Vec3, dx: &Vector6<f32>) -> (Quat, Vec3) {
     let dtheta = Vec3::new(dx[0], dx[1], dx[2]);
     let db = Vec3::new(dx[3], dx[4], dx[5]);

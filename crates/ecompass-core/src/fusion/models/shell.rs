@@ -52,7 +52,9 @@ impl FilterState {
     /// here (the first valid sample initialises the filter; after a lost attitude the next
     /// still sample re-initialises it), `Ok(None)` when the filter fuses it, an error (state
     /// unchanged) for a sample that is refused.
-    #[inline(always)]
+    ///
+    /// Out of line: one copy for both kernels (the call costs a few instructions per sample).
+    #[inline(never)]
     pub(crate) fn begin(
         &mut self,
         gyr: Vec3,
@@ -209,6 +211,9 @@ pub(crate) fn reinitialise(
 }
 
 /// Keeps the covariance's diagonal positive (f32 round-off).
+///
+/// Out of line: called after every update of both kernels, one copy instead of one per update.
+#[inline(never)]
 pub(crate) fn condition(cov: &mut Covariance) {
     for i in 0..6 {
         let floor = if i < 3 { 1e-12 } else { 1e-16 };
