@@ -24,7 +24,7 @@
 use super::filter::{Filter, Kernel, Sealed};
 use super::models::{
     self, apply_correction, condition, increment, process_noise_with, scalar_update, tilt_residual,
-    Covariance, FilterState, FULL_MASK, HEADING_MASK, TILT_MASK,
+    Covariance, FilterState, GainMask, FULL_MASK, HEADING_MASK, TILT_MASK,
 };
 use crate::fastmath::normalize;
 use glam::{Mat3A, Quat, Vec3, Vec3A, Vec4};
@@ -79,22 +79,16 @@ impl Kernel for EkfKernel {
         let s = &state.settings;
         models::inflate_attitude(&mut state.cov, plan.attitude_inflation, f32::INFINITY);
         let mut dx = Vector6::zeros();
-        let update =
-            |cov: &mut Covariance, dx: &mut Vector6<f32>, j: usize, r: f32, var: f32, mask| {
-                let p = Vector6::from(cov.data.0[j]); // column j (symmetric: also row j)
-                let sj = p[j] + var;
-                scalar_update(cov, dx, &p, sj, r - dx[j], mask);
-            };
         if let Some(var) = plan.rest {
             let r = gyr - state.bias;
             for (i, ri) in r.to_array().into_iter().enumerate() {
-                update(&mut state.cov, &mut dx, 3 + i, ri, var, FULL_MASK);
+                one_hot_update::<FULL_MASK>(&mut state.cov, &mut dx, 3 + i, ri, var);
             }
         }
         if let Some(var) = plan.acc {
             if let Some([rx, ry]) = tilt_residual(state.q, plan.gravity, s.frame) {
-                update(&mut state.cov, &mut dx, 0, rx, var, TILT_MASK);
-                update(&mut state.cov, &mut dx, 1, ry, var, TILT_MASK);
+                one_hot_update::<TILT_MASK>(&mut state.cov, &mut dx, 0, rx, var);
+                one_hot_update::<TILT_MASK>(&mut state.cov, &mut dx, 1, ry, var);
             }
         }
         if let Some(var) = plan.mag {
@@ -113,7 +107,7 @@ impl Kernel for EkfKernel {
             let hph = hx * p[0] + hy * p[1] + p[2];
             let nu = plan.heading - (hx * dx[0] + hy * dx[1] + dx[2]);
             if state.policy.accept_heading(s, nu, hph) {
-                scalar_update(&mut state.cov, &mut dx, &p, hph + var, nu, HEADING_MASK);
+                scalar_update::<HEADING_MASK>(&mut state.cov, &mut dx, &p, hph + var, nu);
             }
         }
         condition(&mut state.cov);
@@ -121,4 +115,19 @@ impl Kernel for EkfKernel {
         state.q = q;
         state.bias = bias;
     }
+}
+
+/// The scalar update of residual `r` (variance `var`) of error component `j` (`H` one-hot at
+/// `j`), with the corrections `dx` accumulated so far.
+#[inline(always)]
+fn one_hot_update<const MASK: GainMask>(
+    cov: &mut Covariance,
+    dx: &mut Vector6<f32>,
+    j: usize,
+    r: f32,
+    var: f32,
+) {
+    let p = Vector6::from(cov.data.0[j]); // column j (symmetric: also row j)
+    let sj = p[j] + var;
+    scalar_update::<MASK>(cov, dx, &p, sj, r - dx[j]);
 }

@@ -24,8 +24,8 @@
 use super::filter::{Filter, Kernel, Sealed};
 use super::models::{
     self, apply_correction, condition, exp, heading_residual_to, increment, integrate, log,
-    process_noise_with, scalar_update, tilt_residual_unit, Covariance, FilterState, Policy,
-    FULL_MASK, HEADING_MASK, TILT_MASK,
+    process_noise_with, scalar_update, tilt_residual_unit, Covariance, FilterState, GainMask,
+    Policy, FULL_MASK, HEADING_MASK, TILT_MASK,
 };
 use crate::conventions::wrap_pi;
 use crate::fastmath::{normalize, try_normalize};
@@ -162,10 +162,9 @@ impl Kernel for UkfKernel {
         // At most 1 rad² per axis: beyond it the sigma points wrap around.
         models::inflate_attitude(&mut state.cov, plan.attitude_inflation, 1.0);
         if let Some(var) = plan.rest {
-            unscented_update::<3>(
+            unscented_update::<3, FULL_MASK>(
                 state,
                 var,
-                FULL_MASK,
                 Sees::Bias,
                 |_, b| Some((gyr - b).to_array()),
                 false,
@@ -173,10 +172,9 @@ impl Kernel for UkfKernel {
             );
         }
         if let Some((var, up)) = plan.acc.zip(try_normalize(plan.gravity)) {
-            unscented_update::<2>(
+            unscented_update::<2, TILT_MASK>(
                 state,
                 var,
-                TILT_MASK,
                 Sees::Attitude,
                 |q, _| Some(tilt_residual_unit(q, up, s.frame)),
                 false,
@@ -186,10 +184,9 @@ impl Kernel for UkfKernel {
         if let Some(var) = plan.mag {
             let m = plan.field;
             let reference = state.policy.heading_reference;
-            unscented_update::<1>(
+            unscented_update::<1, HEADING_MASK>(
                 state,
                 var,
-                HEADING_MASK,
                 Sees::Attitude,
                 |q, _| heading_residual_to(q, m, s.frame, reference).map(|(r, _)| [r]),
                 true,
@@ -219,10 +216,9 @@ enum Sees {
 /// each with the cross-covariance `Pxz·L⁻ᵀ`'s column, the variance `D_j` and the innovation
 /// `(L⁻¹·ν)_j` (all computed before the first is applied): `P − G` on the entries the mask
 /// lets change, `G = Pxz·Pzz⁻¹·Pxzᵀ`, as the Joseph form of the masked gain is.
-fn unscented_update<const M: usize>(
+fn unscented_update<const M: usize, const MASK: GainMask>(
     state: &mut FilterState,
     var: f32,
-    mask: [bool; 6],
     sees: Sees,
     residual: impl Fn(Quat, Vec3) -> Option<[f32; M]>,
     wrap: bool,
@@ -314,7 +310,7 @@ fn unscented_update<const M: usize>(
     let mut dx = Vector6::zeros();
     for j in 0..M {
         let p = Vector6::from(pxz[j]);
-        scalar_update(&mut state.cov, &mut dx, &p, pzz[j][j], nu[j], mask);
+        scalar_update::<MASK>(&mut state.cov, &mut dx, &p, pzz[j][j], nu[j]);
     }
     condition(&mut state.cov);
     let (q, bias) = apply_correction(state.q, state.bias, &dx);

@@ -6,21 +6,27 @@ use super::*;
 /// the covariance stays right for a gain that is not the optimal one.
 ///
 /// `p` is the cross-covariance of the error state with the predicted measurement (`P·Hᵀ`), `s`
-/// the innovation variance, `gain_mask` which error components this measurement may change.
-/// The correction is accumulated into `dx`.
+/// the innovation variance, `MASK` which error components this measurement may change (a
+/// [`GainMask`]: [`TILT_MASK`], [`HEADING_MASK`] or [`FULL_MASK`]). The correction is
+/// accumulated into `dx`.
 ///
 /// Where glam has 4-lane SIMD, the covariance columns are updated as vectors
 /// ([`scalar_update_columns`]), elsewhere (Cortex-M) on the upper triangle
-/// ([`scalar_update_triangle`]); both give the same result to the bit.
-#[inline(always)] // the masks are constants at every call site: inlined, their tests vanish
-pub(crate) fn scalar_update(
+/// ([`scalar_update_triangle`]); both give the same result to the bit. On the latter, one
+/// out-of-line copy per mask (three in all), shared by every update of both filters instead of
+/// one inlined copy per call site; the mask is a constant in each, so its tests still vanish.
+#[cfg_attr(
+    not(any(target_feature = "sse2", target_feature = "neon")),
+    inline(never)
+)]
+pub(crate) fn scalar_update<const MASK: GainMask>(
     cov: &mut Covariance,
     dx: &mut Vector6<f32>,
     p: &Vector6<f32>,
     s: f32,
     innovation: f32,
-    gain_mask: [bool; 6],
 ) {
+    let gain_mask = mask_components(MASK);
     if cfg!(any(target_feature = "sse2", target_feature = "neon")) {
         scalar_update_columns(cov, dx, p, s, innovation, gain_mask);
     } else {
@@ -134,12 +140,28 @@ pub(crate) fn inflate_attitude(cov: &mut Covariance, variance: f32, cap: f32) {
     }
 }
 
-/// Gain masks: the accelerometer must not turn the heading, the magnetometer must not tilt.
-pub(crate) const TILT_MASK: [bool; 6] = [true, true, false, true, true, true];
+/// Which error components a measurement may change: bit `i` for component `i` of
+/// `[δθ, δb]` (a bit set, so that it can be a const generic parameter).
+pub(crate) type GainMask = u8;
+
+/// Gain masks: the accelerometer must not turn the heading (all but `δθ_z`), the magnetometer
+/// must not tilt (all but `δθ_x`, `δθ_y`).
+pub(crate) const TILT_MASK: GainMask = 0b11_1011;
 /// See [`TILT_MASK`].
-pub(crate) const HEADING_MASK: [bool; 6] = [false, false, true, true, true, true];
+pub(crate) const HEADING_MASK: GainMask = 0b11_1100;
 /// The rest measurement may correct everything.
-pub(crate) const FULL_MASK: [bool; 6] = [true; 6];
+pub(crate) const FULL_MASK: GainMask = 0b11_1111;
+
+/// The mask as one flag per error component.
+pub(crate) const fn mask_components(mask: GainMask) -> [bool; 6] {
+    let mut flags = [false; 6];
+    let mut i = 0;
+    while i < 6 {
+        flags[i] = mask & (1 << i) != 0;
+        i += 1;
+    }
+    flags
+}
 
 #[cfg(test)]
 mod tests {
@@ -152,6 +174,19 @@ mod tests {
             x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (x >> 8) as f32 / (1u32 << 23) as f32 - 1.0
         }
+    }
+
+    #[test]
+    fn the_masks_are_the_components_each_measurement_may_change() {
+        assert_eq!(
+            mask_components(TILT_MASK),
+            [true, true, false, true, true, true]
+        );
+        assert_eq!(
+            mask_components(HEADING_MASK),
+            [false, false, true, true, true, true]
+        );
+        assert_eq!(mask_components(FULL_MASK), [true; 6]);
     }
 
     #[test]
@@ -168,7 +203,7 @@ mod tests {
             let p = Vector6::from(cov.data.0[j]);
             let s = p[j] + 1e-3 * (1.5 + next());
             let innovation = 0.1 * next();
-            for mask in [TILT_MASK, HEADING_MASK, FULL_MASK] {
+            for mask in [TILT_MASK, HEADING_MASK, FULL_MASK].map(mask_components) {
                 let dx0 = Vector6::from_fn(|_, _| 1e-3 * next());
                 let (mut c1, mut dx1) = (cov, dx0);
                 let (mut c2, mut dx2) = (cov, dx0);
