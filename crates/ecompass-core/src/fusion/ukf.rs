@@ -141,15 +141,16 @@ impl Kernel for UkfKernel {
                 column_a[b] = right[0][a];
             }
         }
-        let mut cov = Covariance::from_data(nalgebra::ArrayStorage(p));
+        // Built in place: a local conditioned out of line would be copied in (144 bytes).
         let (q_angle, q_bias) =
             process_noise_with(&state.settings, &state.constants, gyr - state.bias);
+        let cov = &mut state.cov;
+        *cov = Covariance::from_data(nalgebra::ArrayStorage(p));
         for i in 0..3 {
             cov[(i, i)] += q_angle[i];
             cov[(3 + i, 3 + i)] += q_bias;
         }
-        condition(&mut cov);
-        state.cov = cov;
+        condition(cov);
         let (q, bias) = apply_correction(centre, state.bias, &Vector6::from(mean));
         state.q = q;
         state.bias = bias;

@@ -217,7 +217,9 @@ pub(crate) fn reinitialise(
 pub(crate) fn condition(cov: &mut Covariance) {
     for i in 0..6 {
         let floor = if i < 3 { 1e-12 } else { 1e-16 };
-        if cov[(i, i)].is_nan() || cov[(i, i)] <= floor {
+        // One comparison for both cases: false for NaN as for a value at or below the floor.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if !(cov[(i, i)] > floor) {
             cov[(i, i)] = floor;
         }
     }
