@@ -363,33 +363,42 @@ fn span(shape: Shape) -> usize {
     }
 }
 
-/// [`accumulate_span`] with a run-time span, not unrolled: for the prior's six rows per
-/// iteration (the same arithmetic; unrolled per shape as well it was 2.4 KB more on a
-/// Cortex-M4F).
+/// Adds the prior's rows (see [`prior`]) at `p`, with weight `weight` each, to the normal
+/// equations over the slots `0..span(shape)`: out of line with a rolled loop (the same
+/// arithmetic as [`accumulate_span`]; its six rows unrolled per shape were 24 call sites,
+/// and unrolled per shape as well it was 2.4 KB more on a Cortex-M4F).
 #[inline(never)]
-fn accumulate_rolled(
+fn accumulate_prior(
     h: &mut [[f32; 9]; 9],
     g: &mut [f32; 9],
-    j: &[f32; 9],
-    r: f32,
+    p: &Params,
+    shape: Shape,
     weight: f32,
-    span: usize,
 ) {
-    let span = span.min(9);
-    for a in 0..span {
-        let wa = weight * j[a];
-        if wa == 0.0 {
-            continue;
-        }
-        g[a] += wa * r;
-        for b in a..span {
-            h[a][b] += wa * j[b];
+    let span = span(shape).min(9);
+    let (pr, pj) = prior(p, shape);
+    for (&r, j) in pr.iter().zip(pj.iter()) {
+        let mut j = *j;
+        project(shape, &mut j);
+        for a in 0..span {
+            let wa = weight * j[a];
+            if wa == 0.0 {
+                continue;
+            }
+            g[a] += wa * r;
+            for b in a..span {
+                h[a][b] += wa * j[b];
+            }
         }
     }
 }
 
 /// [`accumulate_span`] over the slots that hold every parameter `shape` uses (see
-/// [`project`]), unrolled per shape: the per-sample accumulation is the solve's inner loop.
+/// [`project`]), unrolled per 3-D shape: the per-sample accumulation is the solve's inner
+/// loop. The planar shape (slots 0, 1, 3, 4, 6) shares the full one's copy: its unused rows
+/// are skipped by their zero weight and its entries beyond slot 6 are never read, so the sums
+/// it reads are the same; a planar fit pays ten more products per sample, and the image 0.6 KB
+/// less for a fit the 3-D solve does not run.
 #[inline(always)]
 fn accumulate(
     h: &mut [[f32; 9]; 9],
@@ -402,8 +411,7 @@ fn accumulate(
     match shape {
         Shape::HardIron => accumulate_span::<4>(h, g, j, r, weight),
         Shape::AxisAligned => accumulate_span::<6>(h, g, j, r, weight),
-        Shape::Planar => accumulate_span::<7>(h, g, j, r, weight),
-        Shape::Full => accumulate_span::<9>(h, g, j, r, weight),
+        Shape::Planar | Shape::Full => accumulate_span::<9>(h, g, j, r, weight),
     }
 }
 
@@ -545,12 +553,7 @@ pub(crate) fn refine(
                 project(shape, &mut j);
                 accumulate(&mut h, &mut g, &j, r, 1.0 / (1.0 + r * r / c2), shape);
             }
-            let (pr, pj) = prior(&p, shape);
-            for (r, j) in pr.iter().zip(pj.iter()) {
-                let mut j = *j;
-                project(shape, &mut j);
-                accumulate_rolled(&mut h, &mut g, &j, *r, prior_weight, span(shape));
-            }
+            accumulate_prior(&mut h, &mut g, &p, shape, prior_weight);
             // The shape's slots, in order (the others stay zero in a step).
             let mut slots = [0usize; 9];
             let mut n = 0;
