@@ -16,7 +16,7 @@ use super::eigen::{eigen3, rotate_to_diagonal};
 use super::samples::{SampleSet, Spread};
 use super::CalibrationError;
 use glam::Vec3;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// The shapes of correction the fits know (the public models map onto them).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,13 +51,10 @@ pub(crate) struct Ellipsoid {
     pub w: Matrix3<f32>,
 }
 
-/// The 10×10 scatter matrix `Σ rowᵀ·row / n` of the quadric's design rows, both triangles.
-pub(crate) type Scatter = [[f32; 10]; 10];
-
 /// The quadric's terms at a normalised sample `x`: `[x², y², z², 2yz, 2xz, 2xy, 2x, 2y, 2z, 1]`.
 #[inline]
-fn quadric_row(x: Vec3) -> [f32; 10] {
-    [
+fn quadric_row(x: Vec3) -> SVector<f32, 10> {
+    SVector::<f32, 10>::from([
         x.x * x.x,
         x.y * x.y,
         x.z * x.z,
@@ -68,34 +65,20 @@ fn quadric_row(x: Vec3) -> [f32; 10] {
         2.0 * x.y,
         2.0 * x.z,
         1.0,
-    ]
+    ])
 }
 
 /// The 10×10 scatter matrix of the normalised samples, divided by their number.
-///
-/// Both triangles are summed (`row[i] · row[j]` and `row[j] · row[i]` are the same product,
-/// so the matrix is exactly symmetric and each entry the sum nalgebra's `syger` formed for the
-/// lower one). The loops run to a dimension the compiler cannot see: fully unrolled, the 55
-/// products and the 100 divisions were 2 KB on a Cortex-M4F, for a pass the solve makes once.
-#[inline(never)] // one copy for the 3-D and the planar fits
-pub(crate) fn scatter(set: &dyn SampleSet, spread: &Spread) -> Scatter {
-    let dim = core::hint::black_box(10usize).min(10);
-    let mut m = [[0.0f32; 10]; 10];
+pub(crate) fn scatter(set: &dyn SampleSet, spread: &Spread) -> SMatrix<f32, 10, 10> {
+    let mut m = SMatrix::<f32, 10, 10>::zeros();
     let n = set.count();
     for i in 0..n {
         let row = quadric_row(spread.normalise(set.sample(i)));
-        for i in 0..dim {
-            let a = row[i];
-            for j in 0..dim {
-                m[i][j] += a * row[j];
-            }
-        }
+        m.syger(1.0, &row, &row, 1.0);
     }
-    let count = n.max(1) as f32;
-    for entry in m.iter_mut().take(dim).flat_map(|r| r.iter_mut().take(dim)) {
-        *entry /= count;
-    }
-    m
+    // `syger` writes the lower triangle only; the fit multiplies by the whole matrix.
+    m.fill_upper_triangle_with_lower_triangle();
+    m / n.max(1) as f32
 }
 
 /// One column of `T`: up to two `(row, coefficient)` terms (a lone term has a zero partner).
@@ -166,18 +149,22 @@ fn residual(normal: &Square9, b: &[f32; 9], u: &[f32; 9], n: usize) -> [f32; 9] 
 /// The normal equations `TᵀMT u = −TᵀM c₀` (`c₀ = (1, 1, 1, 0, …)`) over the `n` used
 /// columns of `T` (`columns[..n]`).
 #[inline(never)]
-fn normal_equations(m: &Scatter, columns: &[Column; 9], n: usize) -> (Square9, [f32; 9]) {
+fn normal_equations(
+    m: &SMatrix<f32, 10, 10>,
+    columns: &[Column; 9],
+    n: usize,
+) -> (Square9, [f32; 9]) {
     let n = n.min(9);
     let mut normal = [[0.0f32; 9]; 9];
     let mut rhs = [0.0f32; 9];
     for k in 0..n {
         let t = &columns[k];
-        let mc0 = |r: usize| m[r][0] + m[r][1] + m[r][2];
+        let mc0 = |r: usize| m[(r, 0)] + m[(r, 1)] + m[(r, 2)];
         rhs[k] = -(t[0].1 * mc0(t[0].0) + t[1].1 * mc0(t[1].0));
         for l in k..n {
             // tᵀ (M s) for columns t, s of T.
             let s = &columns[l];
-            let ms = |r: usize| s[0].1 * m[r][s[0].0] + s[1].1 * m[r][s[1].0];
+            let ms = |r: usize| s[0].1 * m[(r, s[0].0)] + s[1].1 * m[(r, s[1].0)];
             normal[k][l] = t[0].1 * ms(t[0].0) + t[1].1 * ms(t[1].0);
             normal[l][k] = normal[k][l];
         }
@@ -191,7 +178,10 @@ fn normal_equations(m: &Scatter, columns: &[Column; 9], n: usize) -> (Square9, [
 /// eigen-decomposition (its eigenvalues give the condition test), then refined with residuals
 /// in f64, so that the start of the geometric fit does not depend on the decomposition's
 /// rounding on barely three-dimensional data, where the system is ill-conditioned.
-pub(crate) fn algebraic_fit(m: &Scatter, shape: Shape) -> Result<Ellipsoid, CalibrationError> {
+pub(crate) fn algebraic_fit(
+    m: &SMatrix<f32, 10, 10>,
+    shape: Shape,
+) -> Result<Ellipsoid, CalibrationError> {
     // The used columns of `T`, in slot order.
     let mut columns = [[(0usize, 0.0f32); 2]; 9];
     let mut n = 0;
@@ -280,19 +270,14 @@ mod tests {
         });
         let sp = spread(&samples.as_slice()).unwrap();
         let m = scatter(&samples.as_slice(), &sp);
-        let mut full = nalgebra::SMatrix::<f32, 10, 10>::zeros();
+        let mut full = SMatrix::<f32, 10, 10>::zeros();
         for s in &samples {
-            let r = nalgebra::SVector::<f32, 10>::from(quadric_row(sp.normalise(*s)));
+            let r = quadric_row(sp.normalise(*s));
             full += r * r.transpose();
         }
         full /= samples.len() as f32;
-        for (i, row) in m.iter().enumerate() {
-            for (j, entry) in row.iter().enumerate() {
-                assert_eq!(entry.to_bits(), m[j][i].to_bits(), "({i}, {j})");
-            }
-        }
-        let got = m.iter().flatten();
-        for (got, want) in got.zip(full.transpose().iter()) {
+        assert_eq!(m, m.transpose());
+        for (got, want) in m.iter().zip(full.iter()) {
             assert!(
                 (got - want).abs() <= 1e-5 * (1.0 + want.abs()),
                 "{got} vs {want}"
