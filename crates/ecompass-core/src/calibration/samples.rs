@@ -17,15 +17,17 @@ use nalgebra::Matrix3;
 pub(crate) trait SampleSet {
     /// Number of samples.
     fn count(&self) -> usize;
-    /// Sample `i`, `i < count()`.
-    fn sample(&self, i: usize) -> Vec3;
+    /// Sample `i`, `i < count()`. In the C calling convention: on hard-float ARM it returns
+    /// the three components in FPU registers, where Rust's returns a 12-byte struct through
+    /// memory (three stores and three loads per read, the fits' most frequent call).
+    extern "C" fn sample(&self, i: usize) -> Vec3;
 }
 
 impl SampleSet for &[Vec3] {
     fn count(&self) -> usize {
         self.len()
     }
-    fn sample(&self, i: usize) -> Vec3 {
+    extern "C" fn sample(&self, i: usize) -> Vec3 {
         self[i]
     }
 }
@@ -41,7 +43,7 @@ impl SampleSet for InPlane<'_> {
     fn count(&self) -> usize {
         self.set.count()
     }
-    fn sample(&self, i: usize) -> Vec3 {
+    extern "C" fn sample(&self, i: usize) -> Vec3 {
         let m = self.set.sample(i);
         let p = self.plane.transpose() * m;
         Vec3::new(p.x, p.y, 0.0)

@@ -46,7 +46,7 @@ impl SampleSet for Dense<'_> {
     fn count(&self) -> usize {
         self.calibrator.len()
     }
-    fn sample(&self, i: usize) -> Vec3 {
+    extern "C" fn sample(&self, i: usize) -> Vec3 {
         self.calibrator.store.sample(self.slot(i))
     }
 }
