@@ -215,19 +215,34 @@ fn residual(w: &Mat3, v: Vec3, x: Vec3, jacobian: Option<&mut [f32; 9]>) -> Opti
     Some(f / g)
 }
 
+/// A sample's `|r|` for the median (infinite for a sample at the centre), `r` its residual.
+fn abs_for_median(r: Option<f32>) -> f32 {
+    r.map_or(f32::INFINITY, libm::fabsf)
+}
+
 /// Median of `|rᵢ|` without a buffer: by Markov's inequality it lies below `√2 · RMS`; three
-/// passes of a 32-bin histogram then narrow it to 3e-5 of that bound.
-fn median_abs_residual(set: &dyn SampleSet, spread: &Spread, w: &Mat3, v: Vec3) -> f32 {
+/// passes of a 32-bin histogram then narrow it to 3e-5 of that bound. `squares` is
+/// `Σ abs_for_median(rᵢ)²` at `(w, v)` if a loss pass has just formed it (see [`cauchy_loss`]),
+/// else `None` and a first pass forms it.
+fn median_abs_residual(
+    set: &dyn SampleSet,
+    spread: &Spread,
+    w: &Mat3,
+    v: Vec3,
+    squares: Option<f32>,
+) -> f32 {
     const BINS: usize = 32;
     let n = set.count();
-    let abs_residual = |i: usize| {
-        residual(w, v, spread.normalise(set.sample(i)), None).map_or(f32::INFINITY, libm::fabsf)
-    };
-    let mut sum = 0.0f32;
-    for i in 0..n {
-        let r = abs_residual(i);
-        sum += r * r;
-    }
+    let abs_residual =
+        |i: usize| abs_for_median(residual(w, v, spread.normalise(set.sample(i)), None));
+    let sum = squares.unwrap_or_else(|| {
+        let mut sum = 0.0f32;
+        for i in 0..n {
+            let r = abs_residual(i);
+            sum += r * r;
+        }
+        sum
+    });
     let mut lo = 0.0f32;
     let mut hi = crate::fpu::sqrt(2.0 * sum / n.max(1) as f32);
     if !hi.is_finite() {
@@ -263,9 +278,10 @@ fn median_abs_residual(set: &dyn SampleSet, spread: &Spread, w: &Mat3, v: Vec3) 
     hi
 }
 
-/// Robust residual scale σ = 1.4826 · median |r| (normalised units).
-fn robust_sigma(set: &dyn SampleSet, spread: &Spread, p: &Params) -> f32 {
-    1.4826 * median_abs_residual(set, spread, &p.matrix(), p.v)
+/// Robust residual scale σ = 1.4826 · median |r| (normalised units); `squares` as for
+/// [`median_abs_residual`], at `p`.
+fn robust_sigma(set: &dyn SampleSet, spread: &Spread, p: &Params, squares: Option<f32>) -> f32 {
+    1.4826 * median_abs_residual(set, spread, &p.matrix(), p.v, squares)
 }
 
 /// Residual of one raw sample on a normalised ellipsoid (see [`residual`]), normalised units;
@@ -304,20 +320,33 @@ fn prior(p: &Params, shape: Shape) -> ([f32; 6], [[f32; 9]; 6]) {
     (r, j)
 }
 
-fn cauchy_loss(set: &dyn SampleSet, spread: &Spread, p: &Params, shape: Shape, c: f32) -> f32 {
+/// The Cauchy loss at `p` with scale `c`, and the sum of squares [`median_abs_residual`]
+/// starts from, formed in the same pass over the samples (the same residuals in the same
+/// order, so the same bits as its own pass); `None` for a degenerate `p` (no pass made).
+fn cauchy_loss(
+    set: &dyn SampleSet,
+    spread: &Spread,
+    p: &Params,
+    shape: Shape,
+    c: f32,
+) -> (f32, Option<f32>) {
     let w = p.matrix();
     if mean_radius(&w, shape).is_none() {
-        return f32::INFINITY;
+        return (f32::INFINITY, None);
     }
     let c2 = c * c;
     let weight = PRIOR_PER_SAMPLE * set.count() as f32;
     let mut loss = 0.5 * weight * prior(p, shape).0.iter().map(|r| r * r).sum::<f32>();
+    let mut squares = 0.0f32;
     for i in 0..set.count() {
+        let residual = residual(&w, p.v, spread.normalise(set.sample(i)), None);
         // A sample at the centre counts as an outlier at distance c.
-        let r = residual(&w, p.v, spread.normalise(set.sample(i)), None).unwrap_or(c);
+        let r = residual.unwrap_or(c);
         loss += 0.5 * c2 * libm::log1pf(r * r / c2);
+        let a = abs_for_median(residual);
+        squares += a * a;
     }
-    loss
+    (loss, Some(squares))
 }
 
 /// The robust loss of ellipsoid `e` with Cauchy scale `c` (to compare starting points).
@@ -328,7 +357,7 @@ pub(crate) fn loss_of(
     shape: Shape,
     c: f32,
 ) -> f32 {
-    cauchy_loss(set, spread, &Params::from_ellipsoid(e), shape, c)
+    cauchy_loss(set, spread, &Params::from_ellipsoid(e), shape, c).0
 }
 
 /// Adds `weight · j jᵀ` and `weight · r · j` to the normal equations (upper triangle) over
@@ -519,9 +548,11 @@ pub(crate) fn refine(
     let n = set.count();
     let prior_weight = PRIOR_PER_SAMPLE * n as f32;
     let mut sigma = f32::INFINITY;
+    // The median's sum of squares at `p`, from the last loss pass at `p` (see `cauchy_loss`).
+    let mut squares = None;
     for round in 0..ROUNDS {
         if round > 0 {
-            let new_sigma = robust_sigma(set, spread, &p).max(MIN_SIGMA);
+            let new_sigma = robust_sigma(set, spread, &p, squares).max(MIN_SIGMA);
             // The scale has settled: another round would repeat the last one.
             let settled = round > 1 && libm::fabsf(new_sigma - sigma) < 0.05 * sigma;
             sigma = new_sigma;
@@ -538,7 +569,8 @@ pub(crate) fn refine(
             outlier_scale * sigma
         };
         let c2 = c * c;
-        let mut loss = cauchy_loss(set, spread, &p, shape, c);
+        let mut loss;
+        (loss, squares) = cauchy_loss(set, spread, &p, shape, c);
         let mut lambda = 1e-3f32;
         for _ in 0..ITERATIONS {
             let w = p.matrix();
@@ -586,13 +618,15 @@ pub(crate) fn refine(
                     delta[slot] = d;
                 }
                 let candidate = p.step(shape, &delta);
-                let candidate_loss = cauchy_loss(set, spread, &candidate, shape, c);
+                let (candidate_loss, candidate_squares) =
+                    cauchy_loss(set, spread, &candidate, shape, c);
                 if candidate_loss < loss {
                     // Converged when the step or the gain is at the level of f32 rounding.
                     let step2: f32 = delta.iter().map(|d| d * d).sum();
                     converged = step2 < 1e-10 || loss - candidate_loss < 1e-6 * loss;
                     p = candidate;
                     loss = candidate_loss;
+                    squares = candidate_squares;
                     lambda = (lambda / 3.0).max(1e-7);
                     improved = true;
                     break;
@@ -605,7 +639,7 @@ pub(crate) fn refine(
         }
     }
     let rho = mean_radius(&p.matrix(), shape).unwrap_or(f32::INFINITY);
-    let sigma = robust_sigma(set, spread, &p);
+    let sigma = robust_sigma(set, spread, &p, squares);
     Refined {
         ellipsoid: p.ellipsoid(),
         sigma,
