@@ -550,13 +550,18 @@ pub(crate) fn refine(
     let mut sigma = f32::INFINITY;
     // The median's sum of squares at `p`, from the last loss pass at `p` (see `cauchy_loss`).
     let mut squares = None;
+    // The robust scale at the final `p` when a settled round ended the loop (`p` has not moved
+    // since it was taken).
+    let mut final_sigma = None;
     for round in 0..ROUNDS {
         if round > 0 {
-            let new_sigma = robust_sigma(set, spread, &p, squares).max(MIN_SIGMA);
+            let raw = robust_sigma(set, spread, &p, squares);
+            let new_sigma = raw.max(MIN_SIGMA);
             // The scale has settled: another round would repeat the last one.
             let settled = round > 1 && libm::fabsf(new_sigma - sigma) < 0.05 * sigma;
             sigma = new_sigma;
             if settled {
+                final_sigma = Some(raw);
                 break;
             }
         }
@@ -639,7 +644,7 @@ pub(crate) fn refine(
         }
     }
     let rho = mean_radius(&p.matrix(), shape).unwrap_or(f32::INFINITY);
-    let sigma = robust_sigma(set, spread, &p, squares);
+    let sigma = final_sigma.unwrap_or_else(|| robust_sigma(set, spread, &p, squares));
     Refined {
         ellipsoid: p.ellipsoid(),
         sigma,
