@@ -4,11 +4,14 @@ use glam::Vec3;
 
 /// Exact sums over the stored samples (in store counts, 1/16 µT) of `q`, `q qᵀ` and `q |q|²`:
 /// what a sphere fit needs. |q| ≤ 32 752, so with 540 samples the largest sum, of `q |q|²`, stays
-/// below 6·10¹⁶, well inside `i64`.
+/// below 6·10¹⁶, well inside `i64`, and the sums of `q` below 1.8·10⁷, inside `i32` (on a
+/// 32-bit core one add each instead of two).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub(super) struct Moments {
-    /// Σ x, Σ y, Σ z; Σ xx, yy, zz, xy, xz, yz; Σ x|q|², y|q|², z|q|².
-    sums: [i64; 12],
+    /// Σ x, Σ y, Σ z.
+    first: [i32; 3],
+    /// Σ xx, yy, zz, xy, xz, yz; Σ x|q|², y|q|², z|q|².
+    sums: [i64; 9],
 }
 
 /// One sample's terms below the third power: `q` and `q qᵀ` (xx, yy, zz, xy, xz, yz) in `i32`
@@ -21,16 +24,16 @@ fn low_terms(q: [i16; 3]) -> ([i32; 9], i64) {
     ([x, y, z, xx, yy, zz, x * y, x * z, y * z], r2)
 }
 
-/// One sample's terms: `q`, `q qᵀ` and `q |q|²`; only the third powers need 64-bit products,
-/// the one costly operation on a 32-bit core.
+/// One sample's terms in [`Moments::sums`]: `q qᵀ` and `q |q|²`; only the third powers need
+/// 64-bit products, the one costly operation on a 32-bit core.
 #[inline(always)]
-fn terms(q: [i16; 3]) -> [i64; 12] {
+fn terms(q: [i16; 3]) -> [i64; 9] {
     let (low, r2) = low_terms(q);
-    let mut t = [0i64; 12];
-    for (t, l) in t.iter_mut().zip(low) {
-        *t = i64::from(l);
+    let mut t = [0i64; 9];
+    for (t, l) in t.iter_mut().zip(&low[3..]) {
+        *t = i64::from(*l);
     }
-    for (t, c) in t[9..].iter_mut().zip(q) {
+    for (t, c) in t[6..].iter_mut().zip(q) {
         *t = i64::from(c) * r2;
     }
     t
@@ -60,10 +63,13 @@ impl Moments {
     /// third powers take 64-bit arithmetic before the sums do.
     pub fn replace(&mut self, old: [i16; 3], new: [i16; 3]) {
         let ((a, ra), (r, rr)) = (low_terms(new), low_terms(old));
-        for ((sum, a), r) in self.sums.iter_mut().zip(a).zip(r) {
+        for ((sum, a), r) in self.first.iter_mut().zip(a).zip(r) {
+            *sum += a - r;
+        }
+        for ((sum, a), r) in self.sums.iter_mut().zip(&a[3..]).zip(&r[3..]) {
             *sum += i64::from(a - r);
         }
-        for ((sum, n), o) in self.sums[9..].iter_mut().zip(new).zip(old) {
+        for ((sum, n), o) in self.sums[6..].iter_mut().zip(new).zip(old) {
             *sum += i64::from(n) * ra - i64::from(o) * rr;
         }
     }
@@ -71,6 +77,9 @@ impl Moments {
     /// Adds one sample.
     pub fn add(&mut self, q: [i16; 3]) {
         let t = terms(q);
+        for (sum, c) in self.first.iter_mut().zip(q) {
+            *sum += i32::from(c);
+        }
         for (sum, t) in self.sums.iter_mut().zip(t) {
             *sum += t;
         }
@@ -79,6 +88,9 @@ impl Moments {
     /// Removes one sample (added before).
     pub fn remove(&mut self, q: [i16; 3]) {
         let t = terms(q);
+        for (sum, c) in self.first.iter_mut().zip(q) {
+            *sum -= i32::from(c);
+        }
         for (sum, t) in self.sums.iter_mut().zip(t) {
             *sum -= t;
         }
@@ -97,7 +109,8 @@ impl Moments {
             return None;
         }
         let n64 = n as i64;
-        let [x, y, z, xx, yy, zz, xy, xz, yz, x3, y3, z3] = self.sums;
+        let [x, y, z] = self.first.map(i64::from);
+        let [xx, yy, zz, xy, xz, yz, x3, y3, z3] = self.sums;
         let (s1, third) = ([x, y, z], [x3, y3, z3]);
         let s2 = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]];
         // n² C = n Σ q qᵀ − Σq Σqᵀ: each term < 4·10¹⁴.

@@ -64,9 +64,10 @@ fn boundaries(count: u8) -> &'static [[f32; 2]] {
 /// directions on the azimuth's half circle (a cross product's sign says on which side of a
 /// boundary `(−x, −y)` lies; within a half circle that is monotonic in the boundary).
 // Out of line: one copy for the calibrator's add, its filing and the fits' coverage (the
-// filing's inlined copy was 0.3 KB on a Cortex-M4F; add called it out of line already).
+// filing's inlined copy was 0.3 KB on a Cortex-M4F; add called it out of line already). In the
+// C calling convention: on hard-float ARM `v` comes in FPU registers, not through memory.
 #[inline(never)]
-pub fn region_of(v: Vec3) -> usize {
+pub extern "C" fn region_of(v: Vec3) -> usize {
     let length_squared = v.length_squared();
     let (x, y, z, l2) = if length_squared > 0.0 && length_squared < f32::INFINITY {
         (v.x, v.y, v.z, length_squared)
