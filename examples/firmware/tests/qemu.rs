@@ -509,12 +509,12 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: FLASH_PIPELINE,
         goal: 48.0 * 1024.0,
-        guard: 107_500.0,
+        guard: 101_500.0,
     },
     Budget {
         what: FLASH_COMPASS,
         goal: 24.0 * 1024.0,
-        guard: 74_000.0,
+        guard: 66_500.0,
     },
     Budget {
         what: RAM_AND_STACK,
@@ -524,12 +524,12 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: "calibration.add",
         goal: 300.0,
-        guard: 555.0,
+        guard: 530.0,
     },
     Budget {
         what: "calibration.solve",
         goal: 5.0e6,
-        guard: 5.9e6,
+        guard: 5.0e6,
     },
     Budget {
         what: "ecompass.update",

@@ -366,22 +366,21 @@ pub fn run_all(log: &Log<'_>, counter: &Counter, out: &mut HostStream) {
 }
 
 /// The FPU's square root, for comparison with `libm::sqrtf`: `vsqrt.f32` plus the moves between
-/// core and FPU registers and the save of `s0` (Rust's `sreg` operands need a `vfp2` feature
-/// name that this target does not list): 6 instructions.
+/// core and FPU registers, `s0` declared clobbered (Rust's `sreg` operands need a `vfp2` feature
+/// name that this target does not list), as `ecompass_core`'s own: 4 instructions.
 #[inline(always)]
 fn vsqrt(x: f32) -> f32 {
     let y: u32;
-    // SAFETY: FPU instructions on a saved and restored register (the target has the FPv4-SP FPU).
+    // SAFETY: FPU instructions on a register declared clobbered (the target has the FPv4-SP FPU).
     unsafe {
         core::arch::asm!(
-            "vpush {{s0}}",
             "vmov s0, {x}",
             "vsqrt.f32 s0, s0",
             "vmov {y}, s0",
-            "vpop {{s0}}",
             x = in(reg) x.to_bits(),
             y = lateout(reg) y,
-            options(pure, readonly),
+            out("s0") _,
+            options(pure, nomem, nostack),
         );
     }
     f32::from_bits(y)
