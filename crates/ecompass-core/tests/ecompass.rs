@@ -215,7 +215,6 @@ fn a_90_degree_turn_at_90_deg_per_s_is_followed() {
 }
 
 #[test]
-#[ignore = "missed since the issue-14 rebuild: 0.59× raw > 0.5× (BENCHMARKS.md, eCompass)"]
 fn hand_held_walk_halves_the_raw_heading_error() {
     for (frame, heading, seed) in [(Frame::Ned, 135.0, 5), (Frame::Enu, 20.0, 6)] {
         let r = run(&config(frame, Motion::hand_held_walk(heading), 40.0, seed));
@@ -693,7 +692,6 @@ fn a_slow_sweep_across_north_stays_within_2_degrees() {
 }
 
 #[test]
-#[ignore = "missed (issue 14): 4.08° vs the low-pass's 2.06° (BENCHMARKS.md, eCompass)"]
 fn hand_held_walk_beats_a_low_pass_of_the_raw_heading() {
     for (frame, heading, seed) in [(Frame::Ned, 135.0, 5), (Frame::Enu, 20.0, 6)] {
         let r = run(&config(frame, Motion::hand_held_walk(heading), 40.0, seed));

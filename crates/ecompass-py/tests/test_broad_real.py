@@ -36,11 +36,9 @@ def test_no_trial_is_worse_than_the_raw_heading_plus_1_degree(table):
         assert r["moving"] <= r["raw_moving"] + 1.0, r
 
 
-def test_slow_rotation_regression_guard(table):
-    # Acceptance line ≤ 0.6× raw missed: measured 0.644× (an EKF tuned on this trial alone
-    # reaches 0.59×). Guarded at the measured level.
+def test_slow_rotation_is_at_most_0_6_of_the_raw(table):
     (r,) = [r for r in table if "slow_rotation" in r["trial"]]
-    assert r["moving"] <= 0.65 * r["raw_moving"], r
+    assert r["moving"] <= 0.6 * r["raw_moving"], r
 
 
 def test_rest_heading_is_at_most_0_35_of_the_raw(table):

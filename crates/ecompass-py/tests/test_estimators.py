@@ -21,7 +21,6 @@ def walk():
     return ecompass.simulate("walk", duration=30.0, sample_rate=50.0, mag_noise=0.5, acc_noise=0.05, heading=70.0, seed=2)
 
 
-@pytest.mark.skip(reason="missed since the issue-14 rebuild: 0.60x raw > 0.5x on the simulated walk (BENCHMARKS.md, eCompass)")
 def test_ecompass_beats_the_raw_compass_on_a_walk(walk):
     compass = ecompass.ECompass(50.0)
     quat = compass.update_batch(walk["acc"], walk["mag"])

@@ -3,7 +3,7 @@
 //! See the [module documentation](super) for the model.
 use super::covariance::{AxisModel, Covariance};
 use super::measurement::{Measurement, Variances};
-use crate::fastmath::{inv_sqrt, normalize};
+use crate::fastmath::{inv_sqrt, max, normalize};
 use glam::{Quat, Vec3};
 
 /// Rate model of the horizontal axes (tilting) and of the vertical axis (turning).
@@ -38,6 +38,9 @@ pub(super) struct StepModel {
     pub rates: RateModels,
     /// The reference field's direction.
     pub field: FieldDirection,
+    /// The smallest squared horizontal length of the body's forward axis the heading's rate
+    /// coupling divides by (> 0); infinite: no coupling.
+    pub level_floor: f32,
 }
 
 /// One sample as the attitude filter takes it.
@@ -161,7 +164,20 @@ impl Attitude {
         let (dt, models, field) = (model.dt, &model.rates, model.field);
         let (m, var, field_extra) = (&sample.measurement, sample.variances, sample.field_extra);
         let (h, v) = (models.horizontal, models.vertical);
-        self.orientation = normalize(small_rotation(self.rate * dt) * self.orientation);
+        // The vertical rate is the heading's: the azimuth of the forward axis `x` keeps still
+        // under a rate ω when ω's up component is x_z (ω·x_h)/|x_h|² — tilting about a tilted
+        // axis turns the earth frame's up too (a walk's sway, a wobbling turntable). `x` is the
+        // rotation's first column: `q * Vec3::X` would multiply by the zeros.
+        let q = self.orientation;
+        let x = Vec3::new(
+            1.0 - 2.0 * (q.y * q.y + q.z * q.z),
+            2.0 * (q.x * q.y + q.w * q.z),
+            2.0 * (q.x * q.z - q.w * q.y),
+        );
+        let level_sq = max(x.x * x.x + x.y * x.y, model.level_floor);
+        let sway_turn = x.z * (self.rate.x * x.x + self.rate.y * x.y) / level_sq;
+        let rate = Vec3::new(self.rate.x, self.rate.y, self.rate.z + sway_turn);
+        self.orientation = normalize(small_rotation(rate * dt) * self.orientation);
         self.rate *= Vec3::new(h.decay, h.decay, v.decay);
         self.east.predict(dt, &[h]);
         self.north_up.predict(dt, &[h, v]);

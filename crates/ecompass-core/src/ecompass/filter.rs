@@ -27,6 +27,9 @@ pub(super) struct Coefficients {
     onset_samples: usize,
     /// Initial variances: angle (rad²), horizontal and vertical rate (rad²/s²).
     initial: [f32; 3],
+    /// `cos²` of [`Tuning::steep_pitch`](super::Tuning::steep_pitch), at least the smallest
+    /// positive `f32` (see [`StepModel::level_floor`]).
+    level_floor: f32,
 }
 
 impl Coefficients {
@@ -41,6 +44,10 @@ impl Coefficients {
             onset_rate_var: t.onset_rate * t.onset_rate,
             onset_samples: t.onset_samples,
             initial: [0.01, t.tilt_rate * t.tilt_rate, t.turn_rate * t.turn_rate],
+            level_floor: {
+                let cos = crate::sincos::cos(t.steep_pitch.min(core::f32::consts::FRAC_PI_2));
+                max(cos * cos, f32::MIN_POSITIVE)
+            },
         }
     }
 }
@@ -183,6 +190,9 @@ fn advance(
         dt: c.dt,
         rates: running.motion.modes(held).models(&c.motion),
         field,
+        // While the heading is held, no field corrects it, and the tilt rate (seen by the
+        // accelerometer alone) is too noisy to turn it.
+        level_floor: if held { f32::INFINITY } else { c.level_floor },
     };
     entry.sample = Sample {
         measurement: *m,

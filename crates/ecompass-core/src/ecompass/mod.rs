@@ -6,7 +6,11 @@
 //! One small error-state Kalman filter (`attitude.rs`) estimates the
 //! orientation `q` and the angular rate `ω`, both in the earth frame: each sample `q` turns by
 //! `ω·dt`, and `ω` is either nearly constant (at rest) or a Gauss–Markov process of a few
-//! tenths of a second (moving). The error state is the small earth-frame rotation `δθ` between
+//! tenths of a second (moving). The vertical component of `ω` is the heading's rate (the
+//! azimuth of the body's forward axis): tilting about a tilted axis turns the earth frame's up
+//! too, and that part follows from the tilt rate and the forward axis's pitch (up to
+//! [`Tuning::steep_pitch`]), so that a swaying device whose heading keeps still is modelled as
+//! one. The error state is the small earth-frame rotation `δθ` between
 //! the estimate and the truth and the rate error; the measurements are the sample's two
 //! directions turned into the earth frame by the predicted `q`:
 //!
@@ -33,7 +37,9 @@
 //! Without a gyroscope no single process noise both smooths a compass at rest and follows a
 //! turn. A manoeuvre detector (`motion.rs`) switches the horizontal axes (tilting) and the
 //! vertical axis (turning) separately between the rest and the moving model, on the fading
-//! mean of the normalised innovations and on the estimated rate; because it lags a motion's
+//! mean of the normalised innovations and on the estimated rate (a turn rate counts only if it
+//! keeps its sign, [`Tuning::turn_consistency`]: a rate that follows the heading's noise would
+//! otherwise keep the turning model on); because it lags a motion's
 //! start by a few samples, those samples are filtered again with the moving model
 //! (`history.rs`). A turn rate on a device that is not accelerating is a steady turn (a
 //! turntable, a vehicle): the vertical axis then keeps a constant-rate model, a little noisier

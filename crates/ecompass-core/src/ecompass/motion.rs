@@ -22,6 +22,8 @@ pub(super) struct MotionCoefficients {
     rate_alpha: f32,
     threshold: f32,
     rest_rate_squared: f32,
+    /// A turn's rate is consistent: mean² ≥ this × its variance.
+    turn_consistency: f32,
     /// Moving-model hold, s.
     hold: f32,
     dt: f32,
@@ -52,6 +54,7 @@ impl MotionCoefficients {
             rate_alpha: smoothing(dt, t.rate_time),
             threshold: t.manoeuvre_threshold,
             rest_rate_squared: t.rest_rate * t.rest_rate,
+            turn_consistency: t.turn_consistency,
             hold: t.manoeuvre_hold,
             dt,
             rest: AxisModel {
@@ -121,8 +124,10 @@ pub(super) struct MotionDetector {
     /// Fading means of the normalised innovations: tilt (3), heading.
     tilt_mean: [f32; 3],
     heading_mean: f32,
-    /// Low-passed earth-frame rate, rad/s.
+    /// Low-passed earth-frame rate (the vertical: the heading's), rad/s.
     rate: Vec3,
+    /// Low-passed square of the heading's rate, rad²/s².
+    turn_rate_sq: f32,
     /// Seconds the moving models stay on.
     tilting_for: f32,
     turning_for: f32,
@@ -137,6 +142,7 @@ impl MotionDetector {
             tilt_mean: [0.0; 3],
             heading_mean: 0.0,
             rate: Vec3::ZERO,
+            turn_rate_sq: 0.0,
             tilting_for: c.hold,
             turning_for: c.hold,
             cruising_for: 0.0,
@@ -180,6 +186,7 @@ impl MotionDetector {
         }
         self.heading_mean += a * (heading - self.heading_mean);
         self.rate += c.rate_alpha * (rate - self.rate);
+        self.turn_rate_sq += c.rate_alpha * (rate.z * rate.z - self.turn_rate_sq);
         let [t0, t1, t2] = self.tilt_mean;
         let horizontal_rate_sq = self.rate.x * self.rate.x + self.rate.y * self.rate.y;
         let tilting = (t0 * t0 + t1 * t1 + t2 * t2) > 3.0 * c.threshold * c.threshold
@@ -187,7 +194,11 @@ impl MotionDetector {
         // A rate about the vertical without linear acceleration is a steady turn (a turntable, a
         // vehicle), which a constant rate with a little more noise follows and smooths; with
         // linear acceleration it is a hand's motion, whose rate changes fast.
-        let rate_seen = self.rate.z * self.rate.z > c.rest_rate_squared;
+        // A rate that follows noise does not count: without this the turning model, once on,
+        // lets the rate follow the heading's noise and that rate keeps the model on.
+        let mean_sq = self.rate.z * self.rate.z;
+        let rate_seen = mean_sq > c.rest_rate_squared
+            && mean_sq >= c.turn_consistency * (self.turn_rate_sq - mean_sq);
         let accelerated = accelerating || self.accelerated_for > 0.0;
         let turning = self.heading_mean.abs() > c.threshold || (rate_seen && accelerated);
         let cruising = rate_seen;

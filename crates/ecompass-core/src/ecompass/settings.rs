@@ -109,6 +109,15 @@ pub struct Tuning {
     pub rest_rate: f32,
     /// Time constant of that low-pass, s. Default 0.3 s.
     pub rate_time: f32,
+    /// A low-passed turn rate counts as a turn only if its square is at least this many times
+    /// the variance of the rate about it over the same time: a rate that follows noise (the
+    /// sway of a walk) keeps changing sign, a turn keeps it. Default 0.5 (the mean at least 0.7
+    /// of its spread).
+    pub turn_consistency: f32,
+    /// Pitch of the body's forward (x) axis, rad, up to which the heading keeps still while the
+    /// device tilts about a tilted axis; steeper, the heading (the forward axis's azimuth) is
+    /// ill-defined and the turn this implies is taken as at this pitch. Default π/3.
+    pub steep_pitch: f32,
     /// Samples re-filtered with the moving model when motion is detected (the detector lags
     /// the motion's start by about this much). At most [`MAX_ONSET_SAMPLES`]. Default 8.
     pub onset_samples: usize,
@@ -196,7 +205,7 @@ macro_rules! fields {
 }
 
 /// Every real-valued field of [`Tuning`] (all but [`Tuning::onset_samples`]).
-pub const TUNING_FIELDS: [TuningField; 26] = fields![
+pub const TUNING_FIELDS: [TuningField; 28] = fields![
     gravity: Positive,
     tilt_rate: Positive,
     tilt_rate_time: Positive,
@@ -214,6 +223,8 @@ pub const TUNING_FIELDS: [TuningField; 26] = fields![
     manoeuvre_hold: NonNegative,
     rest_rate: Positive,
     rate_time: Positive,
+    turn_consistency: NonNegative,
+    steep_pitch: NonNegative,
     onset_rate: NonNegative,
     learning_time: NonNegative,
     spread_time: Positive,
@@ -312,6 +323,8 @@ impl Default for Tuning {
             manoeuvre_hold: 1.0,
             rest_rate: 0.05,
             rate_time: 0.3,
+            turn_consistency: 0.5,
+            steep_pitch: core::f32::consts::FRAC_PI_3,
             onset_samples: 8,
             onset_rate: core::f32::consts::FRAC_PI_2,
             learning_time: 1.0,

@@ -63,6 +63,8 @@ class ECompass:
         manoeuvre_hold: float = 1.0,
         rest_rate: float = 0.05,
         rate_time: float = 0.3,
+        turn_consistency: float = 0.5,
+        steep_pitch: float = 1.0471975511965976,
         onset_samples: int = 8,
         onset_rate: float = 1.5707963267948966,
         learning_time: float = 1.0,
