@@ -15,7 +15,7 @@ fn vec3_arg(value: Option<[f64; 3]>) -> DVec3 {
     value.map(DVec3::from_array).unwrap_or(DVec3::ZERO)
 }
 
-fn motion(name: &str, heading_deg: f64, rate_deg_s: f64) -> PyResult<Motion> {
+fn motion(name: &str, heading_deg: f64, rate_deg_s: f64, wobble_deg: f64) -> PyResult<Motion> {
     Ok(match name {
         "static" => Motion::Static(Pose::deg(0.0, 0.0, heading_deg)),
         "tumble" => Motion::tumble(),
@@ -24,7 +24,7 @@ fn motion(name: &str, heading_deg: f64, rate_deg_s: f64) -> PyResult<Motion> {
             rate: rate_deg_s.to_radians(),
             roll: 0.0,
             pitch: 0.0,
-            wobble: 0.0,
+            wobble: wobble_deg.to_radians(),
         },
         "walk" => Motion::hand_held_walk(heading_deg),
         "vehicle" => Motion::Vehicle {
@@ -51,13 +51,14 @@ fn motion(name: &str, heading_deg: f64, rate_deg_s: f64) -> PyResult<Motion> {
 /// Returns a dict of numpy arrays: `t` (N,), `acc`, `gyr`, `mag` (N, 3) sensor readings in the body
 /// frame (m/s², rad/s, µT), and the truth: `quat` (N, 4) `[w, x, y, z]`, `heading`,
 /// `magnetic_heading`, `roll`, `pitch` (N,) degrees, `field_body` (N, 3) µT (undistorted),
-/// `gyro_bias` (N, 3) rad/s, `mag_disturbed` (N,) bool.
+/// `gyro_bias` (N, 3) rad/s, `mag_disturbed` (N,) bool. `wobble` (degrees) sways a `"turntable"`
+/// in roll and pitch (at 0.13 and 0.21 Hz).
 #[pyfunction]
 #[pyo3(signature = (
     motion="tumble", duration=60.0, sample_rate=100.0, seed=0, frame="NED",
     intensity=50.0, inclination=66.0, declination=0.0,
     hard_iron=None, soft_iron=None, mag_noise=0.0, acc_noise=0.0, gyr_noise=0.0,
-    gyr_bias=None, heading=0.0, rate=30.0, magnet=None,
+    gyr_bias=None, heading=0.0, rate=30.0, magnet=None, wobble=0.0,
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
@@ -79,6 +80,7 @@ pub fn simulate<'py>(
     heading: f64,
     rate: f64,
     magnet: Option<(f64, f64, [f64; 3])>,
+    wobble: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     // i128, checked here: as u64, pyo3 would raise OverflowError for a negative seed.
     let seed = u64::try_from(seed).map_err(|_| {
@@ -97,6 +99,11 @@ pub fn simulate<'py>(
         return Err(PyValueError::new_err(
             "duration × sample_rate exceeds 50 million samples",
         ));
+    }
+    if !wobble.is_finite() {
+        return Err(PyValueError::new_err(format!(
+            "wobble must be finite, got {wobble}"
+        )));
     }
     for (name, value) in [
         ("mag_noise", mag_noise),
@@ -142,7 +149,7 @@ pub fn simulate<'py>(
         duration,
         frame,
         field: EarthField::from_degrees(intensity, inclination, declination),
-        motion: self::motion(motion, heading, rate)?,
+        motion: self::motion(motion, heading, rate, wobble)?,
         mag: MagErrors {
             hard_iron: vec3_arg(hard_iron),
             soft_iron,

@@ -268,6 +268,7 @@ def test_simulate_boundary():
         dict(seed=-1),
         dict(seed="x"),
         dict(magnet=(1.0, 2.0)),
+        dict(wobble=float("nan")),
     ]:
         expect_error(ecompass.simulate, "tumble", **kwargs)
     log = ecompass.simulate("turntable", duration=1.0, sample_rate=20.0)

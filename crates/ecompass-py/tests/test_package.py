@@ -46,6 +46,15 @@ def test_simulate_returns_consistent_arrays():
     assert not np.array_equal(log["mag"], other["mag"])
 
 
+def test_a_wobbling_turntable_sways_by_the_wobble():
+    # Roll and pitch are sines of the wobble's amplitude (0.13 and 0.21 Hz); 20 s covers a peak of each.
+    log = ecompass.simulate("turntable", duration=20.0, sample_rate=50.0, rate=5.0, wobble=8.0)
+    assert 7.5 < np.abs(log["roll"]).max() <= 8.0 + 1e-9
+    assert 7.5 < np.abs(log["pitch"]).max() <= 8.0 + 1e-9
+    level = ecompass.simulate("turntable", duration=20.0, sample_rate=50.0, rate=5.0)
+    assert np.abs(level["roll"]).max() < 1e-9 and np.abs(level["pitch"]).max() < 1e-9
+
+
 def test_accelerometer_reads_plus_g_on_the_up_axis():
     ned = ecompass.simulate("static", duration=0.1, sample_rate=10.0)
     np.testing.assert_allclose(ned["acc"][0], [0, 0, -ecompass.STANDARD_GRAVITY], atol=1e-5)

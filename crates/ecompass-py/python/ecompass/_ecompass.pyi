@@ -31,6 +31,7 @@ def simulate(
     heading: float = 0.0,
     rate: float = 30.0,
     magnet: Optional[Tuple[float, float, Sequence[float]]] = None,
+    wobble: float = 0.0,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
 
 @final
