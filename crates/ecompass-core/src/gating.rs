@@ -288,12 +288,32 @@ impl MagneticGate {
         if dt <= 0.0 {
             return Err(GateError::InvalidTimeStep);
         }
-        let down_unit = down.try_normalize().ok_or(GateError::ZeroLength)?;
+        self.update_valid(dt, mag, down, down_sigma)
+            .ok_or(GateError::ZeroLength)
+    }
+
+    /// [`MagneticGate::update`] of input that passes its checks (finite, `dt > 0`), which the
+    /// caller guarantees: `None` (state unchanged) for a zero `mag` or `down`.
+    ///
+    /// Out of line on the M4F: one copy for the checked update and the filters' gating of every
+    /// sample.
+    #[cfg_attr(
+        not(any(target_feature = "sse2", target_feature = "neon")),
+        inline(never)
+    )]
+    pub(crate) fn update_valid(
+        &mut self,
+        dt: f32,
+        mag: Vec3,
+        down: Vec3,
+        down_sigma: f32,
+    ) -> Option<MagneticStatus> {
+        let down_unit = crate::fastmath::try_normalize(down)?;
         if mag.length_squared() <= f32::MIN_POSITIVE {
-            return Err(GateError::ZeroLength);
+            return None;
         }
         let (strength, dip) = strength_and_dip(mag, down_unit);
-        Ok(self.update_measured(dt, strength, dip, down_sigma))
+        Some(self.update_measured(dt, strength, dip, down_sigma))
     }
 
     /// [`MagneticGate::update`] after validation, from the measured |B| (µT) and dip (rad):

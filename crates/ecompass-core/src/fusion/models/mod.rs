@@ -33,7 +33,7 @@
 //! ```
 use super::{Estimate, FusionError, FusionSettings};
 use crate::conventions::{Frame, STANDARD_GRAVITY};
-use crate::gating::{strength_and_dip, MagneticGate};
+use crate::gating::MagneticGate;
 use crate::rest::RestDetector;
 use glam::{Mat3, Quat, Vec3, Vec4};
 use nalgebra::{Matrix6, Vector6};

@@ -1,7 +1,7 @@
 //! The update policy: per sample, which measurements are used and with what variance (rest,
 //! accelerometer trust, magnetometer gating, heading innovation gate), and the estimate.
 use super::*;
-use crate::fastmath::{length, normalize, try_normalize};
+use crate::fastmath::{length, normalize};
 
 /// |a| within this of g (m/s²): still enough to take the accelerometer for gravity when
 /// starting afresh (a horizontal acceleration tilts it by at most acos(g / (g + 0.5)) ≈ 18° then).
@@ -238,12 +238,7 @@ impl Policy {
             // `MagneticGate::update` without its finiteness and time-step checks, which every
             // argument here passes (checked sample, finite state, valid settings): only the two
             // zero-length rejections remain.
-            let down_unit = try_normalize(down)?;
-            if m.length_squared() <= f32::MIN_POSITIVE {
-                return None;
-            }
-            let (strength, dip) = strength_and_dip(m, down_unit);
-            let status = self.gate.update_measured(k.dt, strength, dip, down_sigma);
+            let status = self.gate.update_valid(k.dt, m, down, down_sigma)?;
             self.field_accepted = !status.disturbed && status.weight > 0.0;
             if !self.field_accepted {
                 return None;
@@ -332,7 +327,8 @@ impl Policy {
         if let Some(m) = mag {
             let down_sigma = settings.acc_noise / STANDARD_GRAVITY;
             // A zero field or accelerometer is simply not learnt from.
-            let _ = self.gate.update(settings.dt(), m, -acc, down_sigma);
+            // (A checked sample and valid settings: `update`'s checks pass.)
+            let _ = self.gate.update_valid(settings.dt(), m, -acc, down_sigma);
         }
         self.flags = Flags {
             rest: false,
