@@ -85,6 +85,10 @@ pub(crate) struct Flags {
 
 impl Policy {
     /// The policies in their initial state.
+    ///
+    /// Out of line: one copy for the filter's construction, initialisation and
+    /// re-initialisation.
+    #[inline(never)]
     pub fn new(settings: &FusionSettings) -> Self {
         Self {
             rest: RestDetector::new(settings.rest),
