@@ -73,9 +73,7 @@ impl FilterState {
             self.cov = initial_covariance(&self.settings, mag.is_some());
             self.policy.initialise(&self.settings, acc, mag);
             self.initialised = true;
-            return Ok(Some(self.estimate()));
-        }
-        if self.policy.needs_reinitialisation(acc) {
+        } else if self.policy.needs_reinitialisation(acc) {
             reinitialise(
                 &self.settings,
                 &mut self.policy,
@@ -84,9 +82,11 @@ impl FilterState {
                 acc,
                 mag,
             );
-            return Ok(Some(self.estimate()));
+        } else {
+            return Ok(None);
         }
-        Ok(None)
+        // One estimate for both ways of starting (inlined, it was one copy each).
+        Ok(Some(self.estimate()))
     }
 
     /// This sample's measurement plan ([`Policy::plan`]) from the state, `increment` being the
