@@ -170,8 +170,11 @@ impl EulerAngles {
         let roll = atan2(2.0 * (w * x + y * z), w * w - x * x - y * y + z * z);
         let sin_pitch = (2.0 * (w * y - z * x) / norm_sq).clamp(-1.0, 1.0);
         let pitch = asin(sin_pitch);
-        let yaw = wrap_2pi(atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z));
-        Self { roll, pitch, yaw }
+        Self {
+            roll,
+            pitch,
+            yaw: ned_yaw(q),
+        }
     }
 
     /// The orientation (body → earth in `frame`) with these angles.
@@ -186,7 +189,14 @@ impl EulerAngles {
 /// Heading of the body x axis for orientation `q` (body → earth in `frame`): radians in
 /// `[0, 2π)`, clockwise from north.
 pub fn heading(q: Quat, frame: Frame) -> f32 {
-    EulerAngles::from_quat(q, frame).yaw
+    ned_yaw(frame.convert_orientation(q, Frame::Ned))
+}
+
+/// The yaw of [`EulerAngles::from_quat`] of a NED orientation (the roll and pitch not computed:
+/// their arithmetic was not all optimised away).
+fn ned_yaw(q: Quat) -> f32 {
+    let (w, x, y, z) = (q.w, q.x, q.y, q.z);
+    wrap_2pi(atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z))
 }
 
 /// [`heading`] in degrees, `[0°, 360°)`.
