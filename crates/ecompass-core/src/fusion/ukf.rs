@@ -206,32 +206,34 @@ enum Sees {
     Bias,
 }
 
+/// The most components of a measurement (the rest's three).
+const MAX_COMPONENTS: usize = 3;
+
 /// One unscented update of an `M`-dimensional residual `r(q, b)` (with `r(x̂) ≈ δx` on the
-/// observed components) of per-component variance `var`. Returns `false` (no change) if the
-/// residual is undefined at a sigma point, the innovation gate `accept` says no (given the
-/// innovation and its covariance) or that covariance is not positive definite.
+/// observed components, `M` ≤ [`MAX_COMPONENTS`]) of per-component variance `var`. Returns
+/// `false` (no change) if the residual is undefined at a sigma point, the innovation gate
+/// `accept` says no (given the innovation and the lower triangle of its covariance) or that
+/// covariance is not positive definite.
 ///
-/// The update itself is the EKF's: the innovation covariance factored as `L·D·Lᵀ` (`L` unit
-/// lower triangular) makes the measurement's components uncorrelated (`L⁻¹·z`), and the joint
-/// update with the gain mask is then exactly the sum of one [`scalar_update`] per component,
-/// each with the cross-covariance `Pxz·L⁻ᵀ`'s column, the variance `D_j` and the innovation
-/// `(L⁻¹·ν)_j` (all computed before the first is applied): `P − G` on the entries the mask
-/// lets change, `G = Pxz·Pzz⁻¹·Pxzᵀ`, as the Joseph form of the masked gain is.
+/// Only the residuals at the sigma points are this function's own; their statistics and the
+/// update are one copy for every measurement ([`correct_from_residuals`]).
 fn unscented_update<const M: usize, const MASK: GainMask>(
     state: &mut FilterState,
     var: f32,
     sees: Sees,
     residual: impl Fn(Quat, Vec3) -> Option<[f32; M]>,
     wrap: bool,
-    accept: impl FnOnce(&mut Policy, &[f32; M], &[[f32; M]; M]) -> bool,
+    mut accept: impl FnMut(&mut Policy, &[f32], &Lower) -> bool,
 ) -> bool {
     let Some(r0) = residual(state.q, state.bias) else {
         return false;
     };
     let columns = sigma_columns(&state.cov);
-    let mut h = [[0.0f32; M]; POINTS];
+    // Component-major (`h[component][point]`), as the statistics read them.
+    let mut h = [[0.0f32; POINTS]; M];
     let mut mean = [0.0f32; M];
-    for (i, hi) in h.iter_mut().enumerate() {
+    #[allow(clippy::needless_range_loop)] // `i` is the point in every component's row
+    for i in 0..POINTS {
         let (dtheta, db) = offset(&columns, i);
         let ri = if sees == Sees::Attitude && keeps_attitude(i) {
             r0
@@ -252,49 +254,112 @@ fn unscented_update<const M: usize, const MASK: GainMask>(
             } else {
                 ri[m]
             };
-            hi[m] = -r;
-            mean[m] += hi[m] * WEIGHT;
+            h[m][i] = -r;
+            mean[m] += h[m][i] * WEIGHT;
         }
     }
-    // Innovation covariance (lower triangle, `pzz[row][col]`) and the state's cross-covariance
-    // with each component (`pxz[component]`).
-    let mut pzz = [[0.0f32; M]; M];
-    let mut pxz = [[0.0f32; N]; M];
-    for (i, hi) in h.iter().enumerate() {
-        let (dtheta, db) = offset(&columns, i);
-        let d = [dtheta.x, dtheta.y, dtheta.z, db.x, db.y, db.z];
-        let c: [f32; M] = core::array::from_fn(|m| hi[m] - mean[m]);
-        for a in 0..M {
-            for b in 0..=a {
-                pzz[a][b] += c[a] * c[b] * WEIGHT;
+    correct_from_residuals(
+        state,
+        &columns,
+        &mut h,
+        &mean,
+        var,
+        &mut accept,
+        scalar_update::<MASK>,
+    )
+}
+
+/// `x` as a value the optimiser cannot see through on the M4F, so that the loops over it stay
+/// rolled (`core::hint::black_box`); elsewhere `x` itself (the loops unrolled, as fast).
+#[inline(always)]
+fn rolled<T>(x: T) -> T {
+    if cfg!(any(target_feature = "sse2", target_feature = "neon")) {
+        x
+    } else {
+        core::hint::black_box(x)
+    }
+}
+
+/// The lower triangle of a measurement's innovation covariance (`[row][col]`, the rest 0).
+type Lower = [[f32; MAX_COMPONENTS]; MAX_COMPONENTS];
+
+/// The end of [`unscented_update`], the same for every measurement: from the residuals `h` at
+/// the sigma points (`h[component][point]`, centred here in place; their mean `mean`; the
+/// points' offsets `±columns`), the innovation, its covariance (with the measurement variance
+/// `var`) and the state's cross-covariance with it, the gate `accept`, then the update by the
+/// measurement's `scalar_update` (its gain mask's).
+///
+/// The update is the EKF's: the innovation covariance factored as `L·D·Lᵀ` (`L` unit lower
+/// triangular) makes the measurement's components uncorrelated (`L⁻¹·z`), and the joint update
+/// with the gain mask is then exactly the sum of one [`scalar_update`] per component, each with
+/// the cross-covariance `Pxz·L⁻ᵀ`'s column, the variance `D_j` and the innovation `(L⁻¹·ν)_j`
+/// (all computed before the first is applied): `P − G` on the entries the mask lets change,
+/// `G = Pxz·Pzz⁻¹·Pxzᵀ`, as the Joseph form of the masked gain is.
+///
+/// Every sum runs over the points in their order, as one loop over the points would form it,
+/// here one entry (or one row of 6) at a time. Out of line on the M4F, its loops over the points
+/// rolled ([`rolled`]: slices of a length the optimiser is not shown): one copy for the three measurements.
+#[cfg_attr(
+    not(any(target_feature = "sse2", target_feature = "neon")),
+    inline(never)
+)]
+fn correct_from_residuals(
+    state: &mut FilterState,
+    columns: &[[f32; N]; N],
+    h: &mut [[f32; POINTS]],
+    mean: &[f32],
+    var: f32,
+    accept: &mut dyn FnMut(&mut Policy, &[f32], &Lower) -> bool,
+    scalar_update: fn(&mut Covariance, &mut Vector6<f32>, &Vector6<f32>, f32, f32),
+) -> bool {
+    let m = h.len().min(MAX_COMPONENTS);
+    let mut pzz: Lower = [[0.0; MAX_COMPONENTS]; MAX_COMPONENTS];
+    let mut pxz = [[0.0f32; N]; MAX_COMPONENTS];
+    let mut nu = [0.0f32; MAX_COMPONENTS];
+    let columns: &[[f32; N]] = rolled(columns);
+    for (row, mean) in h.iter_mut().zip(mean) {
+        for c in rolled(&mut row[..]) {
+            *c -= mean;
+        }
+    }
+    for a in 0..m {
+        let c: &[f32] = rolled(&h[a]);
+        // Point `i`'s offset is `+columns[i]`, then `−columns[i − n]`: its term `(d·c)·W` is
+        // then exactly `−(column·c)·W`.
+        let (plus, minus) = c.split_at(rolled(N).min(c.len()));
+        let mut row = [0.0f32; N];
+        for (column, ci) in columns.iter().zip(plus) {
+            for (p, x) in row.iter_mut().zip(column) {
+                *p += x * ci * WEIGHT;
             }
-            for (p, di) in pxz[a].iter_mut().zip(d) {
-                *p += di * c[a] * WEIGHT;
+        }
+        for (column, ci) in columns.iter().zip(minus) {
+            for (p, x) in row.iter_mut().zip(column) {
+                *p -= x * ci * WEIGHT;
             }
         }
-    }
-    for (a, row) in pzz.iter_mut().enumerate() {
-        row[a] += var;
-        row[a + 1..].fill(0.0); // the upper triangle is not used; mirrored for the gate
-    }
-    let mut full = pzz;
-    for a in 0..M {
-        for b in a + 1..M {
-            full[a][b] = pzz[b][a];
+        pxz[a] = row;
+        for b in 0..=a {
+            let mut sum = 0.0;
+            for (ca, cb) in c.iter().zip(&h[b]) {
+                sum += ca * cb * WEIGHT;
+            }
+            pzz[a][b] = sum;
         }
+        pzz[a][a] += var;
+        nu[a] = -mean.get(a).copied().unwrap_or(0.0);
     }
-    let mut nu: [f32; M] = core::array::from_fn(|m| -mean[m]);
-    if !accept(&mut state.policy, &nu, &full) {
+    if !accept(&mut state.policy, &nu[..m], &pzz) {
         return false;
     }
     // L·D·Lᵀ by elimination: component j's variance is what is left of it after the earlier
     // ones; its cross-covariance and innovation likewise.
-    for j in 0..M {
+    for j in 0..m {
         let d = pzz[j][j];
         if d.is_nan() || d <= 0.0 {
             return false;
         }
-        for i in j + 1..M {
+        for i in j + 1..m {
             let l = pzz[i][j] / d;
             let (upper, lower) = pzz.split_at_mut(i);
             for (k, row_k) in upper.iter().enumerate().skip(j + 1) {
@@ -309,9 +374,9 @@ fn unscented_update<const M: usize, const MASK: GainMask>(
         }
     }
     let mut dx = Vector6::zeros();
-    for j in 0..M {
+    for j in 0..m {
         let p = Vector6::from(pxz[j]);
-        scalar_update::<MASK>(&mut state.cov, &mut dx, &p, pzz[j][j], nu[j]);
+        scalar_update(&mut state.cov, &mut dx, &p, pzz[j][j], nu[j]);
     }
     condition(&mut state.cov);
     let (q, bias) = apply_correction(state.q, state.bias, &dx);
