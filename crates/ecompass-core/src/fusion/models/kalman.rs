@@ -132,11 +132,19 @@ pub(crate) fn scalar_update_columns(
 
 /// Adds `variance` (rad²) to each attitude error component, each up to `cap` (rad²) or what
 /// it already is.
+#[inline(always)]
 pub(crate) fn inflate_attitude(cov: &mut Covariance, variance: f32, cap: f32) {
     if variance > 0.0 {
-        for i in 0..3 {
-            cov[(i, i)] = (cov[(i, i)] + variance).min(cov[(i, i)].max(cap));
-        }
+        inflate_attitude_by(cov, variance, cap);
+    }
+}
+
+/// [`inflate_attitude`] of a positive `variance` (a shock: rare), out of line: one copy for
+/// both kernels.
+#[inline(never)]
+fn inflate_attitude_by(cov: &mut Covariance, variance: f32, cap: f32) {
+    for i in 0..3 {
+        cov[(i, i)] = (cov[(i, i)] + variance).min(cov[(i, i)].max(cap));
     }
 }
 
