@@ -91,7 +91,13 @@ impl FilterState {
 
     /// This sample's measurement plan ([`Policy::plan`]) from the state, `increment` being the
     /// gyro rotation the filter predicted.
-    #[inline(always)]
+    ///
+    /// Out of line on the M4F: one copy for both kernels (with [`Policy::plan`] inlined into
+    /// it there).
+    #[cfg_attr(
+        not(any(target_feature = "sse2", target_feature = "neon")),
+        inline(never)
+    )]
     pub(crate) fn plan(
         &mut self,
         increment: Quat,
