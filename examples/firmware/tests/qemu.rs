@@ -509,7 +509,7 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: FLASH_PIPELINE,
         goal: 48.0 * 1024.0,
-        guard: 96_500.0,
+        guard: 91_500.0,
     },
     Budget {
         what: FLASH_COMPASS,
