@@ -212,7 +212,8 @@ const MAX_COMPONENTS: usize = 3;
 /// One unscented update of an `M`-dimensional residual `r(q, b)` (with `r(x̂) ≈ δx` on the
 /// observed components, `M` ≤ [`MAX_COMPONENTS`]) of per-component variance `var`. Returns
 /// `false` (no change) if the residual is undefined at a sigma point, the innovation gate
-/// `accept` says no (given the innovation and the lower triangle of its covariance) or that
+/// `accept` says no (given the innovation, its first `M` entries, and the lower triangle of its
+/// covariance) or that
 /// covariance is not positive definite.
 ///
 /// Only the residuals at the sigma points are this function's own; their statistics and the
@@ -223,7 +224,7 @@ fn unscented_update<const M: usize, const MASK: GainMask>(
     sees: Sees,
     residual: impl Fn(Quat, Vec3) -> Option<[f32; M]>,
     wrap: bool,
-    mut accept: impl FnMut(&mut Policy, &[f32], &Lower) -> bool,
+    mut accept: impl FnMut(&mut Policy, &[f32; MAX_COMPONENTS], &Lower) -> bool,
 ) -> bool {
     let Some(r0) = residual(state.q, state.bias) else {
         return false;
@@ -309,7 +310,7 @@ fn correct_from_residuals(
     h: &mut [[f32; POINTS]],
     mean: &[f32],
     var: f32,
-    accept: &mut dyn FnMut(&mut Policy, &[f32], &Lower) -> bool,
+    accept: &mut dyn FnMut(&mut Policy, &[f32; MAX_COMPONENTS], &Lower) -> bool,
     scalar_update: fn(&mut Covariance, &mut Vector6<f32>, &Vector6<f32>, f32, f32),
 ) -> bool {
     let m = h.len().min(MAX_COMPONENTS);
@@ -349,7 +350,7 @@ fn correct_from_residuals(
         pzz[a][a] += var;
         nu[a] = -mean.get(a).copied().unwrap_or(0.0);
     }
-    if !accept(&mut state.policy, &nu[..m], &pzz) {
+    if !accept(&mut state.policy, &nu, &pzz) {
         return false;
     }
     // L·D·Lᵀ by elimination: component j's variance is what is left of it after the earlier
