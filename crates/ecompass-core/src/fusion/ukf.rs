@@ -213,8 +213,7 @@ const MAX_COMPONENTS: usize = 3;
 /// observed components, `M` ≤ [`MAX_COMPONENTS`]) of per-component variance `var`. Returns
 /// `false` (no change) if the residual is undefined at a sigma point, the innovation gate
 /// `accept` says no (given the innovation, its first `M` entries, and the lower triangle of its
-/// covariance) or that
-/// covariance is not positive definite.
+/// covariance) or that covariance is not positive definite.
 ///
 /// Only the residuals at the sigma points are this function's own; their statistics and the
 /// update are one copy for every measurement ([`correct_from_residuals`]).
