@@ -104,7 +104,9 @@ pub struct FusionSettings {
     /// Upper bound of the fraction `c·|ω|` of [`turn_tilt_error`](Self::turn_tilt_error): the
     /// tilt rate error is at most this fraction of the turn rate. Default 0.1.
     pub turn_tilt_error_max: f32,
-    /// Gyroscope bias random walk (bias stability), rad/s/√s.
+    /// Gyroscope bias random walk (bias stability), rad/s/√s. Default 0.005 °/s/√s: the
+    /// zero-rate offset of a consumer MEMS gyro follows its temperature (0.01–0.05 °/s per K),
+    /// so it wanders by hundredths of °/s per minute, not thousandths.
     pub gyro_bias_random_walk: f32,
     /// Standard deviation of the gyroscope bias before anything is learnt, rad/s: the spread of
     /// the turn-on zero-rate offset of the gyro type (default 3 °/s, consumer MEMS).
@@ -188,7 +190,10 @@ impl FusionSettings {
             gyro_scale_error: 0.005,
             turn_tilt_error: 0.02,
             turn_tilt_error_max: 0.1,
-            gyro_bias_random_walk: 0.001 * DEG,
+            // Near the simulator's typical MEMS gyro (1e-4 rad/s/√s = 0.0057 °/s/√s) and the
+            // value leave-one-trial-out chooses on BROAD (BENCHMARKS.md, issue 16); at 0.001 the
+            // bias estimate lagged the drift, and the tilt with it.
+            gyro_bias_random_walk: 0.005 * DEG,
             // Consumer MEMS gyros specify a zero-rate offset of ±1–3 °/s (some ±5) at turn-on:
             // 1 °/s was a typical device, not the spread of the population. A prior that is too
             // tight makes the bias covariance shrink on the first seconds' (weak) evidence and
