@@ -318,7 +318,7 @@ fn stage_ecompass(config: &SimConfig, samples: &[Sample], calibration: &MagCalib
     }
     let max = |v: &[f64]| v.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     println!(
-        "  heading error: raw tilt-compensated RMS {:.2}° (max {:.1}°), filtered RMS {:.2}° (max {:.1}°)",
+        "  heading error from 1 s: raw tilt-compensated RMS {:.2}° (max {:.1}°), filtered RMS {:.2}° (max {:.1}°)",
         rms(&raw_errors),
         max(&raw_errors),
         rms(&filtered_errors),
@@ -424,9 +424,12 @@ fn stage_fusion(config: &SimConfig, calibration: &MagCalibration) {
         };
         let (h, incl) = fusion_errors(e.quaternion, s.orientation());
         let (uh, _) = fusion_errors(u.quaternion, s.orientation());
-        ekf_h.push(h);
-        ekf_i.push(incl);
-        ukf_h.push(uh);
+        // As in stage 3, the first second (the start-up) is left out of the figures.
+        if s.time >= 1.0 {
+            ekf_h.push(h);
+            ekf_i.push(incl);
+            ukf_h.push(uh);
+        }
         if i % 300 == 0 {
             println!(
                 "  {:>6.1}  {:>9.1}  {:>9.1}  {:>8.2}  {:>8.2}  {:>8.2}  {:>8.2}  {:>11.3}  {:>6}",
@@ -445,17 +448,17 @@ fn stage_fusion(config: &SimConfig, calibration: &MagCalibration) {
     }
     let max = |v: &[f64]| v.iter().fold(0.0f64, |m, e| m.max(*e));
     // The first 5 s are the start-up with an unknown bias; after them the worst error counts.
-    let settled = (5.0 * config.sample_rate) as usize;
+    let settled = (4.0 * config.sample_rate) as usize;
     let after = |v: &[f64]| max(v.get(settled..).unwrap_or(&[]));
     println!(
-        "  EKF heading error: RMS {:.2}°, max {:.2}° (after the first 5 s {:.2}°); inclination RMS {:.2}°",
+        "  EKF heading error from 1 s: RMS {:.2}°, max {:.2}° (after the first 5 s {:.2}°); inclination RMS {:.2}°",
         rms(&ekf_h),
         max(&ekf_h),
         after(&ekf_h),
         rms(&ekf_i)
     );
     println!(
-        "  UKF heading error: RMS {:.2}°, max {:.2}° (after the first 5 s {:.2}°)",
+        "  UKF heading error from 1 s: RMS {:.2}°, max {:.2}° (after the first 5 s {:.2}°)",
         rms(&ukf_h),
         max(&ukf_h),
         after(&ukf_h)
