@@ -24,8 +24,9 @@
 //! assert!((cal.bias - bias).length() < 1e-3);
 //! assert!((cal.apply(poses[0]) - Vec3::X * g).length() < 1e-3);
 //! ```
-use super::batch::{fit_3d, to_physical};
+use super::batch::fit_3d;
 use super::convert::mat_from_na;
+use super::quadric::to_physical;
 use super::quadric::Shape;
 use super::samples::spread;
 use super::{CalibrationError, CalibrationSettings, MagModel};

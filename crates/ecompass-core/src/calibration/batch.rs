@@ -1,14 +1,13 @@
 //! The batch magnetometer calibration: checks, algebraic start, robust refinement, model choice.
-use super::convert::{mat_from_na, vec_from_na};
-use super::eigen::eigen3;
-use super::quadric::{algebraic_fit, scatter, Ellipsoid, Shape};
+use super::convert::mat_from_na;
+use super::dilution::offset_dilution;
+use super::quadric::{algebraic_fit, scatter, to_physical, Ellipsoid, Shape};
 use super::refine::{loss_of, refine, sample_residual, Refined};
-use super::regions::RegionSet;
 use super::report::{CalibrationReport, Warnings};
 use super::samples::{spread, SampleSet, Spread};
+pub(crate) use super::validity::{check_fit, check_range};
+use super::validity::{coverage_around, coverage_needed, sphere_coverage};
 use super::{planar, CalibrationError, CalibrationSettings, MagCalibration, MagModel};
-use glam::Vec3;
-use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 /// How much worse (in clipped residual sum of squares per extra parameter, relative to the
 /// better model's residual variance) a simpler model may be and still be chosen: an F-test at
@@ -24,41 +23,6 @@ struct Candidate {
     shape: Shape,
     refined: Refined,
     warnings: Warnings,
-}
-
-/// Converts a normalised ellipsoid into the physical calibration with `det(W) = 1`.
-pub(crate) fn to_physical(
-    e: &Ellipsoid,
-    spread: &Spread,
-) -> Result<(Vec3, nalgebra::Matrix3<f32>, f32), CalibrationError> {
-    let eigen = eigen3(&e.w).ok_or(CalibrationError::Singular)?;
-    if !(eigen.eigenvalues.min() > 0.0) {
-        return Err(CalibrationError::NotAnEllipsoid);
-    }
-    let det = eigen.eigenvalues.product();
-    let cube_root = crate::fastmath::cbrt(det);
-    let hard_iron = spread.centroid + vec_from_na(&e.centre) * spread.scale;
-    let w = e.w / cube_root;
-    let field_strength = spread.scale / cube_root;
-    Ok((hard_iron, w, field_strength))
-}
-
-/// Coverage (fraction of the 54 equal-area regions) of the samples around `centre`
-/// (normalised coordinates).
-pub(crate) fn coverage_around(set: &dyn SampleSet, spread: &Spread, centre: &Vector3<f32>) -> f32 {
-    let c = vec_from_na(centre);
-    let mut regions = RegionSet::default();
-    for i in 0..set.count() {
-        regions.insert(spread.normalise(set.sample(i)) - c);
-    }
-    regions.coverage()
-}
-
-/// Coverage of the samples around their algebraic sphere's centre, if it can be fitted.
-fn sphere_coverage(set: &dyn SampleSet) -> Option<f32> {
-    let spread = spread(set).ok()?;
-    let sphere = algebraic_fit(&scatter(set, &spread), Shape::HardIron).ok()?;
-    Some(coverage_around(set, &spread, &sphere.centre))
 }
 
 fn clipped_rss(
@@ -104,50 +68,6 @@ pub(crate) struct Ellipsoid3 {
     pub warnings: Warnings,
     pub coverage: f32,
     pub offset_uncertainty: f32,
-}
-
-/// Minimum coverage a shape needs.
-fn coverage_needed(shape: Shape, settings: &CalibrationSettings) -> f32 {
-    match shape {
-        Shape::Full => settings.min_coverage_full,
-        _ => settings.min_coverage,
-    }
-}
-
-/// How the samples' directions dilute noise into the hard-iron offset: `√λmax` of the centre
-/// block of `(JᵀJ)⁻¹`, with `J` the Jacobian of the sphere's geometric residual `|x − v| − ρ`
-/// in `(v, ρ)` at the sphere `sphere`, and the direction of `λmax`. Times the residual σ it is
-/// the offset's standard error. Infinite when `JᵀJ` is singular (samples in one plane).
-#[inline(never)] // smaller out of line (Cortex-M4F)
-fn offset_dilution(set: &dyn SampleSet, spread: &Spread, sphere: &Ellipsoid) -> (f32, Vec3) {
-    let undetermined = (f32::INFINITY, spread.axes[2]);
-    let centre = vec_from_na(&sphere.centre);
-    let mut normal = Matrix4::<f32>::zeros();
-    for i in 0..set.count() {
-        let d = spread.normalise(set.sample(i)) - centre;
-        let Some(u) = crate::fastmath::try_normalize(d) else {
-            continue;
-        };
-        let j = Vector4::new(u.x, u.y, u.z, 1.0);
-        normal += j * j.transpose();
-    }
-    let Some(inverse) = normal.try_inverse() else {
-        return undetermined;
-    };
-    let block: Matrix3<f32> = inverse.fixed_view::<3, 3>(0, 0).into();
-    let Some(eigen) = eigen3(&block) else {
-        return undetermined;
-    };
-    let k = eigen.eigenvalues.imax();
-    let lambda = eigen.eigenvalues[k];
-    if !(lambda > 0.0) {
-        return undetermined;
-    }
-    let axis = eigen.eigenvectors.column(k);
-    (
-        crate::fpu::sqrt(lambda),
-        Vec3::new(axis[0], axis[1], axis[2]),
-    )
 }
 
 /// Fits a 3-D ellipsoid: `shape` fixed, or `None` for the automatic choice. Shared by the
@@ -351,28 +271,6 @@ pub(crate) fn fit_3d(
         coverage,
         offset_uncertainty: uncertainty,
     }))
-}
-
-/// Refuses a fit whose error (`sigma_fraction`, a fraction) exceeds `max` percent.
-pub(crate) fn check_fit(sigma_fraction: f32, max: f32) -> Result<(), CalibrationError> {
-    let fit_error = 100.0 * sigma_fraction;
-    if fit_error <= max {
-        Ok(())
-    } else {
-        Err(CalibrationError::PoorFit { fit_error, max })
-    }
-}
-
-pub(crate) fn check_range(field: f32, min: f32, max: f32) -> Result<(), CalibrationError> {
-    if field.is_finite() && field >= min && field <= max {
-        Ok(())
-    } else {
-        Err(CalibrationError::FieldOutOfRange {
-            field_strength: field,
-            min,
-            max,
-        })
-    }
 }
 
 /// The batch calibration of any sample set (slice or streaming store); `strict` as for

@@ -69,6 +69,7 @@
 mod accel;
 mod batch;
 mod convert;
+mod dilution;
 mod eigen;
 mod error;
 mod feedback;
@@ -84,6 +85,7 @@ mod samples;
 mod settings;
 mod store;
 mod streaming;
+mod validity;
 
 pub use accel::{calibrate_accel, AccelCalibration, AccelSettings};
 pub use error::CalibrationError;

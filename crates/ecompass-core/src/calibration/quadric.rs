@@ -12,6 +12,7 @@
 //! `(x − v)ᵀ (A/k) (x − v) = 1`, so `W = (A/k)^½` (symmetric square root by eigen-decomposition)
 //! maps it onto the unit sphere. It is an ellipsoid only if all three eigenvalues of `A` are
 //! positive and `k > 0`; the determinant alone would accept a two-sheet hyperboloid.
+use super::convert::vec_from_na;
 use super::eigen::{eigen3, rotate_to_diagonal};
 use super::samples::{SampleSet, Spread};
 use super::CalibrationError;
@@ -250,6 +251,23 @@ pub(crate) fn ellipsoid_from_quadric(
         * Matrix3::from_diagonal(&eigen.eigenvalues.map(|e| crate::fpu::sqrt(e / k)))
         * q.transpose();
     Ok(Ellipsoid { centre, w })
+}
+
+/// Converts a normalised ellipsoid into the physical calibration with `det(W) = 1`.
+pub(crate) fn to_physical(
+    e: &Ellipsoid,
+    spread: &Spread,
+) -> Result<(Vec3, nalgebra::Matrix3<f32>, f32), CalibrationError> {
+    let eigen = eigen3(&e.w).ok_or(CalibrationError::Singular)?;
+    if !(eigen.eigenvalues.min() > 0.0) {
+        return Err(CalibrationError::NotAnEllipsoid);
+    }
+    let det = eigen.eigenvalues.product();
+    let cube_root = crate::fastmath::cbrt(det);
+    let hard_iron = spread.centroid + vec_from_na(&e.centre) * spread.scale;
+    let w = e.w / cube_root;
+    let field_strength = spread.scale / cube_root;
+    Ok((hard_iron, w, field_strength))
 }
 
 #[cfg(test)]
