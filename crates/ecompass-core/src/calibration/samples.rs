@@ -76,6 +76,13 @@ impl Spread {
     }
 }
 
+/// `v.normalize_or_zero()`, out of line: one copy for the three axes (0.2 KB on a Cortex-M4F),
+/// in the C calling convention (`v` in FPU registers on hard-float ARM).
+#[inline(never)]
+extern "C" fn unit_or_zero(v: Vec3) -> Vec3 {
+    v.normalize_or_zero()
+}
+
 /// Relative spread below which samples count as identical or collinear.
 const DEGENERATE: f32 = 1e-4;
 
@@ -109,16 +116,36 @@ pub(crate) fn spread(set: &dyn SampleSet) -> Result<Spread, CalibrationError> {
     }
     // Samples so large that their squares overflow f32 (|m| > 1e19 µT) cannot be calibrated.
     let eigen = eigen3(&cov).ok_or(CalibrationError::Singular)?;
-    let mut order = [0usize, 1, 2];
-    order.sort_unstable_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
-    let ev = order.map(|k| crate::fpu::sqrt(eigen.eigenvalues[k].max(0.0)));
+    // Largest first, by a stable insertion sort on the three (eigenvalue, vector) pairs: what
+    // `sort_unstable_by` did on their indices (an insertion sort at this length), without the
+    // generic sort and `array::map` instances it linked (0.8 KB on a Cortex-M4F).
+    let column = |k: usize| {
+        let c = eigen.eigenvectors.column(k);
+        Vec3::new(c[0], c[1], c[2])
+    };
+    let values = eigen.eigenvalues;
+    let mut sorted = [
+        (values[0], column(0)),
+        (values[1], column(1)),
+        (values[2], column(2)),
+    ];
+    let before = |a: &(f32, Vec3), b: &(f32, Vec3)| a.0.total_cmp(&b.0).is_gt();
+    if before(&sorted[1], &sorted[0]) {
+        sorted.swap(0, 1);
+    }
+    if before(&sorted[2], &sorted[1]) {
+        sorted.swap(1, 2);
+        if before(&sorted[1], &sorted[0]) {
+            sorted.swap(0, 1);
+        }
+    }
+    let [(v0, a0), (v1, a1), (v2, a2)] = sorted;
+    let deviation = |v: f32| crate::fpu::sqrt(v.max(0.0));
+    let ev = [deviation(v0), deviation(v1), deviation(v2)];
     if ev[1] < DEGENERATE * ev[0] * 10.0 {
         return Err(CalibrationError::Degenerate { dimensions: 1 });
     }
-    let axes = order.map(|k| {
-        let c = eigen.eigenvectors.column(k);
-        Vec3::new(c[0], c[1], c[2]).normalize_or_zero()
-    });
+    let axes = [unit_or_zero(a0), unit_or_zero(a1), unit_or_zero(a2)];
     Ok(Spread {
         centroid,
         scale: crate::fpu::sqrt(trace),
