@@ -72,6 +72,8 @@ const MIN_FOR_CENTRE: usize = 50;
 const EMPTY: i16 = i16::MIN;
 
 const _: () = assert!(STORE_CAPACITY == REGION_COUNT * REGION_SLOTS);
+// `regions_hit` counts four regions at a time on counts below 128.
+const _: () = assert!(REGION_SLOTS < 128);
 
 // The 4 KiB budget, checked for whatever target this is compiled for.
 const _: () = assert!(core::mem::size_of::<MagCalibrator>() <= 4096);
@@ -172,9 +174,22 @@ impl MagCalibrator {
         })
     }
 
-    /// The stored samples, µT.
-    fn samples(&self) -> impl Iterator<Item = Vec3> + '_ {
-        self.occupied().map(|slot| self.store.sample(slot))
+    /// Calls `f` with every stored sample (µT) in store order, what [`occupied`](Self::occupied)
+    /// yields, by plain loops (the iterator chain inlined into a firmware's `quality` call was
+    /// 0.6 KB on a Cortex-M4F).
+    fn for_each_sample(&self, mut f: impl FnMut(Vec3)) {
+        if self.centred {
+            for (region, &count) in self.counts.iter().enumerate() {
+                let first = region * REGION_SLOTS;
+                for slot in first..first + count as usize {
+                    f(self.store.sample(slot));
+                }
+            }
+        } else {
+            for slot in 0..self.len() {
+                f(self.store.sample(slot));
+            }
+        }
     }
 
     /// Adds one magnetometer sample, µT. A non-finite sample or one beyond ±2047 µT per axis
@@ -303,7 +318,22 @@ impl MagCalibrator {
         if !self.centred {
             return 0.0;
         }
-        self.counts.iter().filter(|&&c| c > 0).count() as f32 / REGION_COUNT as f32
+        self.regions_hit() as f32 / REGION_COUNT as f32
+    }
+
+    /// Number of regions that hold a sample, four counts at a time: a count is at most
+    /// [`REGION_SLOTS`] < 128, so `c + 0x7f` sets bit 7 of its byte exactly when `c > 0`, with no
+    /// carry into the next byte; those bits are summed per byte (at most 14 per byte) and the
+    /// four byte sums added at the end (the byte-wise count, unrolled 54 times, was 0.5 KB on a
+    /// Cortex-M4F).
+    fn regions_hit(&self) -> u32 {
+        let (words, rest) = self.counts.as_chunks::<4>();
+        let mut lanes = 0u32;
+        for w in words {
+            lanes += ((u32::from_le_bytes(*w) + 0x7f7f_7f7f) & 0x8080_8080) >> 7;
+        }
+        let whole = lanes.wrapping_mul(0x0101_0101) >> 24;
+        whole + rest.iter().map(|&c| u32::from(c > 0)).sum::<u32>()
     }
 
     /// The regions (bit `i` = region `i`, see [`region_centre`](super::region_centre)) that
@@ -327,14 +357,14 @@ impl MagCalibrator {
             return Gaps(0b11_1111);
         }
         let mut seen = 0u8;
-        for m in self.samples() {
+        self.for_each_sample(|m| {
             let u = (m - self.centre).normalize_or_zero();
             for (bit, axis) in BodyAxis::ALL.iter().enumerate() {
                 if u.dot(axis.vector()) >= core::f32::consts::FRAC_1_SQRT_2 {
                     seen |= 1 << bit;
                 }
             }
-        }
+        });
         Gaps(!seen & 0b11_1111)
     }
 
@@ -361,13 +391,12 @@ impl MagCalibrator {
     /// Coverage, fit error and residual RMS of `calibration` on the stored samples.
     pub fn quality(&self, calibration: &MagCalibration) -> Quality {
         let n = self.len();
-        let sum: f32 = self
-            .samples()
-            .map(|m| {
-                let r = crate::fastmath::length(calibration.apply(m)) - calibration.field_strength;
-                r * r
-            })
-            .sum();
+        // From −0.0, as `Iterator::sum` adds (the same bits).
+        let mut sum = -0.0f32;
+        self.for_each_sample(|m| {
+            let r = crate::fastmath::length(calibration.apply(m)) - calibration.field_strength;
+            sum += r * r;
+        });
         Quality {
             coverage: self.coverage(),
             fit_error: calibration.fit_error,
@@ -388,6 +417,28 @@ mod tests {
     fn fits_the_memory_budget() {
         let size = core::mem::size_of::<MagCalibrator>();
         assert!(size <= 4096, "MagCalibrator is {size} bytes");
+    }
+
+    /// The word-wise count is the byte-wise one, for every count a region can hold.
+    #[test]
+    fn regions_hit_counts_the_nonempty_regions() {
+        let mut c = MagCalibrator::new(CalibrationSettings::default());
+        let mut state = 3u32;
+        for round in 0..200 {
+            for count in c.counts.iter_mut() {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                // Mostly empty in early rounds, mostly full later; every value 0..=10 occurs.
+                *count = if (state >> 24) % 200 < round {
+                    ((state >> 8) % (REGION_SLOTS as u32 + 1)) as u8
+                } else {
+                    0
+                };
+            }
+            let expected = c.counts.iter().filter(|&&n| n > 0).count() as u32;
+            assert_eq!(c.regions_hit(), expected, "{:?}", c.counts);
+        }
+        c.counts = [REGION_SLOTS as u8; REGION_COUNT];
+        assert_eq!(c.regions_hit(), REGION_COUNT as u32);
     }
 
     #[test]
