@@ -70,7 +70,9 @@ fn cauchy_loss(
     (loss, Some(squares))
 }
 
-/// The robust loss of ellipsoid `e` with Cauchy scale `c` (to compare starting points).
+/// The robust loss of ellipsoid `e` with Cauchy scale `c` (to compare starting points). Out of
+/// line: one copy for `fit_3d`'s two calls.
+#[inline(never)]
 pub(crate) fn loss_of(
     set: &dyn SampleSet,
     spread: &Spread,
