@@ -514,7 +514,7 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: FLASH_COMPASS,
         goal: 24.0 * 1024.0,
-        guard: 66_500.0,
+        guard: 66_000.0,
     },
     Budget {
         what: RAM_AND_STACK,
