@@ -79,23 +79,30 @@ impl core::error::Error for SampleError {}
 
 /// Checks one sample of a sensor and returns its unit vector.
 /// [`unit`] and the length of `v`: the same unit vector as `try_normalize` (`v · (1/|v|)`).
+#[inline(always)]
 fn unit_and_length(v: Vec3, sensor: Sensor) -> Result<(Vec3, f32), SampleError> {
-    if !v.is_finite() {
-        return Err(SampleError::NotFinite(sensor));
-    }
-    // Below |v| ≈ 1.1·10⁻¹⁹ the squares are subnormal and the direction would come out
-    // non-unit (a vector of 10⁻²³ normalised to length 0.7): physically such a reading is zero.
+    // A square strictly between the smallest normal and infinity: every component is finite,
+    // and the root's reciprocal positive and finite. Below |v| ≈ 1.1·10⁻¹⁹ the squares are
+    // subnormal and the direction would come out non-unit (a vector of 10⁻²³ normalised to
+    // length 0.7): physically such a reading is zero; beyond |v| ≈ 1.8·10¹⁹ the square is
+    // infinite.
     let squared = v.length_squared();
-    if squared <= f32::MIN_POSITIVE {
-        return Err(SampleError::ZeroLength(sensor));
+    if squared > f32::MIN_POSITIVE && squared < f32::INFINITY {
+        let length = crate::fpu::sqrt(squared);
+        return Ok((v * (1.0 / length), length));
     }
-    let length = crate::fpu::sqrt(squared);
-    let recip = 1.0 / length;
-    // `is_finite() && > 0` as two comparisons (the same decision, fewer instructions).
-    if recip > 0.0 && recip < f32::INFINITY {
-        Ok((v * recip, length))
+    Err(unit_error(v, sensor))
+}
+
+/// Why [`unit_and_length`] refused `v`: a NaN or infinite component, else a length of zero
+/// (or beyond any square).
+#[cold]
+#[inline(never)]
+fn unit_error(v: Vec3, sensor: Sensor) -> SampleError {
+    if v.is_finite() {
+        SampleError::ZeroLength(sensor)
     } else {
-        Err(SampleError::ZeroLength(sensor))
+        SampleError::NotFinite(sensor)
     }
 }
 
@@ -273,6 +280,20 @@ mod tests {
         );
         assert_eq!(roll_pitch(tiny, Frame::Ned), Err(ZeroLength(Accelerometer)));
         assert_eq!(h(acc, tiny), Err(ZeroLength(Magnetometer)));
+        // A finite vector whose square overflows has no usable length either; a non-finite
+        // component is named as such whatever the others.
+        assert_eq!(
+            h(acc, Vec3::new(1e20, 0.0, 1.0)),
+            Err(ZeroLength(Magnetometer))
+        );
+        assert_eq!(
+            h(Vec3::new(f32::NEG_INFINITY, 0.0, 0.0), Vec3::X),
+            Err(NotFinite(Accelerometer))
+        );
+        assert_eq!(
+            h(acc, Vec3::new(0.0, 0.0, f32::NAN)),
+            Err(NotFinite(Magnetometer))
+        );
         // The smallest accepted vectors still give unit axes.
         let small = Vec3::new(0.3, -0.2, -1.0) * 2e-19;
         let axes = earth_axes_in_body(small, Vec3::new(1.0, 0.0, 1.0) * 2e-19).unwrap();
