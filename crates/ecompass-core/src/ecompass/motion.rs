@@ -20,7 +20,11 @@ pub(super) struct MotionCoefficients {
     innovation_alpha: f32,
     /// Smoothing factor of the rate's low-pass, per sample.
     rate_alpha: f32,
+    /// The threshold on the heading innovations' fading mean (σ units).
     threshold: f32,
+    /// The threshold on the tilt innovations' fading means, squared and summed over the three:
+    /// `3 · threshold²`.
+    tilt_threshold_squared: f32,
     rest_rate_squared: f32,
     /// Moving-model hold, s.
     hold: f32,
@@ -51,6 +55,7 @@ impl MotionCoefficients {
             innovation_alpha: smoothing(dt, t.manoeuvre_time),
             rate_alpha: smoothing(dt, t.rate_time),
             threshold: t.manoeuvre_threshold,
+            tilt_threshold_squared: 3.0 * t.manoeuvre_threshold * t.manoeuvre_threshold,
             rest_rate_squared: t.rest_rate * t.rest_rate,
             hold: t.manoeuvre_hold,
             dt,
@@ -182,14 +187,16 @@ impl MotionDetector {
         self.rate += c.rate_alpha * (rate - self.rate);
         let [t0, t1, t2] = self.tilt_mean;
         let horizontal_rate_sq = self.rate.x * self.rate.x + self.rate.y * self.rate.y;
-        let tilting = (t0 * t0 + t1 * t1 + t2 * t2) > 3.0 * c.threshold * c.threshold
-            || horizontal_rate_sq > c.rest_rate_squared;
+        // `|` and `&` on the decisions rather than `||` and `&&`: every operand is computed
+        // anyway, and the branches would cost more than the comparisons.
+        let tilting = ((t0 * t0 + t1 * t1 + t2 * t2) > c.tilt_threshold_squared)
+            | (horizontal_rate_sq > c.rest_rate_squared);
         // A rate about the vertical without linear acceleration is a steady turn (a turntable, a
         // vehicle), which a constant rate with a little more noise follows and smooths; with
         // linear acceleration it is a hand's motion, whose rate changes fast.
         let rate_seen = self.rate.z * self.rate.z > c.rest_rate_squared;
-        let accelerated = accelerating || self.accelerated_for > 0.0;
-        let turning = self.heading_mean.abs() > c.threshold || (rate_seen && accelerated);
+        let accelerated = accelerating | (self.accelerated_for > 0.0);
+        let turning = (self.heading_mean.abs() > c.threshold) | (rate_seen & accelerated);
         let cruising = rate_seen;
         let before = self.modes(false);
         let count =
