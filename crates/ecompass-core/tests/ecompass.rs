@@ -352,8 +352,11 @@ fn rejected_samples_leave_the_whole_state_unchanged() {
     let cfg = config(Frame::Ned, Motion::hand_held_walk(90.0), 2.0, 10);
     let mut ec = ECompass::new(ECompassSettings::new(50.0, Frame::Ned));
     let samples = cfg.simulate();
+    assert_eq!(ec.output(), None);
+    let mut last = None;
     for s in &samples[..60] {
-        ec.update(s.acc, s.mag).unwrap();
+        last = Some(ec.update(s.acc, s.mag).unwrap());
+        assert_eq!(ec.output(), last);
     }
     let good = samples[60];
     let bad_inputs = [
@@ -369,6 +372,8 @@ fn rejected_samples_leave_the_whole_state_unchanged() {
         let before = ec.clone();
         assert!(ec.update(acc, mag).is_err(), "{acc} {mag} accepted");
         assert_eq!(ec, before, "state changed by {acc} {mag}");
+        // The last estimate is still the last accepted sample's.
+        assert_eq!(ec.output(), last);
     }
     // And it carries on as if nothing happened.
     let mut twin = ec.clone();

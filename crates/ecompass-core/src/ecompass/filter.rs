@@ -58,7 +58,6 @@ pub(super) struct Filter {
     running: Option<Running>,
     disturbance: Disturbance,
     history: History,
-    last: Option<Filtered>,
 }
 
 impl Filter {
@@ -67,12 +66,17 @@ impl Filter {
             running: None,
             disturbance: Disturbance::new(settings.magnetic_reference),
             history: History::empty(),
-            last: None,
         }
     }
 
+    /// The estimate after the last accepted sample (its attitude is the history's current
+    /// one, its flags the disturbance state's), rebuilt when asked for rather than stored
+    /// with every sample.
     pub fn last(&self) -> Option<Filtered> {
-        self.last
+        let d = &self.disturbance;
+        self.running
+            .is_some()
+            .then(|| Filtered::new(self.history.current(), d.is_disturbed(), d.accelerating))
     }
 
     pub fn disturbance(&self) -> &Disturbance {
@@ -110,7 +114,6 @@ impl Filter {
         match advance(c, running, &mut self.disturbance, &mut self.history, m) {
             Some(out) => {
                 self.history.commit();
-                self.last = Some(out);
                 Ok(out)
             }
             None => {

@@ -89,7 +89,6 @@ impl History {
     }
 
     /// The attitude after the last committed sample (or the start).
-    #[cfg(test)]
     pub fn current(&self) -> &Attitude {
         &self.entries[self.slot_before(self.next)].after
     }

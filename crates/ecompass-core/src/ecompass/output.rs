@@ -95,16 +95,20 @@ impl Filtered {
     #[inline]
     pub fn output(&self, frame: Frame, declination: f32, rotation: Quat) -> ECompassOutput {
         // Without a declination the rotation is the identity (the product would be the same
-        // but for the signs of zeros).
-        let enu = if declination == 0.0 {
-            self.orientation
+        // but for the signs of zeros), and the heading, already wrapped and never −0, is its
+        // own wrap.
+        let (enu, heading) = if declination == 0.0 {
+            (self.orientation, self.heading)
         } else {
-            rotation * self.orientation
+            (
+                rotation * self.orientation,
+                wrap_2pi(self.heading + declination),
+            )
         };
         let down_flu = self.orientation.inverse() * Vec3::NEG_Z;
         ECompassOutput {
             orientation: Frame::Enu.convert_orientation(enu, frame),
-            heading: wrap_2pi(self.heading + declination),
+            heading,
             heading_sigma: crate::fpu::sqrt(max(self.heading_variance, 0.0)),
             turn_rate: self.turn_rate,
             magnetic_disturbance: self.magnetic_disturbance,
