@@ -16,6 +16,15 @@ pub(crate) const ATAN_POLY: [f32; 6] = [
     -0.060_405_85,
 ];
 
+/// `x > 0 && x < ∞` (NaN: false), as one unsigned comparison of the bits (positive finite
+/// numbers, subnormals included, are the bit patterns 1 to `0x7f7f_ffff`). Written as two
+/// float comparisons, LLVM builds the test from integer range checks of the sign and exponent:
+/// about 18 instructions on a Cortex-M4F instead of 4.
+#[inline(always)]
+pub(crate) fn is_positive_finite(x: f32) -> bool {
+    x.to_bits().wrapping_sub(1) < 0x7f7f_ffff
+}
+
 /// `atan2(y, x)` for the estimators' inner loops: octant reduction to |u| ≤ tan(π/8) and an
 /// odd degree-11 polynomial (least-squares fit with Lawson iterations; error 3·10⁻⁸ rad on
 /// the reduced range, ≤ 5·10⁻⁷ rad (2 ulp of π) overall, checked against `libm::atan2f` in
@@ -27,7 +36,7 @@ pub(crate) fn atan2(y: f32, x: f32) -> f32 {
     const C: [f32; 6] = ATAN_POLY;
     let (ax, ay) = (x.abs(), y.abs());
     let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
-    if !(den > 0.0 && den < f32::INFINITY) {
+    if !is_positive_finite(den) {
         return libm::atan2f(y, x);
     }
     let t = num / den;
@@ -274,6 +283,34 @@ mod tests {
                 assert!(same(max(a, b), libm::fmaxf(a, b)), "max({a}, {b})");
                 assert!(same(min(a, b), libm::fminf(a, b)), "min({a}, {b})");
             }
+        }
+    }
+
+    /// `is_positive_finite` is the two comparisons it replaces, for every class of f32.
+    #[test]
+    fn positive_finite_is_the_two_comparisons() {
+        let mut state = 3u32;
+        let specials = [
+            0.0,
+            -0.0,
+            f32::from_bits(1),
+            -f32::from_bits(1),
+            f32::MIN_POSITIVE,
+            f32::MAX,
+            -f32::MAX,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            f32::from_bits(0x7f80_0001),
+            f32::from_bits(0xffff_ffff),
+        ];
+        let random = (0..100_000).map(|_| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            f32::from_bits(state)
+        });
+        for x in specials.into_iter().chain(random) {
+            assert_eq!(is_positive_finite(x), x > 0.0 && x < f32::INFINITY, "{x:e}");
         }
     }
 

@@ -120,7 +120,7 @@ impl<const S: usize> Covariance<S> {
     /// `ph = P h`, the innovation variance `s` and the innovation.
     #[inline]
     fn apply(&mut self, x: &mut [f32; S], ph: &[f32; S], s: f32, innovation: f32) -> Option<f32> {
-        if !(s > 0.0 && s < f32::INFINITY) {
+        if !crate::fastmath::is_positive_finite(s) {
             return None;
         }
         let inv = 1.0 / s;
