@@ -57,6 +57,22 @@ pub(crate) fn atan2(y: f32, x: f32) -> f32 {
     a.copysign(y)
 }
 
+/// [`atan2`] wrapped into `[0, 2π)`: `conventions::wrap_2pi(atan2(y, x))` to the bit, in one
+/// comparison and one addition (the result of [`atan2`] is within [−π, π], so the general
+/// wrap's other cases never apply).
+#[inline]
+pub(crate) fn atan2_2pi(y: f32, x: f32) -> f32 {
+    use core::f32::consts::TAU;
+    let a = atan2(y, x);
+    let wrapped = if a < 0.0 { a + TAU } else { a + 0.0 };
+    // A tiny negative angle rounds to exactly 2π.
+    if wrapped >= TAU {
+        0.0
+    } else {
+        wrapped
+    }
+}
+
 /// `asin(s)` for `s` in [−1, 1] as `atan2(s, √(1 − s²))`, within 2 ulp of π of `libm::asinf`.
 #[inline]
 pub(crate) fn asin(s: f32) -> f32 {
@@ -243,6 +259,17 @@ pub(crate) fn max(a: f32, b: f32) -> f32 {
     }
 }
 
+/// [`max`] for an `a` that is never NaN (a state the estimators keep finite): one comparison,
+/// the same result for every such `a` and any `b` (the NaN test of [`max`] is then never true).
+#[inline(always)]
+pub(crate) fn max_of_number(a: f32, b: f32) -> f32 {
+    if a < b {
+        b
+    } else {
+        a
+    }
+}
+
 /// `a.min(b)` as libm's `fminf` gives it (`b` when they compare equal); see [`max`].
 #[inline(always)]
 pub(crate) fn min(a: f32, b: f32) -> f32 {
@@ -283,6 +310,57 @@ mod tests {
                 assert!(same(max(a, b), libm::fmaxf(a, b)), "max({a}, {b})");
                 assert!(same(min(a, b), libm::fminf(a, b)), "min({a}, {b})");
             }
+        }
+    }
+
+    /// `max_of_number` is `max` for every `a` but NaN, signed zeros included.
+    #[test]
+    fn max_of_number_is_max_but_for_nan() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            1e-40,
+            -1e-40,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        for a in values.into_iter().filter(|a| !a.is_nan()) {
+            for b in values {
+                assert_eq!(
+                    max_of_number(a, b).to_bits(),
+                    max(a, b).to_bits(),
+                    "{a} {b}"
+                );
+            }
+        }
+    }
+
+    /// `atan2_2pi` is `wrap_2pi(atan2(..))` to the bit: all octants, the axes, signed zeros,
+    /// tiny negative angles that round to 2π.
+    #[test]
+    fn atan2_2pi_is_the_wrapped_atan2() {
+        use crate::conventions::wrap_2pi;
+        let mut state = 13u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((state >> 8) as f32 / (1u32 << 23) as f32 - 1.0) * 50.0
+        };
+        let specials = [
+            0.0, -0.0, 1.0, -1.0, 1e-30, -1e-30, 1e-45, -1e-45, 3e38, -3e38,
+        ];
+        for y in specials {
+            for x in specials {
+                assert_eq!(atan2_2pi(y, x).to_bits(), wrap_2pi(atan2(y, x)).to_bits());
+            }
+        }
+        for _ in 0..100_000 {
+            let (y, x) = (next(), next());
+            assert_eq!(atan2_2pi(y, x).to_bits(), wrap_2pi(atan2(y, x)).to_bits());
         }
     }
 

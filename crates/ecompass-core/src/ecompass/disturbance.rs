@@ -13,7 +13,7 @@
 //! under acceleration does not read as a magnet.
 use super::measurement::{Measurement, NoiseModel};
 use super::settings::{smoothing, ECompassSettings};
-use crate::fastmath::{max, min};
+use crate::fastmath::{max, max_of_number, min};
 use crate::gating::MagneticReference;
 
 /// The tolerance's numbers, derived once from the settings.
@@ -199,8 +199,10 @@ impl Disturbance {
             self.spread_strength = strength_noise;
             self.spread_dip = strength_noise;
         }
-        let tolerance_sq =
-            |spread: f32, noise: f32| c.spreads_squared * max(spread, c.floor_squared) + noise;
+        // A spread is never NaN (it is replaced only by a finite value).
+        let tolerance_sq = |spread: f32, noise: f32| {
+            c.spreads_squared * max_of_number(spread, c.floor_squared) + noise
+        };
         let strength_tol_sq = tolerance_sq(self.spread_strength, strength_noise);
         let dip_tol_sq = tolerance_sq(self.spread_dip, dip_noise);
         let excess = |dev: f32, tol_sq: f32| {

@@ -10,7 +10,7 @@
 use super::attitude::{Innovations, RateModels};
 use super::covariance::AxisModel;
 use super::settings::{smoothing, ECompassSettings};
-use crate::fastmath::max;
+use crate::fastmath::max_of_number;
 use glam::Vec3;
 
 /// The detector's numbers, derived once from the settings.
@@ -199,8 +199,14 @@ impl MotionDetector {
         let turning = (self.heading_mean.abs() > c.threshold) | (rate_seen & accelerated);
         let cruising = rate_seen;
         let before = self.modes(false);
-        let count =
-            |on: bool, left: &mut f32| *left = if on { c.hold } else { max(*left - c.dt, 0.0) };
+        // A time left is finite (between 0 and the hold).
+        let count = |on: bool, left: &mut f32| {
+            *left = if on {
+                c.hold
+            } else {
+                max_of_number(*left - c.dt, 0.0)
+            }
+        };
         count(tilting, &mut self.tilting_for);
         count(turning, &mut self.turning_for);
         count(cruising, &mut self.cruising_for);

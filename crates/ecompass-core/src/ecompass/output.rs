@@ -1,7 +1,7 @@
 //! What the estimator says after a sample.
 use super::attitude::Attitude;
 use crate::conventions::{wrap_2pi, Frame};
-use crate::fastmath::{atan2, max};
+use crate::fastmath::{atan2, atan2_2pi, max_of_number};
 use glam::{Quat, Vec3};
 
 /// The estimate after one sample.
@@ -82,7 +82,7 @@ impl Filtered {
         let x = a.orientation * Vec3::X;
         Self {
             orientation: a.orientation,
-            heading: wrap_2pi(atan2(x.x, x.y)),
+            heading: atan2_2pi(x.x, x.y),
             heading_variance: a.heading_variance(),
             turn_rate: -a.rate.z,
             magnetic_disturbance,
@@ -109,7 +109,8 @@ impl Filtered {
         ECompassOutput {
             orientation: Frame::Enu.convert_orientation(enu, frame),
             heading,
-            heading_sigma: crate::fpu::sqrt(max(self.heading_variance, 0.0)),
+            // The variance is finite (the attitude step checks it).
+            heading_sigma: crate::fpu::sqrt(max_of_number(self.heading_variance, 0.0)),
             turn_rate: self.turn_rate,
             magnetic_disturbance: self.magnetic_disturbance,
             accelerating: self.accelerating,
