@@ -136,6 +136,7 @@ pub(crate) struct UnitPair {
 }
 
 /// Validates a pair: finite, non-zero vectors and a field not parallel to gravity.
+#[inline]
 pub(crate) fn unit_pair(acc: Vec3, mag: Vec3) -> Result<UnitPair, SampleError> {
     let (acc, acc_length) = unit_and_length(acc, Sensor::Accelerometer)?;
     let (mag, mag_length) = unit_and_length(mag, Sensor::Magnetometer)?;
