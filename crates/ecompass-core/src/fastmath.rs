@@ -285,7 +285,8 @@ mod tests {
     use super::*;
     use core::f32::consts::PI;
 
-    /// `max` and `min` are libm's `fmaxf` and `fminf` to the bit, NaN and zeros included.
+    /// `max` and `min` are libm's `fmaxf` and `fminf` to the bit, NaN and zeros included;
+    /// `max_of_number` is `max` for every `a` but NaN.
     #[test]
     fn max_and_min_are_libm_bit_for_bit() {
         let values = [
@@ -309,33 +310,12 @@ mod tests {
             for b in values {
                 assert!(same(max(a, b), libm::fmaxf(a, b)), "max({a}, {b})");
                 assert!(same(min(a, b), libm::fminf(a, b)), "min({a}, {b})");
-            }
-        }
-    }
-
-    /// `max_of_number` is `max` for every `a` but NaN, signed zeros included.
-    #[test]
-    fn max_of_number_is_max_but_for_nan() {
-        let values = [
-            0.0,
-            -0.0,
-            1.0,
-            -1.0,
-            1e-40,
-            -1e-40,
-            f32::MAX,
-            f32::MIN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NAN,
-        ];
-        for a in values.into_iter().filter(|a| !a.is_nan()) {
-            for b in values {
-                assert_eq!(
-                    max_of_number(a, b).to_bits(),
-                    max(a, b).to_bits(),
-                    "{a} {b}"
-                );
+                if !a.is_nan() {
+                    assert!(
+                        same(max_of_number(a, b), max(a, b)),
+                        "max_of_number({a}, {b})"
+                    );
+                }
             }
         }
     }
