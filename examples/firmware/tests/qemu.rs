@@ -534,7 +534,7 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: "ecompass.update",
         goal: 1_200.0,
-        guard: 1_570.0,
+        guard: 1_340.0,
     },
     Budget {
         what: "ekf.update_9d",
@@ -549,7 +549,7 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: "tilt_compensated_heading",
         goal: f64::INFINITY,
-        guard: 365.0,
+        guard: 265.0,
     },
 ];
 
