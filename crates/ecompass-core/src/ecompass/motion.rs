@@ -29,18 +29,15 @@ pub(super) struct MotionCoefficients {
     /// Moving-model hold, s.
     hold: f32,
     dt: f32,
-    /// The rate models: at rest and moving, for the horizontal and the vertical axes.
-    rest: AxisModel,
-    tilting: AxisModel,
-    turning: AxisModel,
-    /// The turning model without the pull of its rate towards zero: a turn with no linear
-    /// acceleration (a turntable, a vehicle, a swivel chair) keeps its rate.
-    turning_steadily: AxisModel,
-    /// The vertical axis in a steady turn: a constant rate, a little noisier than at rest.
-    cruising: AxisModel,
-    /// The vertical axis while the field is disturbed: the rate decays as in a turn, and
-    /// nothing drives it (a hold).
-    held: AxisModel,
+    /// The horizontal axes' rate models, at rest and tilting.
+    horizontal: [AxisModel; 2],
+    /// The vertical axis's rate models, in the order of [`Modes::vertical`]: at rest;
+    /// cruising (a steady turn: a constant rate, a little noisier than at rest); turning
+    /// steadily (the turning model without the pull of its rate towards zero: a turn with no
+    /// linear acceleration, a turntable, a vehicle, a swivel chair, keeps its rate); turning
+    /// (a hand's); held (the field is disturbed: the rate decays as in a turn, and nothing
+    /// drives it).
+    vertical: [AxisModel; 5],
 }
 
 impl MotionCoefficients {
@@ -51,6 +48,11 @@ impl MotionCoefficients {
             decay: libm::expf(-dt / tau),
             noise: 2.0 * sigma * sigma / tau,
         };
+        let rest = AxisModel {
+            decay: 1.0,
+            noise: t.rest_rate_noise * t.rest_rate_noise,
+        };
+        let turning = gauss_markov(t.turn_rate, t.turn_rate_time);
         Self {
             innovation_alpha: smoothing(dt, t.manoeuvre_time),
             rate_alpha: smoothing(dt, t.rate_time),
@@ -59,24 +61,23 @@ impl MotionCoefficients {
             rest_rate_squared: t.rest_rate * t.rest_rate,
             hold: t.manoeuvre_hold,
             dt,
-            rest: AxisModel {
-                decay: 1.0,
-                noise: t.rest_rate_noise * t.rest_rate_noise,
-            },
-            tilting: gauss_markov(t.tilt_rate, t.tilt_rate_time),
-            turning: gauss_markov(t.turn_rate, t.turn_rate_time),
-            turning_steadily: AxisModel {
-                decay: 1.0,
-                ..gauss_markov(t.turn_rate, t.turn_rate_time)
-            },
-            cruising: AxisModel {
-                decay: 1.0,
-                noise: t.cruise_rate_noise * t.cruise_rate_noise,
-            },
-            held: AxisModel {
-                decay: libm::expf(-dt / t.turn_rate_time),
-                noise: t.rest_rate_noise * t.rest_rate_noise,
-            },
+            horizontal: [rest, gauss_markov(t.tilt_rate, t.tilt_rate_time)],
+            vertical: [
+                rest,
+                AxisModel {
+                    decay: 1.0,
+                    noise: t.cruise_rate_noise * t.cruise_rate_noise,
+                },
+                AxisModel {
+                    decay: 1.0,
+                    ..turning
+                },
+                turning,
+                AxisModel {
+                    decay: libm::expf(-dt / t.turn_rate_time),
+                    noise: t.rest_rate_noise * t.rest_rate_noise,
+                },
+            ],
         }
     }
 }
@@ -95,20 +96,24 @@ pub(super) struct Modes {
 }
 
 impl Modes {
+    /// The vertical axis's model, as an index into [`MotionCoefficients`]' list: held
+    /// overrides turning, which is a hand's with linear acceleration and steady without,
+    /// which overrides cruising, else at rest. (An index, so that the choice is a few integer
+    /// selects and one load rather than a chain of branches and copies.)
+    fn vertical(self) -> usize {
+        if self.holding {
+            4
+        } else if self.turning {
+            2 + self.accelerated as usize
+        } else {
+            self.cruising as usize
+        }
+    }
+
     pub fn models(self, c: &MotionCoefficients) -> RateModels {
         RateModels {
-            horizontal: if self.tilting { c.tilting } else { c.rest },
-            vertical: if self.holding {
-                c.held
-            } else if self.turning && self.accelerated {
-                c.turning
-            } else if self.turning {
-                c.turning_steadily
-            } else if self.cruising {
-                c.cruising
-            } else {
-                c.rest
-            },
+            horizontal: c.horizontal[self.tilting as usize],
+            vertical: c.vertical[self.vertical()],
         }
     }
 }
