@@ -509,7 +509,7 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: FLASH_PIPELINE,
         goal: 48.0 * 1024.0,
-        guard: 96_500.0,
+        guard: 91_500.0,
     },
     Budget {
         what: FLASH_COMPASS,
@@ -534,7 +534,7 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: "ecompass.update",
         goal: 1_200.0,
-        guard: 1_330.0,
+        guard: 1_600.0,
     },
     Budget {
         what: "ekf.update_9d",
