@@ -534,7 +534,7 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: "ecompass.update",
         goal: 1_200.0,
-        guard: 1_600.0,
+        guard: 1_370.0,
     },
     Budget {
         what: "ekf.update_9d",
