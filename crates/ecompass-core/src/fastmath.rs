@@ -16,6 +16,15 @@ pub(crate) const ATAN_POLY: [f32; 6] = [
     -0.060_405_85,
 ];
 
+/// `x > 0 && x < ∞` (NaN: false), as one unsigned comparison of the bits (positive finite
+/// numbers, subnormals included, are the bit patterns 1 to `0x7f7f_ffff`). Written as two
+/// float comparisons, LLVM builds the test from integer range checks of the sign and exponent:
+/// about 18 instructions on a Cortex-M4F instead of 4.
+#[inline(always)]
+pub(crate) fn is_positive_finite(x: f32) -> bool {
+    x.to_bits().wrapping_sub(1) < 0x7f7f_ffff
+}
+
 /// `atan2(y, x)` for the estimators' inner loops: octant reduction to |u| ≤ tan(π/8) and an
 /// odd degree-11 polynomial (least-squares fit with Lawson iterations; error 3·10⁻⁸ rad on
 /// the reduced range, ≤ 5·10⁻⁷ rad (2 ulp of π) overall, checked against `libm::atan2f` in
@@ -27,7 +36,7 @@ pub(crate) fn atan2(y: f32, x: f32) -> f32 {
     const C: [f32; 6] = ATAN_POLY;
     let (ax, ay) = (x.abs(), y.abs());
     let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
-    if !(den > 0.0 && den < f32::INFINITY) {
+    if !is_positive_finite(den) {
         return libm::atan2f(y, x);
     }
     let t = num / den;
@@ -46,6 +55,22 @@ pub(crate) fn atan2(y: f32, x: f32) -> f32 {
         a = PI - a;
     }
     a.copysign(y)
+}
+
+/// [`atan2`] wrapped into `[0, 2π)`: `conventions::wrap_2pi(atan2(y, x))` to the bit, in one
+/// comparison and one addition (the result of [`atan2`] is within [−π, π], so the general
+/// wrap's other cases never apply).
+#[inline]
+pub(crate) fn atan2_2pi(y: f32, x: f32) -> f32 {
+    use core::f32::consts::TAU;
+    let a = atan2(y, x);
+    let wrapped = if a < 0.0 { a + TAU } else { a + 0.0 };
+    // A tiny negative angle rounds to exactly 2π.
+    if wrapped >= TAU {
+        0.0
+    } else {
+        wrapped
+    }
 }
 
 /// `asin(s)` for `s` in [−1, 1] as `atan2(s, √(1 − s²))`, within 2 ulp of π of `libm::asinf`.
@@ -234,6 +259,17 @@ pub(crate) fn max(a: f32, b: f32) -> f32 {
     }
 }
 
+/// [`max`] for an `a` that is never NaN (a state the estimators keep finite): one comparison,
+/// the same result for every such `a` and any `b` (the NaN test of [`max`] is then never true).
+#[inline(always)]
+pub(crate) fn max_of_number(a: f32, b: f32) -> f32 {
+    if a < b {
+        b
+    } else {
+        a
+    }
+}
+
 /// `a.min(b)` as libm's `fminf` gives it (`b` when they compare equal); see [`max`].
 #[inline(always)]
 pub(crate) fn min(a: f32, b: f32) -> f32 {
@@ -249,7 +285,8 @@ mod tests {
     use super::*;
     use core::f32::consts::PI;
 
-    /// `max` and `min` are libm's `fmaxf` and `fminf` to the bit, NaN and zeros included.
+    /// `max` and `min` are libm's `fmaxf` and `fminf` to the bit, NaN and zeros included;
+    /// `max_of_number` is `max` for every `a` but NaN.
     #[test]
     fn max_and_min_are_libm_bit_for_bit() {
         let values = [
@@ -273,7 +310,65 @@ mod tests {
             for b in values {
                 assert!(same(max(a, b), libm::fmaxf(a, b)), "max({a}, {b})");
                 assert!(same(min(a, b), libm::fminf(a, b)), "min({a}, {b})");
+                if !a.is_nan() {
+                    assert!(
+                        same(max_of_number(a, b), max(a, b)),
+                        "max_of_number({a}, {b})"
+                    );
+                }
             }
+        }
+    }
+
+    /// `atan2_2pi` is `wrap_2pi(atan2(..))` to the bit: all octants, the axes, signed zeros,
+    /// tiny negative angles that round to 2π.
+    #[test]
+    fn atan2_2pi_is_the_wrapped_atan2() {
+        use crate::conventions::wrap_2pi;
+        let mut state = 13u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((state >> 8) as f32 / (1u32 << 23) as f32 - 1.0) * 50.0
+        };
+        let specials = [
+            0.0, -0.0, 1.0, -1.0, 1e-30, -1e-30, 1e-45, -1e-45, 3e38, -3e38,
+        ];
+        for y in specials {
+            for x in specials {
+                assert_eq!(atan2_2pi(y, x).to_bits(), wrap_2pi(atan2(y, x)).to_bits());
+            }
+        }
+        for _ in 0..100_000 {
+            let (y, x) = (next(), next());
+            assert_eq!(atan2_2pi(y, x).to_bits(), wrap_2pi(atan2(y, x)).to_bits());
+        }
+    }
+
+    /// `is_positive_finite` is the two comparisons it replaces, for every class of f32.
+    #[test]
+    fn positive_finite_is_the_two_comparisons() {
+        let mut state = 3u32;
+        let specials = [
+            0.0,
+            -0.0,
+            f32::from_bits(1),
+            -f32::from_bits(1),
+            f32::MIN_POSITIVE,
+            f32::MAX,
+            -f32::MAX,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            f32::from_bits(0x7f80_0001),
+            f32::from_bits(0xffff_ffff),
+        ];
+        let random = (0..100_000).map(|_| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            f32::from_bits(state)
+        });
+        for x in specials.into_iter().chain(random) {
+            assert_eq!(is_positive_finite(x), x > 0.0 && x < f32::INFINITY, "{x:e}");
         }
     }
 

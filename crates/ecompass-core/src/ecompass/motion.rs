@@ -10,7 +10,7 @@
 use super::attitude::{Innovations, RateModels};
 use super::covariance::AxisModel;
 use super::settings::{smoothing, ECompassSettings};
-use crate::fastmath::max;
+use crate::fastmath::max_of_number;
 use glam::Vec3;
 
 /// The detector's numbers, derived once from the settings.
@@ -20,25 +20,26 @@ pub(super) struct MotionCoefficients {
     innovation_alpha: f32,
     /// Smoothing factor of the rate's low-pass, per sample.
     rate_alpha: f32,
+    /// The threshold on the heading innovations' fading mean (σ units).
     threshold: f32,
+    /// The threshold on the tilt innovations' fading means, squared and summed over the three:
+    /// `3 · threshold²`.
+    tilt_threshold_squared: f32,
     rest_rate_squared: f32,
     /// A turn's rate is consistent: mean² ≥ this × its variance.
     turn_consistency: f32,
     /// Moving-model hold, s.
     hold: f32,
     dt: f32,
-    /// The rate models: at rest and moving, for the horizontal and the vertical axes.
-    rest: AxisModel,
-    tilting: AxisModel,
-    turning: AxisModel,
-    /// The turning model without the pull of its rate towards zero: a turn with no linear
-    /// acceleration (a turntable, a vehicle, a swivel chair) keeps its rate.
-    turning_steadily: AxisModel,
-    /// The vertical axis in a steady turn: a constant rate, a little noisier than at rest.
-    cruising: AxisModel,
-    /// The vertical axis while the field is disturbed: the rate decays as in a turn, and
-    /// nothing drives it (a hold).
-    held: AxisModel,
+    /// The horizontal axes' rate models, at rest and tilting.
+    horizontal: [AxisModel; 2],
+    /// The vertical axis's rate models, in the order of [`Modes::vertical`]: at rest;
+    /// cruising (a steady turn: a constant rate, a little noisier than at rest); turning
+    /// steadily (the turning model without the pull of its rate towards zero: a turn with no
+    /// linear acceleration, a turntable, a vehicle, a swivel chair, keeps its rate); turning
+    /// (a hand's); held (the field is disturbed: the rate decays as in a turn, and nothing
+    /// drives it).
+    vertical: [AxisModel; 5],
 }
 
 impl MotionCoefficients {
@@ -49,32 +50,37 @@ impl MotionCoefficients {
             decay: libm::expf(-dt / tau),
             noise: 2.0 * sigma * sigma / tau,
         };
+        let rest = AxisModel {
+            decay: 1.0,
+            noise: t.rest_rate_noise * t.rest_rate_noise,
+        };
+        let turning = gauss_markov(t.turn_rate, t.turn_rate_time);
         Self {
             innovation_alpha: smoothing(dt, t.manoeuvre_time),
             rate_alpha: smoothing(dt, t.rate_time),
             threshold: t.manoeuvre_threshold,
+            tilt_threshold_squared: 3.0 * t.manoeuvre_threshold * t.manoeuvre_threshold,
             rest_rate_squared: t.rest_rate * t.rest_rate,
             turn_consistency: t.turn_consistency,
             hold: t.manoeuvre_hold,
             dt,
-            rest: AxisModel {
-                decay: 1.0,
-                noise: t.rest_rate_noise * t.rest_rate_noise,
-            },
-            tilting: gauss_markov(t.tilt_rate, t.tilt_rate_time),
-            turning: gauss_markov(t.turn_rate, t.turn_rate_time),
-            turning_steadily: AxisModel {
-                decay: 1.0,
-                ..gauss_markov(t.turn_rate, t.turn_rate_time)
-            },
-            cruising: AxisModel {
-                decay: 1.0,
-                noise: t.cruise_rate_noise * t.cruise_rate_noise,
-            },
-            held: AxisModel {
-                decay: libm::expf(-dt / t.turn_rate_time),
-                noise: t.rest_rate_noise * t.rest_rate_noise,
-            },
+            horizontal: [rest, gauss_markov(t.tilt_rate, t.tilt_rate_time)],
+            vertical: [
+                rest,
+                AxisModel {
+                    decay: 1.0,
+                    noise: t.cruise_rate_noise * t.cruise_rate_noise,
+                },
+                AxisModel {
+                    decay: 1.0,
+                    ..turning
+                },
+                turning,
+                AxisModel {
+                    decay: libm::expf(-dt / t.turn_rate_time),
+                    noise: t.rest_rate_noise * t.rest_rate_noise,
+                },
+            ],
         }
     }
 }
@@ -93,20 +99,24 @@ pub(super) struct Modes {
 }
 
 impl Modes {
+    /// The vertical axis's model, as an index into [`MotionCoefficients`]' list: held
+    /// overrides turning, which is a hand's with linear acceleration and steady without,
+    /// which overrides cruising, else at rest. (An index, so that the choice is a few integer
+    /// selects and one load rather than a chain of branches and copies.)
+    fn vertical(self) -> usize {
+        if self.holding {
+            4
+        } else if self.turning {
+            2 + self.accelerated as usize
+        } else {
+            self.cruising as usize
+        }
+    }
+
     pub fn models(self, c: &MotionCoefficients) -> RateModels {
         RateModels {
-            horizontal: if self.tilting { c.tilting } else { c.rest },
-            vertical: if self.holding {
-                c.held
-            } else if self.turning && self.accelerated {
-                c.turning
-            } else if self.turning {
-                c.turning_steadily
-            } else if self.cruising {
-                c.cruising
-            } else {
-                c.rest
-            },
+            horizontal: c.horizontal[self.tilting as usize],
+            vertical: c.vertical[self.vertical()],
         }
     }
 }
@@ -189,22 +199,30 @@ impl MotionDetector {
         self.turn_rate_sq += c.rate_alpha * (rate.z * rate.z - self.turn_rate_sq);
         let [t0, t1, t2] = self.tilt_mean;
         let horizontal_rate_sq = self.rate.x * self.rate.x + self.rate.y * self.rate.y;
-        let tilting = (t0 * t0 + t1 * t1 + t2 * t2) > 3.0 * c.threshold * c.threshold
-            || horizontal_rate_sq > c.rest_rate_squared;
+        // `|` and `&` on the decisions rather than `||` and `&&`: every operand is computed
+        // anyway, and the branches would cost more than the comparisons.
+        let tilting = ((t0 * t0 + t1 * t1 + t2 * t2) > c.tilt_threshold_squared)
+            | (horizontal_rate_sq > c.rest_rate_squared);
         // A rate about the vertical without linear acceleration is a steady turn (a turntable, a
         // vehicle), which a constant rate with a little more noise follows and smooths; with
         // linear acceleration it is a hand's motion, whose rate changes fast.
         // A rate that follows noise does not count: without this the turning model, once on,
         // lets the rate follow the heading's noise and that rate keeps the model on.
         let mean_sq = self.rate.z * self.rate.z;
-        let rate_seen = mean_sq > c.rest_rate_squared
-            && mean_sq >= c.turn_consistency * (self.turn_rate_sq - mean_sq);
-        let accelerated = accelerating || self.accelerated_for > 0.0;
-        let turning = self.heading_mean.abs() > c.threshold || (rate_seen && accelerated);
+        let rate_seen = (mean_sq > c.rest_rate_squared)
+            & (mean_sq >= c.turn_consistency * (self.turn_rate_sq - mean_sq));
+        let accelerated = accelerating | (self.accelerated_for > 0.0);
+        let turning = (self.heading_mean.abs() > c.threshold) | (rate_seen & accelerated);
         let cruising = rate_seen;
         let before = self.modes(false);
-        let count =
-            |on: bool, left: &mut f32| *left = if on { c.hold } else { max(*left - c.dt, 0.0) };
+        // A time left is finite (between 0 and the hold).
+        let count = |on: bool, left: &mut f32| {
+            *left = if on {
+                c.hold
+            } else {
+                max_of_number(*left - c.dt, 0.0)
+            }
+        };
         count(tilting, &mut self.tilting_for);
         count(turning, &mut self.turning_for);
         count(cruising, &mut self.cruising_for);

@@ -1,7 +1,7 @@
 //! What the estimator says after a sample.
 use super::attitude::Attitude;
 use crate::conventions::{wrap_2pi, Frame};
-use crate::fastmath::{atan2, max};
+use crate::fastmath::{atan2, atan2_2pi, max_of_number};
 use glam::{Quat, Vec3};
 
 /// The estimate after one sample.
@@ -82,7 +82,7 @@ impl Filtered {
         let x = a.orientation * Vec3::X;
         Self {
             orientation: a.orientation,
-            heading: wrap_2pi(atan2(x.x, x.y)),
+            heading: atan2_2pi(x.x, x.y),
             heading_variance: a.heading_variance(),
             turn_rate: -a.rate.z,
             magnetic_disturbance,
@@ -95,17 +95,22 @@ impl Filtered {
     #[inline]
     pub fn output(&self, frame: Frame, declination: f32, rotation: Quat) -> ECompassOutput {
         // Without a declination the rotation is the identity (the product would be the same
-        // but for the signs of zeros).
-        let enu = if declination == 0.0 {
-            self.orientation
+        // but for the signs of zeros), and the heading, already wrapped and never −0, is its
+        // own wrap.
+        let (enu, heading) = if declination == 0.0 {
+            (self.orientation, self.heading)
         } else {
-            rotation * self.orientation
+            (
+                rotation * self.orientation,
+                wrap_2pi(self.heading + declination),
+            )
         };
         let down_flu = self.orientation.inverse() * Vec3::NEG_Z;
         ECompassOutput {
             orientation: Frame::Enu.convert_orientation(enu, frame),
-            heading: wrap_2pi(self.heading + declination),
-            heading_sigma: crate::fpu::sqrt(max(self.heading_variance, 0.0)),
+            heading,
+            // The variance is finite (the attitude step checks it).
+            heading_sigma: crate::fpu::sqrt(max_of_number(self.heading_variance, 0.0)),
             turn_rate: self.turn_rate,
             magnetic_disturbance: self.magnetic_disturbance,
             accelerating: self.accelerating,
