@@ -509,12 +509,12 @@ const BUDGETS: [Budget; 9] = [
     Budget {
         what: FLASH_PIPELINE,
         goal: 48.0 * 1024.0,
-        guard: 91_500.0,
+        guard: 90_500.0,
     },
     Budget {
         what: FLASH_COMPASS,
         goal: 24.0 * 1024.0,
-        guard: 66_000.0,
+        guard: 64_600.0,
     },
     Budget {
         what: RAM_AND_STACK,
