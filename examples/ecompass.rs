@@ -398,8 +398,7 @@ fn stage_fusion(config: &SimConfig, calibration: &MagCalibration) {
     settings.declination = config.field.declination; // true heading out
     settings.mag_noise = config.mag.noise_sigma as f32;
     settings.acc_noise = config.acc.noise_sigma as f32;
-    settings.gyro_noise_density =
-        (config.gyr.noise_sigma / config.sample_rate.sqrt()) as f32;
+    settings.gyro_noise_density = (config.gyr.noise_sigma / config.sample_rate.sqrt()) as f32;
     settings.gyro_bias_random_walk = config.gyr.bias_random_walk as f32;
     let mut ekf = Ekf::new(settings);
     let mut ukf = Ukf::new(settings);
