@@ -331,11 +331,8 @@ mod tests {
         use super::*;
         use core::f32::consts::FRAC_1_SQRT_2;
         use std::vec::Vec;
-        let mut state = 7u32;
-        let mut next = || {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            (state >> 8) as f32 / (1u32 << 23) as f32 - 1.0
-        };
+        let mut rng = crate::test_rng::Lcg::new(7);
+        let mut next = || rng.symmetric();
         let special = [
             0.0,
             -0.0,

@@ -325,11 +325,8 @@ mod tests {
     #[test]
     fn atan2_2pi_is_the_wrapped_atan2() {
         use crate::conventions::wrap_2pi;
-        let mut state = 13u32;
-        let mut next = || {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            ((state >> 8) as f32 / (1u32 << 23) as f32 - 1.0) * 50.0
-        };
+        let mut rng = crate::test_rng::Lcg::new(13);
+        let mut next = || rng.symmetric() * 50.0;
         let specials = [
             0.0, -0.0, 1.0, -1.0, 1e-30, -1e-30, 1e-45, -1e-45, 3e38, -3e38,
         ];
@@ -347,7 +344,7 @@ mod tests {
     /// `is_positive_finite` is the two comparisons it replaces, for every class of f32.
     #[test]
     fn positive_finite_is_the_two_comparisons() {
-        let mut state = 3u32;
+        let mut rng = crate::test_rng::Lcg::new(3);
         let specials = [
             0.0,
             -0.0,
@@ -363,10 +360,7 @@ mod tests {
             f32::from_bits(0x7f80_0001),
             f32::from_bits(0xffff_ffff),
         ];
-        let random = (0..100_000).map(|_| {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            f32::from_bits(state)
-        });
+        let random = (0..100_000).map(|_| f32::from_bits(rng.next_u32()));
         for x in specials.into_iter().chain(random) {
             assert_eq!(is_positive_finite(x), x > 0.0 && x < f32::INFINITY, "{x:e}");
         }
@@ -377,10 +371,9 @@ mod tests {
     #[test]
     fn fast_atan2_matches_libm() {
         let mut worst = 0.0f32;
-        let mut state = 11u32;
+        let mut rng = crate::test_rng::Lcg::new(11);
         for k in 0..200_000 {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            let angle = (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 * PI - PI;
+            let angle = (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32 * 2.0 * PI - PI;
             let radius = 1e-3 + (k % 97) as f32 * 3.1;
             let (y, x) = (radius * libm::sinf(angle), radius * libm::cosf(angle));
             worst = worst.max((atan2(y, x) - libm::atan2f(y, x)).abs());
@@ -412,10 +405,9 @@ mod tests {
     #[test]
     fn fast_sin_cos_matches_libm() {
         let mut worst = 0.0f32;
-        let mut state = 7u32;
+        let mut rng = crate::test_rng::Lcg::new(7);
         for k in 0..200_000 {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            let unit = (state >> 8) as f32 / (1u32 << 23) as f32 - 1.0;
+            let unit = rng.symmetric();
             let x = unit * if k % 2 == 0 { 4.0 } else { 1e4 };
             let (s, c) = sin_cos(x);
             worst = worst
@@ -441,11 +433,8 @@ mod tests {
     /// The lengths and normalisations are glam's to the bit.
     #[test]
     fn lengths_and_normalisations_are_glams() {
-        let mut state = 5u32;
-        let mut next = || {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            ((state >> 8) as f32 / (1u32 << 23) as f32 - 1.0) * 40.0
-        };
+        let mut rng = crate::test_rng::Lcg::new(5);
+        let mut next = || rng.symmetric() * 40.0;
         for _ in 0..10_000 {
             let v = Vec3::new(next(), next(), next());
             assert_eq!(length(v).to_bits(), v.length().to_bits());
@@ -467,11 +456,8 @@ mod tests {
                 "fmod({x:e}, {m:e}): {ours:e} vs {theirs:e}"
             );
         };
-        let mut state = 17u32;
-        let mut next = || {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            state
-        };
+        let mut rng = crate::test_rng::Lcg::new(17);
+        let mut next = || rng.next_u32();
         for _ in 0..200_000 {
             let angle = (next() >> 8) as f32 / (1u32 << 24) as f32 * 40.0 - 20.0;
             same(angle, core::f32::consts::TAU);

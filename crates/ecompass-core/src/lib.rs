@@ -67,6 +67,8 @@ pub mod rest;
 #[forbid(unsafe_code)]
 pub mod sim;
 mod sincos;
+#[cfg(test)]
+mod test_rng;
 #[forbid(unsafe_code)]
 pub mod tilt;
 

@@ -186,11 +186,8 @@ mod tests {
     /// The quaternion constructors are glam's to the bit.
     #[test]
     fn quaternions_are_glams() {
-        let mut state = 3u32;
-        let mut next = || {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            ((state >> 8) as f32 / (1u32 << 23) as f32 - 1.0) * 10.0
-        };
+        let mut rng = crate::test_rng::Lcg::new(3);
+        let mut next = || rng.symmetric() * 10.0;
         for _ in 0..20_000 {
             let angle = next();
             let same =

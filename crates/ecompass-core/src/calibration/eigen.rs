@@ -184,11 +184,9 @@ mod tests {
     fn jacobi_decomposes_symmetric_matrices() {
         #[allow(clippy::needless_range_loop)] // a symmetric fill reads a[i][j] and writes a[j][i]
         fn check<const N: usize>(seed: u32, reference: fn(&[[f32; N]; N]) -> [f32; N]) {
-            let mut state = seed;
-            let mut next = || {
-                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-            };
+            // Uniform in [−0.5, 0.5): half of `symmetric`, exactly.
+            let mut rng = crate::test_rng::Lcg::new(seed);
+            let mut next = || rng.symmetric() * 0.5;
             let mut a = [[0.0f32; N]; N];
             for i in 0..N {
                 for j in i..N {

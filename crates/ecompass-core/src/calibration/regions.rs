@@ -163,11 +163,9 @@ mod tests {
     #[test]
     fn regions_follow_the_azimuth_and_height() {
         use core::f32::consts::{PI, TAU};
-        let mut state = 7u32;
-        let mut next = || {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
-        };
+        // (s >> 8)/2²⁴·2 − 1 is exactly `symmetric`'s (s >> 8)/2²³ − 1.
+        let mut rng = crate::test_rng::Lcg::new(7);
+        let mut next = || rng.symmetric();
         for _ in 0..20_000 {
             let v = Vec3::new(next(), next(), next()) * 40.0;
             let (z, azimuth) = (v.z / v.length(), libm::atan2f(v.y, v.x) + PI);

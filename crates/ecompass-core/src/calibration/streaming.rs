@@ -423,10 +423,10 @@ mod tests {
     #[test]
     fn regions_hit_counts_the_nonempty_regions() {
         let mut c = MagCalibrator::new(CalibrationSettings::default());
-        let mut state = 3u32;
+        let mut rng = crate::test_rng::Lcg::new(3);
         for round in 0..200 {
             for count in c.counts.iter_mut() {
-                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let state = rng.next_u32();
                 // Mostly empty in early rounds, mostly full later; every value 0..=10 occurs.
                 *count = if (state >> 24) % 200 < round {
                     ((state >> 8) % (REGION_SLOTS as u32 + 1)) as u8

@@ -177,11 +177,8 @@ mod tests {
 
     /// A small deterministic generator of values in [−1, 1).
     fn values(seed: u32) -> impl FnMut() -> f32 {
-        let mut x = seed;
-        move || {
-            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            (x >> 8) as f32 / (1u32 << 23) as f32 - 1.0
-        }
+        let mut rng = crate::test_rng::Lcg::new(seed);
+        move || rng.symmetric()
     }
 
     #[test]
